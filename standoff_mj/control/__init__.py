@@ -1,0 +1,32 @@
+"""Flight-control cascade, one loop per module: velocity -> attitude -> rate -> mixer."""
+
+from standoff_mj.control.attitude import AttitudeController, AttitudeGains
+from standoff_mj.control.cascade import Cascade, ControlParams
+from standoff_mj.control.mixer import Mixer
+from standoff_mj.control.rate import RateController, RateGains
+from standoff_mj.control.setpoints import (
+    AttitudeSetpoint,
+    RateSetpoint,
+    TorqueSetpoint,
+    VehicleState,
+    VelocitySetpoint,
+)
+from standoff_mj.control.velocity import VehicleConstants, VelocityController, VelocityGains
+
+__all__ = [
+    "AttitudeController",
+    "AttitudeGains",
+    "AttitudeSetpoint",
+    "Cascade",
+    "ControlParams",
+    "Mixer",
+    "RateController",
+    "RateGains",
+    "RateSetpoint",
+    "TorqueSetpoint",
+    "VehicleConstants",
+    "VehicleState",
+    "VelocityController",
+    "VelocityGains",
+    "VelocitySetpoint",
+]

@@ -1,0 +1,65 @@
+"""Attitude loop: attitude setpoint -> body-rate setpoint (quaternion error, P control).
+
+The error quaternion ``q_e = q^-1 * q_sp`` is expressed in the body frame; its
+vector part times ``2 sign(w)`` is the small-angle rotation vector that takes the
+current attitude to the setpoint along the shorter way. Yaw gets its own (lower)
+gain, as in PX4's ``mc_att_control``, because yaw authority is small.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from standoff_mj.control._validate import positive
+from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
+from standoff_mj.frames import Quat, Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeGains:
+    """kp_rp, kp_yaw: proportional gains [1/s] (rad/s per rad); rate_max_rp, rate_max_yaw:
+    body-rate setpoint limits [rad/s]."""
+
+    kp_rp: float = 6.0
+    kp_yaw: float = 2.5
+    rate_max_rp: float = 4.0
+    rate_max_yaw: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name in ("kp_rp", "kp_yaw", "rate_max_rp", "rate_max_yaw"):
+            positive("AttitudeGains", name, getattr(self, name))
+
+
+def attitude_error(q: Quat, q_sp: Quat) -> Vec3:
+    """Rotation vector [rad], body FLU, from attitude ``q`` to ``q_sp`` (both wxyz)."""
+    w, x, y, z = q[0], -q[1], -q[2], -q[3]  # conjugate of q
+    sw, sx, sy, sz = q_sp
+    ew = w * sw - x * sx - y * sy - z * sz
+    ex = w * sx + x * sw + y * sz - z * sy
+    ey = w * sy - x * sz + y * sw + z * sx
+    ez = w * sz + x * sy - y * sx + z * sw
+    s = 2.0 if ew >= 0.0 else -2.0
+    return (s * ex, s * ey, s * ez)
+
+
+class AttitudeController:
+    """``update(quat_wb, setpoint) -> RateSetpoint`` (body FLU rates, rad/s)."""
+
+    def __init__(self, gains: AttitudeGains) -> None:
+        self.gains = gains
+        self.reset()
+
+    def reset(self) -> None:
+        """Stateless; present for a uniform loop interface."""
+
+    def update(self, quat_wb: Quat, sp: AttitudeSetpoint) -> RateSetpoint:
+        """One attitude-loop step."""
+        g = self.gains
+        ex, ey, ez = attitude_error(quat_wb, sp.quat_wb)
+        rm, ry = g.rate_max_rp, g.rate_max_yaw
+        wx = min(rm, max(-rm, g.kp_rp * ex))
+        wy = min(rm, max(-rm, g.kp_rp * ey))
+        # Heading-rate feed-forward is about world z; map it to the body z (cos tilt factor
+        # ignored: the orbit tilts are below 35 deg and the P term corrects the rest).
+        wz = min(ry, max(-ry, g.kp_yaw * ez + sp.yaw_rate_ff))
+        return RateSetpoint((wx, wy, wz), sp.thrust)

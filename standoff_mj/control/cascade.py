@@ -1,0 +1,100 @@
+"""The flight-control cascade: velocity -> attitude -> rate -> mixer, each at its own rate.
+
+Each loop is a plain object with ``reset()`` and ``update(...)``; the cascade only
+holds them, checks that every loop period is a whole multiple of the physics
+step, and passes the output of one loop to the next. The rollout's scheduler
+calls :meth:`Cascade.update_velocity` and :meth:`Cascade.update_inner` when due.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from standoff_mj.control._validate import steps_per_period
+from standoff_mj.control.attitude import AttitudeController, AttitudeGains
+from standoff_mj.control.mixer import Mixer
+from standoff_mj.control.rate import RateController, RateGains
+from standoff_mj.control.setpoints import (
+    AttitudeSetpoint,
+    RateSetpoint,
+    VehicleState,
+    VelocitySetpoint,
+)
+from standoff_mj.control.velocity import VehicleConstants, VelocityController, VelocityGains
+from standoff_mj.frames import Quat, Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class ControlParams:
+    """Gains and loop rates [Hz] of the cascade (rates must divide the physics rate)."""
+
+    velocity: VelocityGains = field(default_factory=VelocityGains)
+    attitude: AttitudeGains = field(default_factory=AttitudeGains)
+    rate: RateGains = field(default_factory=RateGains)
+    velocity_hz: float = 50.0
+    attitude_hz: float = 250.0
+    rate_hz: float = 250.0
+
+
+class Cascade:
+    """Velocity, attitude and rate loops plus the mixer for one vehicle.
+
+    Inputs: vehicle constants and inertia [kg m^2] and the allocation matrix (all
+    read from the model by :class:`standoff_mj.physics.Simulation`), the rotor
+    thrust limit [N] and the physics step [s].
+    """
+
+    def __init__(
+        self,
+        params: ControlParams,
+        vehicle: VehicleConstants,
+        inertia_b: Vec3,
+        allocation: np.ndarray,
+        rotor_thrust_max: float,
+        physics_dt: float,
+    ) -> None:
+        self.params = params
+        self.velocity_steps = steps_per_period("velocity_hz", params.velocity_hz, physics_dt)
+        self.attitude_steps = steps_per_period("attitude_hz", params.attitude_hz, physics_dt)
+        self.rate_steps = steps_per_period("rate_hz", params.rate_hz, physics_dt)
+        if self.attitude_steps % self.rate_steps or self.velocity_steps % self.attitude_steps:
+            raise ValueError(
+                "rates: velocity_hz <= attitude_hz <= rate_hz must nest (each period a whole "
+                f"multiple of the next): got {params.velocity_hz}, {params.attitude_hz}, "
+                f"{params.rate_hz} Hz"
+            )
+        self.velocity = VelocityController(params.velocity, vehicle, self.velocity_steps * physics_dt)
+        self.attitude = AttitudeController(params.attitude)
+        self.rate = RateController(params.rate, inertia_b, self.rate_steps * physics_dt)
+        self.mixer = Mixer(allocation, rotor_thrust_max)
+        self._hover = vehicle.mass * vehicle.gravity
+        self.reset()
+
+    def reset(self, yaw: float = 0.0) -> None:
+        """Reset every loop; setpoints start at level hover facing ``yaw`` [rad]."""
+        import math
+
+        self.velocity.reset()
+        self.attitude.reset()
+        self.rate.reset()
+        self.mixer.reset()
+        self.attitude_sp = AttitudeSetpoint((math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)), self._hover)
+        self.rate_sp = RateSetpoint((0.0, 0.0, 0.0), self._hover)
+        self.rotor_thrusts = (self._hover / 4,) * 4
+
+    def update_velocity(self, state: VehicleState, sp: VelocitySetpoint) -> AttitudeSetpoint:
+        """Velocity loop (at ``velocity_hz``)."""
+        self.attitude_sp = self.velocity.update(state, sp)
+        return self.attitude_sp
+
+    def update_attitude(self, quat_wb: Quat) -> RateSetpoint:
+        """Attitude loop (at ``attitude_hz``)."""
+        self.rate_sp = self.attitude.update(quat_wb, self.attitude_sp)
+        return self.rate_sp
+
+    def update_rate(self, rate_b: Vec3) -> tuple[float, float, float, float]:
+        """Rate loop and mixer (at ``rate_hz``): rotor thrusts [N]."""
+        self.rotor_thrusts = self.mixer.update(self.rate.update(rate_b, self.rate_sp))
+        return self.rotor_thrusts

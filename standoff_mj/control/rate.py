@@ -1,0 +1,85 @@
+"""Rate loop: body-rate setpoint -> body torque (PID, derivative on measurement).
+
+``tau = J (kp e + ki int(e) - kd d(omega)/dt) + omega x J omega`` with the inertia
+``J`` read from the model, so the gains are in angular-acceleration units and do
+not change with the vehicle's size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from standoff_mj.control._validate import non_negative, positive
+from standoff_mj.control.setpoints import RateSetpoint, TorqueSetpoint
+from standoff_mj.frames import Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class RateGains:
+    """PID gains, separate for roll/pitch (rp) and yaw.
+
+    kp: [1/s] (rad/s^2 per rad/s); ki: [1/s^2]; kd: [-] (rad/s^2 per rad/s^2);
+    integrator_limit: bound on the integral term [rad/s^2].
+    """
+
+    kp_rp: float = 25.0
+    ki_rp: float = 6.0
+    kd_rp: float = 0.3
+    kp_yaw: float = 8.0
+    ki_yaw: float = 2.0
+    kd_yaw: float = 0.0
+    integrator_limit: float = 20.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp_rp", "kp_yaw", "integrator_limit"):
+            positive("RateGains", name, getattr(self, name))
+        for name in ("ki_rp", "kd_rp", "ki_yaw", "kd_yaw"):
+            non_negative("RateGains", name, getattr(self, name))
+
+
+class RateController:
+    """``update(rate_b, setpoint) -> TorqueSetpoint`` at a fixed period ``dt`` [s]."""
+
+    def __init__(self, gains: RateGains, inertia_b: Vec3, dt: float) -> None:
+        positive("RateController", "dt", dt)
+        for i, j in enumerate(inertia_b):
+            positive("RateController", f"inertia_b[{i}]", j)
+        self.gains = gains
+        self.inertia_b = tuple(float(j) for j in inertia_b)
+        self.dt = dt
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the integrators and the derivative memory."""
+        self.integral = (0.0, 0.0, 0.0)
+        self._prev = None
+
+    def update(self, rate_b: Vec3, sp: RateSetpoint) -> TorqueSetpoint:
+        """One rate-loop step; ``rate_b`` is the measured body rate [rad/s]."""
+        g = self.gains
+        dt = self.dt
+        p, q, r = rate_b
+        sx, sy, sz = sp.rate_b
+        ex, ey, ez = sx - p, sy - q, sz - r
+        prev = self._prev if self._prev is not None else rate_b
+        dp, dq, dr = (p - prev[0]) / dt, (q - prev[1]) / dt, (r - prev[2]) / dt
+        self._prev = rate_b
+        lim = g.integrator_limit
+        ix, iy, iz = self.integral
+        ix = min(lim, max(-lim, ix + g.ki_rp * ex * dt))
+        iy = min(lim, max(-lim, iy + g.ki_rp * ey * dt))
+        iz = min(lim, max(-lim, iz + g.ki_yaw * ez * dt))
+        self.integral = (ix, iy, iz)
+        jx, jy, jz = self.inertia_b
+        ax = g.kp_rp * ex + ix - g.kd_rp * dp
+        ay = g.kp_rp * ey + iy - g.kd_rp * dq
+        az = g.kp_yaw * ez + iz - g.kd_yaw * dr
+        # Gyroscopic term omega x J omega cancels the coupling between axes.
+        return TorqueSetpoint(
+            (
+                jx * ax + (jz - jy) * q * r,
+                jy * ay + (jx - jz) * p * r,
+                jz * az + (jy - jx) * p * q,
+            ),
+            sp.thrust,
+        )

@@ -1,0 +1,510 @@
+"""Target state estimation: an extended Kalman filter on the camera's box detections.
+
+Paper section 3, eq. (10): state X = [x, y, vx, vy] (``dim=2``, the target centre moves on a
+known horizontal plane) or [x, y, z, vx, vy, vz] (``dim=3``), world ENU; process model f =
+continuous white-noise acceleration (exact discretisation, F and Q from dt); measurement h:
+
+* ``"camera"``: the box (u, v, size) itself, h(x) = project(p - v * age) with the pinhole
+  model of :mod:`standoff_mj.sensing` and size = 2 f r_b / rho; age = filter time - capture
+  time (latency), so H has position AND velocity columns (analytic Jacobian). It neglects the
+  process noise accrued over ``age`` (q age^3 / 3: 4e-5 m^2 for 0.1 s at q = 0.5).
+* ``"ground"``: the paper's simpler variant, a position measurement z = back-projection of
+  the box centre (2-D: onto the target-centre plane; 3-D: along the ray at the range implied
+  by the box size), linear H = [I, -age I], with covariance R = G diag(sigma^2) G^T
+  propagated from the pixel noise through the back-projection Jacobian G, evaluated at the
+  measured pixel (first order).
+
+Built on ``filterpy.kalman.ExtendedKalmanFilter`` (its predict and Joseph-form update).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from standoff_mj.frames import Vec3
+from standoff_mj.sensing import CameraIntrinsics, CameraParams, Detection
+
+__all__ = ["EKFParams", "TargetEstimate", "TargetEKF", "chi2_ppf"]
+
+SEARCHING = "searching"
+TRACKING = "tracking"
+COASTING = "coasting"
+LOST = "lost"
+
+
+def _positive(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
+
+
+def _chi2_cdf(x: float, dof: int) -> float:
+    """Chi-square CDF for 1, 2 or 3 degrees of freedom (closed forms, no scipy)."""
+    if x <= 0.0:
+        return 0.0
+    if dof == 1:
+        return math.erf(math.sqrt(0.5 * x))
+    if dof == 2:
+        return -math.expm1(-0.5 * x)
+    if dof == 3:
+        return math.erf(math.sqrt(0.5 * x)) - math.sqrt(2.0 * x / math.pi) * math.exp(-0.5 * x)
+    raise ValueError(f"chi2_ppf: dof must be 1, 2 or 3, got {dof!r}")
+
+
+def chi2_ppf(p: float, dof: int) -> float:
+    """Inverse chi-square CDF for 1-3 dof (bisection to machine precision)."""
+    if not (0.0 < p < 1.0):
+        raise ValueError(f"chi2_ppf: p must be in (0, 1), got {p!r}")
+    lo, hi = 0.0, 1.0
+    while _chi2_cdf(hi, dof) < p:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _chi2_cdf(mid, dof) < p:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
+            break
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True, slots=True)
+class EKFParams:
+    """Target EKF tuning.
+
+    dim: 2 (state [x, y, vx, vy], centre height known) or 3 ([x, y, z, vx, vy, vz]).
+    measurement: "camera" (u, v, size) or "ground" (back-projected position, see module doc).
+    accel_intensity: PSD q of the white-noise acceleration per axis [m^2/s^3] > 0. Default
+    0.5 ~ (manoeuvre accel ~1 m/s^2)^2 * (correlation time ~0.5 s): a car's turns and speed
+    changes; it lets the velocity drift by sqrt(q t) = 2.2 m/s over 10 s.
+    init_velocity_std: std of the zero initial velocity [m/s] > 0.
+    gate_probability: chi-square gate on the NIS, in (0, 1) (dof = measurement size: 3 for
+    "camera", dim for "ground"); 0.997 rejects 0.3 % of valid detections.
+    lost_after_s: time without an accepted update after which the track is "lost" [s] > 0; the
+    next detection re-initialises it.
+    coast_after_s: time without an accepted update after which the track is "coasting" [s],
+    in (0, lost_after_s]; default 0.25 s = 5 frames at 20 Hz (5 random misses in a row at 5 %
+    each: p = 3e-7).
+    pixel_noise_px, size_noise_px: measurement std of the box centre (u and v each) and size
+    [px] > 0 (strictly: R must be positive definite); default = the camera's.
+    cue_position_std_m: std of the cue (prior) position [m] > 0, reported while "searching".
+    """
+
+    dim: int = 2
+    measurement: str = "camera"
+    accel_intensity: float = 0.5
+    init_velocity_std: float = 5.0
+    gate_probability: float = 0.997
+    lost_after_s: float = 3.0
+    coast_after_s: float = 0.25
+    pixel_noise_px: float = 1.0
+    size_noise_px: float = 1.0
+    cue_position_std_m: float = 50.0
+
+    def __post_init__(self) -> None:
+        own = "EKFParams"
+        if self.dim not in (2, 3):
+            raise ValueError(f"{own}.dim must be 2 or 3, got {self.dim!r}")
+        if self.measurement not in ("camera", "ground"):
+            raise ValueError(
+                f"{own}.measurement must be 'camera' or 'ground', got {self.measurement!r}"
+            )
+        for name in (
+            "accel_intensity",
+            "init_velocity_std",
+            "lost_after_s",
+            "coast_after_s",
+            "pixel_noise_px",
+            "size_noise_px",
+            "cue_position_std_m",
+        ):
+            _positive(own, name, getattr(self, name))
+        g = self.gate_probability
+        if not isinstance(g, (int, float)) or not (0.0 < g < 1.0):
+            raise ValueError(f"{own}.gate_probability must be in (0, 1), got {g!r}")
+        if self.coast_after_s > self.lost_after_s:
+            raise ValueError(
+                f"{own}.coast_after_s must be <= lost_after_s = {self.lost_after_s!r}, "
+                f"got {self.coast_after_s!r}"
+            )
+
+    @classmethod
+    def for_camera(cls, camera: CameraParams, **overrides: Any) -> EKFParams:
+        """Parameters whose measurement noise matches ``camera`` (other fields: overrides)."""
+        base = cls(**overrides)
+        return replace(
+            base,
+            pixel_noise_px=overrides.get("pixel_noise_px", camera.pixel_noise_px),
+            size_noise_px=overrides.get("size_noise_px", camera.size_noise_px),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class TargetEstimate:
+    """Estimated target state.
+
+    t: filter time [s]. position_w: target body origin (base; = estimated centre minus the
+    known centre height), world ENU [m]; in 2-D its z is the known ground height.
+    velocity_w: world ENU [m/s] (z = 0 in 2-D). covariance: copy of the state covariance,
+    numpy (n, n), n = 2 dim, state order [position, velocity] of the target centre, [m, m/s]
+    (while "searching": diag of cue_position_std_m^2 and init_velocity_std^2).
+    status: "searching" (no detection yet: the estimate is the cue), "tracking", "coasting"
+    (predicting through missing detections), "lost". last_nis: NIS of the latest gated
+    innovation (NaN before the first).
+    """
+
+    t: float
+    position_w: Vec3
+    velocity_w: Vec3
+    covariance: np.ndarray
+    status: str
+    last_nis: float
+
+
+class TargetEKF:
+    """EKF on the target's centre (paper eq. 10) fed by :class:`~standoff_mj.sensing.Detection`.
+
+    target_center_height_m: height of the detector's aim point (``target_center`` site) above
+    the target body origin [m]. cue_position_w: prior target body origin [m, world] (a
+    hand-off); in 2-D its z is the ground height, so the centre plane is cue z + centre height.
+    target_radius_m: bounding-sphere radius used by the size model [m].
+    """
+
+    def __init__(
+        self,
+        params: EKFParams,
+        intrinsics: CameraIntrinsics,
+        target_center_height_m: float,
+        cue_position_w: Vec3,
+        target_radius_m: float = 2.4,
+    ) -> None:
+        _positive("TargetEKF", "target_radius_m", target_radius_m)
+        if not math.isfinite(target_center_height_m):
+            raise ValueError(
+                f"TargetEKF.target_center_height_m must be finite, got {target_center_height_m!r}"
+            )
+        self.params = params
+        self.intrinsics = intrinsics
+        self.target_center_height_m = float(target_center_height_m)
+        self.cue_position_w: Vec3 = tuple(float(c) for c in cue_position_w)  # type: ignore[assignment]
+        self.target_radius_m = float(target_radius_m)
+        d = params.dim
+        n = 2 * d
+        m = 3 if params.measurement == "camera" else d
+        self._n, self._m = n, m
+        self._plane_z = self.cue_position_w[2] + self.target_center_height_m
+        self._kf = ExtendedKalmanFilter(dim_x=n, dim_z=m)
+        self._F = self._kf.F  # identity; the dt entries are written in place
+        self._Q = np.zeros((n, n))
+        self._kf.Q = self._Q
+        self._dt_fq = math.nan
+        self._H = np.zeros((m, n))
+        self._Hflat = self._H.reshape(-1)
+        self._hx = np.zeros((m, 1))
+        self._hxflat = self._hx.reshape(-1)
+        self._z = np.zeros((m, 1))
+        self._zflat = self._z.reshape(-1)
+        self._R = np.zeros((m, m))
+        self._Rflat = self._R.reshape(-1)
+        if params.measurement == "camera":
+            self._R[0, 0] = self._R[1, 1] = params.pixel_noise_px**2
+            self._R[2, 2] = params.size_noise_px**2
+        self._x_bak = np.zeros((n, 1))
+        self._P_bak = np.zeros((n, n))
+        self._gate = chi2_ppf(params.gate_probability, m)
+        self._H_age = math.nan
+        self._Hj = lambda _x: self._H
+        self._Hx = lambda _x: self._hx
+        self._searching_cov = np.diag(
+            [params.cue_position_std_m**2] * d + [params.init_velocity_std**2] * d
+        )
+        self.reset()
+
+    # ---------------------------------------------------------------- state & accessors
+    def reset(self) -> None:
+        """Forget the track: status "searching", estimate = cue, statistics cleared."""
+        self.status = SEARCHING
+        self._t: float | None = None
+        self._t_accept = -math.inf
+        self.last_nis = math.nan
+        self.n_accepted = 0
+        self.n_rejected = 0
+        self._nis_sum = 0.0
+        self._est: TargetEstimate | None = None
+
+    @property
+    def t(self) -> float | None:
+        """Filter time [s] (None before the first predict or update)."""
+        return self._t
+
+    @property
+    def gate_threshold(self) -> float:
+        """NIS above which an innovation is rejected."""
+        return self._gate
+
+    @property
+    def mean_nis(self) -> float:
+        """Mean NIS over the accepted updates (NaN if none)."""
+        return self._nis_sum / self.n_accepted if self.n_accepted else math.nan
+
+    def state_vector(self) -> np.ndarray:
+        """Copy of the state [centre position, velocity] (n,), world ENU [m, m/s]."""
+        return self._kf.x.ravel().copy()
+
+    def covariance(self) -> np.ndarray:
+        """Copy of the state covariance (n, n)."""
+        return self._kf.P.copy()
+
+    def nees(self, position_w: Vec3, velocity_w: Vec3) -> float:
+        """NEES of the track against the true body origin ``position_w`` and ``velocity_w``."""
+        d = self.params.dim
+        truth = np.empty(self._n)
+        truth[:d] = (position_w[0], position_w[1], position_w[2] + self.target_center_height_m)[:d]
+        truth[d:] = velocity_w[:d]
+        e = self._kf.x.ravel() - truth
+        return float(e @ np.linalg.solve(self._kf.P, e))
+
+    def estimate(self) -> TargetEstimate:
+        """Current estimate (cached until the next predict/update)."""
+        if self._est is None:
+            t = math.nan if self._t is None else self._t
+            h = self.target_center_height_m
+            if self.status == SEARCHING:
+                self._est = TargetEstimate(
+                    t, self.cue_position_w, (0.0, 0.0, 0.0), self._searching_cov.copy(),
+                    SEARCHING, self.last_nis,
+                )  # fmt: skip
+            else:
+                xs = self._kf.x.ravel().tolist()
+                if self.params.dim == 2:
+                    pos = (xs[0], xs[1], self._plane_z - h)
+                    vel = (xs[2], xs[3], 0.0)
+                else:
+                    pos = (xs[0], xs[1], xs[2] - h)
+                    vel = (xs[3], xs[4], xs[5])
+                self._est = TargetEstimate(
+                    t, pos, vel, self._kf.P.copy(), self.status, self.last_nis
+                )
+        return self._est
+
+    # ---------------------------------------------------------------- predict
+    def _set_fq(self, dt: float) -> None:
+        if dt == self._dt_fq:
+            return
+        d, q = self.params.dim, self.params.accel_intensity
+        q11, q12, q22 = q * dt**3 / 3.0, q * dt * dt / 2.0, q * dt
+        for i in range(d):
+            self._F[i, d + i] = dt
+            self._Q[i, i] = q11
+            self._Q[i, d + i] = self._Q[d + i, i] = q12
+            self._Q[d + i, d + i] = q22
+        self._dt_fq = dt
+
+    def _propagate(self, dt: float) -> None:
+        self._set_fq(dt)
+        self._kf.predict()
+
+    def predict(self, t: float) -> None:
+        """Propagate to time ``t`` [s] (pure prediction; also updates the track status).
+
+        Raises ``ValueError`` if ``t`` is more than 1 ns before the filter time.
+        """
+        self._est = None
+        if self._t is None:
+            self._t = t
+            return
+        dt = t - self._t
+        if dt < -1e-9:
+            raise ValueError(f"TargetEKF.predict: t = {t!r} is before the filter time {self._t!r}")
+        if dt <= 0.0:
+            return
+        if self.status != SEARCHING:
+            self._propagate(dt)
+        self._t = t
+        if self.status == TRACKING or self.status == COASTING:
+            since = t - self._t_accept
+            if since > self.params.lost_after_s:
+                self.status = LOST
+            elif since > self.params.coast_after_s:
+                self.status = COASTING
+
+    # ---------------------------------------------------------------- update
+    def update(self, detection: Detection) -> bool:
+        """Fuse one detection; returns True if it was accepted.
+
+        The first detection (or the first after "lost") initialises the track by
+        back-projection (2-D: onto the centre plane; 3-D: range from the box size), covariance
+        from the pixel noise, velocity 0 +- init_velocity_std. Afterwards the innovation is
+        chi-square gated (NIS > gate_threshold: rejected, state untouched).
+        """
+        self._est = None
+        if self._t is None:
+            self._t = detection.t_capture
+        elif detection.t_capture > self._t:
+            self.predict(detection.t_capture)
+        age = self._t - detection.t_capture
+        if self.status == SEARCHING or self.status == LOST:
+            return self._initialise(detection, age)
+        if self.params.measurement == "camera":
+            ok = self._camera_model(detection, age)
+        else:
+            ok = self._ground_model(detection, age)
+        if not ok:
+            self.n_rejected += 1
+            return False
+        kf = self._kf
+        np.copyto(self._x_bak, kf.x)
+        np.copyto(self._P_bak, kf.P)
+        kf.update(self._z, self._Hj, self._Hx, R=self._R)
+        y = kf.y.ravel()
+        nis = float(y @ kf.SI @ y)
+        self.last_nis = nis
+        if nis > self._gate:
+            np.copyto(kf.x, self._x_bak)
+            np.copyto(kf.P, self._P_bak)
+            self.n_rejected += 1
+            return False
+        self.n_accepted += 1
+        self._nis_sum += nis
+        self._t_accept = self._t
+        self.status = TRACKING
+        return True
+
+    def _initialise(self, det: Detection, age: float) -> bool:
+        meas = self._pseudo_position(det)
+        if meas is None:
+            return False
+        pos, r_pos = meas
+        d = self.params.dim
+        x = np.zeros((self._n, 1))
+        x[:d, 0] = pos
+        p = np.zeros((self._n, self._n))
+        p[:d, :d] = np.reshape(r_pos, (d, d))
+        p[d:, d:] = np.eye(d) * self.params.init_velocity_std**2
+        self._kf.x = x
+        self._kf.P = p
+        if age > 0.0:  # the detection is `age` old: initialise at capture, predict to now
+            self._propagate(age)
+        self.status = TRACKING
+        self._t_accept = self._t
+        self.last_nis = math.nan
+        return True
+
+    def _camera_model(self, det: Detection, age: float) -> bool:
+        """Fill z, h(x), H for the (u, v, size) model; False if the prediction is behind."""
+        xs = self._kf.x.ravel().tolist()
+        three = self.params.dim == 3
+        if three:
+            px, py, pz = xs[0] - xs[3] * age, xs[1] - xs[4] * age, xs[2] - xs[5] * age
+        else:
+            px, py, pz = xs[0] - xs[2] * age, xs[1] - xs[3] * age, self._plane_z
+        R = det.R_wc
+        c = det.cam_pos_w
+        dx, dy, dz = px - c[0], py - c[1], pz - c[2]
+        w = -(R[2] * dx + R[5] * dy + R[8] * dz)  # depth along the optical axis
+        if w <= 1e-6:
+            return False
+        intr = self.intrinsics
+        f = intr.f_px
+        a = R[0] * dx + R[3] * dy + R[6] * dz
+        b = R[1] * dx + R[4] * dy + R[7] * dz
+        fw = f / w
+        aw, bw = a / w, b / w
+        rho2 = dx * dx + dy * dy + dz * dz
+        s = 2.0 * f * self.target_radius_m / math.sqrt(rho2)
+        ks = -s / rho2
+        # d u / d p = f/w (x_c + a/w z_c); d v / d p = -f/w (y_c + b/w z_c); d s / d p = -s p/rho^2
+        ux, uy, uz = fw * (R[0] + aw * R[2]), fw * (R[3] + aw * R[5]), fw * (R[6] + aw * R[8])
+        vx, vy, vz = -fw * (R[1] + bw * R[2]), -fw * (R[4] + bw * R[5]), -fw * (R[7] + bw * R[8])
+        sx, sy, sz = ks * dx, ks * dy, ks * dz
+        g = -age  # d p(capture) / d v
+        if three:
+            self._Hflat[:] = (
+                ux, uy, uz, g * ux, g * uy, g * uz,
+                vx, vy, vz, g * vx, g * vy, g * vz,
+                sx, sy, sz, g * sx, g * sy, g * sz,
+            )  # fmt: skip
+        else:
+            self._Hflat[:] = (
+                ux, uy, g * ux, g * uy,
+                vx, vy, g * vx, g * vy,
+                sx, sy, g * sx, g * sy,
+            )  # fmt: skip
+        self._hxflat[:] = (intr.cx + fw * a, intr.cy - fw * b, s)
+        self._zflat[:] = (det.u_px, det.v_px, det.size_px)
+        return True
+
+    def _ground_model(self, det: Detection, age: float) -> bool:
+        """Fill z, h(x), H, R for the back-projected position model."""
+        meas = self._pseudo_position(det)
+        if meas is None:
+            return False
+        pos, r_pos = meas
+        d = self.params.dim
+        xs = self._kf.x.ravel().tolist()
+        if age != self._H_age:  # H = [I, -age I] only changes with the latency
+            self._H.fill(0.0)
+            for i in range(d):
+                self._H[i, i] = 1.0
+                self._H[i, d + i] = -age
+            self._H_age = age
+        self._hxflat[:] = [xs[i] - xs[d + i] * age for i in range(d)]
+        self._zflat[:] = pos
+        self._Rflat[:] = r_pos
+        return True
+
+    def _pseudo_position(
+        self, det: Detection
+    ) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+        """Back-projected centre (dim components), its covariance (row-major flat, dim x dim).
+
+        2-D: ray / centre-plane intersection p = c + lam d, lam = (z0 - c_z) / d_z;
+        dp/du = lam (d_u - d d_u,z / d_z) with d_u = x_c / f, d_v = -y_c / f.
+        3-D: p = c + rho n, rho = 2 f r_b / s, n = d / |d|; dp/ds = -rho/s n,
+        dp/du = rho (I - n n^T) d_u / |d|. Returns None if the ray misses (2-D) or the box size
+        is not positive (3-D).
+        """
+        intr = self.intrinsics
+        f = intr.f_px
+        R = det.R_wc
+        c = det.cam_pos_w
+        dvec = intr.ray_w(det.u_px, det.v_px, R)
+        du = (R[0] / f, R[3] / f, R[6] / f)
+        dv = (-R[1] / f, -R[4] / f, -R[7] / f)
+        su2 = self.params.pixel_noise_px**2
+        if self.params.dim == 2:
+            if dvec[2] == 0.0:
+                return None
+            lam = (self._plane_z - c[2]) / dvec[2]
+            if lam <= 0.0:
+                return None
+            ku, kv = du[2] / dvec[2], dv[2] / dvec[2]
+            gu0, gu1 = lam * (du[0] - dvec[0] * ku), lam * (du[1] - dvec[1] * ku)
+            gv0, gv1 = lam * (dv[0] - dvec[0] * kv), lam * (dv[1] - dvec[1] * kv)
+            c01 = su2 * (gu0 * gu1 + gv0 * gv1)
+            cov = (su2 * (gu0 * gu0 + gv0 * gv0), c01, c01, su2 * (gu1 * gu1 + gv1 * gv1))
+            return (c[0] + lam * dvec[0], c[1] + lam * dvec[1]), cov
+        s = det.size_px
+        if s <= 0.0:
+            return None
+        rho = 2.0 * f * self.target_radius_m / s
+        nd = math.sqrt(dvec[0] * dvec[0] + dvec[1] * dvec[1] + dvec[2] * dvec[2])
+        n = (dvec[0] / nd, dvec[1] / nd, dvec[2] / nd)
+        k = rho / nd
+        ndu = n[0] * du[0] + n[1] * du[1] + n[2] * du[2]
+        ndv = n[0] * dv[0] + n[1] * dv[1] + n[2] * dv[2]
+        gu = [k * (du[i] - n[i] * ndu) for i in range(3)]
+        gv = [k * (dv[i] - n[i] * ndv) for i in range(3)]
+        gs = [-rho / s * n[i] for i in range(3)]
+        ss2 = self.params.size_noise_px**2
+        cov = tuple(
+            su2 * (gu[i] * gu[j] + gv[i] * gv[j]) + ss2 * gs[i] * gs[j]
+            for i in range(3)
+            for j in range(3)
+        )
+        return (c[0] + rho * n[0], c[1] + rho * n[1], c[2] + rho * n[2]), cov

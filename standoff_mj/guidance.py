@@ -1,0 +1,345 @@
+"""Lyapunov vector-field guidance for standoff tracking (paper sections 2, 4, 5).
+
+Public, vectorised functions (leading dimensions broadcast; a ``(N, 2)`` or
+``(N, 3)`` array of relative positions gives ``(N, 2)``/``(N, 3)`` commands):
+
+* :func:`lyapunov_field_2d` - eq. (19)
+* :func:`lyapunov_field_3d` - eq. (31), vertical sign corrected (ERRATA #4)
+* :func:`ring_field` - eq. (9), corrected (ERRATA #1-2)
+* :func:`speed_correction` - positive root of eq. (29), ``|g|^2`` leading (ERRATA #5-6)
+* :func:`heading_rate_feedforward` - eq. (25)
+
+Relative position ``rel = p_uav - p_target`` in world ENU metres; commands are
+world ENU velocities [m/s]. ``direction=+1`` orbits counter-clockwise seen from
+above, ``-1`` clockwise.
+
+Singular points. Directly above/below the target (horizontal distance 0) the
+radial direction is undefined; every function then uses the +x axis as the
+radial direction, so the 2-D field returns ``(speed, 0)`` (fly outwards along
++x) and never NaN.
+
+:class:`GuidanceLaw` is the closed-loop block: (UAV state, target estimate) ->
+velocity setpoint of eq. (26)/(33) with acceleration feed-forward and a yaw
+setpoint facing the target, in plain-float arithmetic for speed; its results
+equal the vectorised functions (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from standoff_mj.control.setpoints import VelocitySetpoint
+
+_TINY = 1e-9  # [m] horizontal distance below which the radial direction is taken as +x
+
+
+# --------------------------------------------------------------------------- checks
+def _check_positive(name: str, value: float) -> None:
+    if not isinstance(value, (int, float, np.floating, np.integer)) or not (
+        math.isfinite(value) and value > 0
+    ):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _check_direction(direction: int) -> None:
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 (counter-clockwise) or -1 (clockwise), got {direction!r}")
+
+
+def _points(rel: np.ndarray, dim: int, name: str) -> np.ndarray:
+    a = np.asarray(rel, dtype=float)
+    if a.ndim == 0 or a.shape[-1] != dim:
+        raise ValueError(f"{name} must have a last dimension of {dim}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a[~np.isfinite(a)].ravel()[:3]} in it")
+    return a
+
+
+def _unit_radial(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r = np.hypot(x, y)
+    safe = r > _TINY
+    rs = np.where(safe, r, 1.0)
+    ux = np.where(safe, x / rs, 1.0)
+    uy = np.where(safe, y / rs, 0.0)
+    return r, ux, uy
+
+
+# --------------------------------------------------------------------------- fields
+def lyapunov_field_2d(rel_xy, radius: float, speed: float, direction: int = 1) -> np.ndarray:
+    """Eq. (19): the 2-D Lyapunov guidance vector field [m/s].
+
+    ``g = v0 / (r (r^2 + R^2)) [-x (r^2 - R^2) - d y 2 r R, -y (r^2 - R^2) + d x 2 r R]``
+    with ``d = direction``; ``|g| = v0`` everywhere and the radial rate is
+    ``-v0 (r^2 - R^2) / (r^2 + R^2)``. The factor ``r`` is divided out
+    analytically (unit radial vector), so ``rel = 0`` gives ``(v0, 0)``.
+    """
+    _check_positive("radius", radius)
+    _check_positive("speed", speed)
+    _check_direction(direction)
+    rel = _points(rel_xy, 2, "rel_xy")
+    r, ux, uy = _unit_radial(rel[..., 0], rel[..., 1])
+    r2, rr2 = r * r, radius * radius
+    k = speed / (r2 + rr2)
+    a = r2 - rr2
+    b = 2.0 * radius * direction * r
+    return np.stack((k * (-ux * a - uy * b), k * (-uy * a + ux * b)), axis=-1)
+
+
+def lyapunov_field_3d(
+    rel_xyz, radius: float, height: float, speed: float, kappa: float = 1.0, direction: int = 1
+) -> np.ndarray:
+    """Eq. (31) with ERRATA #4: the 3-D field [m/s].
+
+    Horizontal part as eq. (19); vertical part
+    ``g_z = -kappa v0 (z_r^2 - H^2) / (r^2 + R^2)`` (the printed ``+`` drives the
+    UAV away from ``z_r = H``). The height equilibrium ``z_r = H`` attracts for
+    ``z_r > 0`` (UAV above the target, the operating region; ERRATA #5).
+    ``|g| >= v0``.
+    """
+    _check_positive("height", height)
+    _check_positive("kappa", kappa)
+    rel = _points(rel_xyz, 3, "rel_xyz")
+    gxy = lyapunov_field_2d(rel[..., :2], radius, speed, direction)
+    r2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
+    z = rel[..., 2]
+    # eq. (31), sign corrected: ERRATA #4
+    gz = -kappa * speed * (z * z - height * height) / (r2 + radius * radius)
+    return np.concatenate((gxy, gz[..., None]), axis=-1)
+
+
+def ring_field(rel_xyz, radius: float, speed: float, gamma: float) -> np.ndarray:
+    """Eq. (9) with ERRATA #1-2: the section-2 ring field, ``|command| = speed`` everywhere.
+
+    ``v / (rho D) [-(rho - R) x - gamma R y, -(rho - R) y + gamma R x, -z rho]`` with
+    ``rho = hypot(x, y)`` and ``D = sqrt(z^2 + (rho - R)^2 + R^2 gamma^2)``.
+    ``gamma`` (non-zero) sets the rotation strength; its sign the orbit sense
+    (``gamma > 0`` counter-clockwise).
+    """
+    _check_positive("radius", radius)
+    _check_positive("speed", speed)
+    if not (isinstance(gamma, (int, float, np.floating)) and math.isfinite(gamma) and gamma != 0):
+        raise ValueError(
+            f"gamma must be a finite non-zero number (0 leaves the field undefined on the ring), "
+            f"got {gamma!r}"
+        )
+    rel = _points(rel_xyz, 3, "rel_xyz")
+    rho, ux, uy = _unit_radial(rel[..., 0], rel[..., 1])
+    z = rel[..., 2]
+    e = rho - radius
+    d = np.sqrt(z * z + e * e + (radius * gamma) ** 2)
+    k = speed / d
+    # eq. (9), rotation-term sign corrected and alpha with its square root: ERRATA #1-2
+    return np.stack(
+        (k * (-e * ux - gamma * radius * uy), k * (-e * uy + gamma * radius * ux), -k * z), axis=-1
+    )
+
+
+def speed_correction(field, target_velocity, speed: float) -> np.ndarray:
+    """Eq. (29): the positive correction factor alpha with ``|alpha g + v_t| = speed``.
+
+    Solves ``alpha^2 |g|^2 + 2 alpha g.v_t + |v_t|^2 - v0^2 = 0`` (``|g|^2`` as the
+    leading coefficient, valid in 3-D: ERRATA #5). The positive root exists only
+    while ``|v_t| < v0`` (ERRATA #6); otherwise ``ValueError`` names both speeds.
+    Returns alpha [-] with the leading shape of ``field``.
+    """
+    _check_positive("speed", speed)
+    g = np.asarray(field, dtype=float)
+    vt = np.asarray(target_velocity, dtype=float)
+    if vt.shape[-1] != g.shape[-1]:
+        raise ValueError(
+            f"target_velocity has dimension {vt.shape[-1]}, field has {g.shape[-1]}"
+        )
+    vt2 = np.sum(vt * vt, axis=-1)
+    vmax = float(np.sqrt(np.max(vt2)))
+    if not np.all(np.isfinite(vt2)) or vmax >= speed:
+        raise ValueError(
+            f"target speed {vmax:.6g} m/s must be below the UAV speed {speed:.6g} m/s "
+            "for the speed correction of eq. (29) to have a positive root"
+        )
+    a = np.sum(g * g, axis=-1)
+    if np.any(a <= 0):
+        raise ValueError("field has zero magnitude somewhere; alpha is undefined")
+    b = np.sum(g * vt, axis=-1)
+    c = vt2 - speed * speed  # < 0, so the roots have opposite signs
+    s = np.sqrt(b * b - a * c)
+    # Cancellation-free form of the positive root for either sign of b.
+    return np.where(b > 0, -c / np.where(b > 0, b + s, 1.0), (s - b) / a)
+
+
+def heading_rate_feedforward(distance, radius: float, speed: float, direction: int = 1):
+    """Eq. (25): heading rate [rad/s] of the 2-D field along its own flow (stationary target).
+
+    ``4 v0 R^3 / (r^2 + R^2)^2`` times ``direction``; equals ``v0 / R`` on the
+    circle (ERRATA #3). For a moving target use the corrected command instead
+    (:class:`GuidanceLaw` differences it).
+    """
+    _check_positive("radius", radius)
+    _check_positive("speed", speed)
+    _check_direction(direction)
+    r = np.asarray(distance, dtype=float)
+    return direction * 4.0 * speed * radius**3 / (r * r + radius * radius) ** 2
+
+
+def lyapunov_2d(rel_xy, radius: float) -> np.ndarray:
+    """Eq. (17): ``V = (r^2 - R^2)^2`` [m^4]."""
+    rel = np.asarray(rel_xy, dtype=float)
+    return (rel[..., 0] ** 2 + rel[..., 1] ** 2 - radius * radius) ** 2
+
+
+def lyapunov_3d(rel_xyz, radius: float, height: float) -> np.ndarray:
+    """Eq. (30): ``V = (r^2 - R^2)^2 + (z_r^2 - H^2)^2`` [m^4]."""
+    rel = np.asarray(rel_xyz, dtype=float)
+    return lyapunov_2d(rel[..., :2], radius) + (rel[..., 2] ** 2 - height * height) ** 2
+
+
+def corrected_command(rel, target_velocity, params: GuidanceParams) -> np.ndarray:
+    """Eq. (26) (2-D) / (33) (3-D), vectorised: ``alpha g + v_t`` [m/s]."""
+    if params.dimension == 2:
+        g = lyapunov_field_2d(np.asarray(rel)[..., :2], params.radius, params.speed, params.direction)
+        vt = np.asarray(target_velocity, dtype=float)[..., :2]
+    else:
+        g = lyapunov_field_3d(
+            rel, params.radius, params.height, params.speed, params.kappa, params.direction
+        )
+        vt = np.asarray(target_velocity, dtype=float)
+    alpha = speed_correction(g, vt, params.speed)
+    return alpha[..., None] * g + vt
+
+
+# --------------------------------------------------------------------------- block
+@dataclass(frozen=True, slots=True)
+class GuidanceParams:
+    """Guidance parameters.
+
+    radius R: standoff distance, horizontal [m]. height H: standoff height above
+    the target [m] (3-D only). speed v0: commanded speed [m/s] (2-D: horizontal
+    ground speed). kappa: vertical convergence gain of eq. (31) [-].
+    direction: +1 counter-clockwise, -1 clockwise (seen from above).
+    dimension: 2 (constant altitude, eqs. 19/26) or 3 (eqs. 31/33).
+    altitude: 2-D flight altitude above the world origin [m].
+    altitude_gain: 2-D altitude-hold gain [1/s]; climb_rate_max [m/s] bounds it.
+    feedforward_dt: time step of the central difference of the command along its
+    flow that gives the acceleration feed-forward [s]; 0 disables feed-forward.
+    target_speed_margin: estimated target velocities are scaled down to at most
+    this fraction of v0 so that eq. (29) keeps a root on a noisy estimate [-].
+    """
+
+    radius: float = 300.0
+    height: float = 100.0
+    speed: float = 20.0
+    kappa: float = 1.0
+    direction: int = 1
+    dimension: int = 2
+    altitude: float = 100.0
+    altitude_gain: float = 1.0
+    climb_rate_max: float = 5.0
+    feedforward_dt: float = 0.1
+    target_speed_margin: float = 0.9
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "height", "speed", "kappa", "altitude", "altitude_gain",
+                     "climb_rate_max"):  # fmt: skip
+            _check_positive(f"guidance.{name}", getattr(self, name))
+        if self.direction not in (1, -1):
+            raise ValueError(f"guidance.direction must be +1 or -1, got {self.direction!r}")
+        if self.dimension not in (2, 3):
+            raise ValueError(f"guidance.dimension must be 2 or 3, got {self.dimension!r}")
+        if not (math.isfinite(self.feedforward_dt) and self.feedforward_dt >= 0):
+            raise ValueError(f"guidance.feedforward_dt must be >= 0, got {self.feedforward_dt!r}")
+        if not (0 < self.target_speed_margin < 1):
+            raise ValueError(
+                f"guidance.target_speed_margin must be in (0, 1), got {self.target_speed_margin!r}"
+            )
+
+
+class GuidanceLaw:
+    """Closed-loop guidance block: ``update(uav_pos_w, target_pos_w, target_vel_w)``.
+
+    Returns a :class:`VelocitySetpoint`: velocity of eq. (26)/(33) [m/s, world],
+    acceleration feed-forward = derivative of that command along its own flow
+    (central difference, ERRATA #3) [m/s^2], yaw facing the target [rad] and the
+    bearing rate as yaw-rate feed-forward [rad/s].
+    """
+
+    def __init__(self, params: GuidanceParams) -> None:
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the last yaw (used while the UAV is right above the target)."""
+        self._yaw = 0.0
+
+    def command(self, rx: float, ry: float, rz: float, vtx: float, vty: float, vtz: float):
+        """Corrected command (eq. 26/33) [m/s] for a relative position [m] and target velocity."""
+        p = self.params
+        big_r = p.radius
+        v0 = p.speed
+        r2 = rx * rx + ry * ry
+        r = math.sqrt(r2)
+        if r > _TINY:
+            ux, uy = rx / r, ry / r
+        else:
+            ux, uy = 1.0, 0.0
+        rr2 = big_r * big_r
+        k = v0 / (r2 + rr2)
+        a = r2 - rr2
+        b = 2.0 * big_r * p.direction * r
+        gx = k * (-ux * a - uy * b)
+        gy = k * (-uy * a + ux * b)
+        if p.dimension == 3:
+            gz = -p.kappa * v0 * (rz * rz - p.height * p.height) / (r2 + rr2)  # ERRATA #4
+        else:
+            gz = vtz = 0.0
+        # eq. (29) with |g|^2 leading (ERRATA #5); |v_t| < v0 is enforced by the caller.
+        ga = gx * gx + gy * gy + gz * gz
+        gb = gx * vtx + gy * vty + gz * vtz
+        gc = vtx * vtx + vty * vty + vtz * vtz - v0 * v0
+        s = math.sqrt(gb * gb - ga * gc)
+        alpha = -gc / (gb + s) if gb > 0 else (s - gb) / ga
+        return alpha * gx + vtx, alpha * gy + vty, alpha * gz + vtz
+
+    def update(self, uav_pos_w, target_pos_w, target_vel_w) -> VelocitySetpoint:
+        """Velocity setpoint for the UAV at ``uav_pos_w`` and the (estimated) target state."""
+        p = self.params
+        rx = uav_pos_w[0] - target_pos_w[0]
+        ry = uav_pos_w[1] - target_pos_w[1]
+        rz = uav_pos_w[2] - target_pos_w[2]
+        vtx, vty, vtz = target_vel_w
+        if p.dimension == 2:
+            vtz = 0.0
+        vt = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
+        vmax = p.target_speed_margin * p.speed
+        if vt > vmax:  # a noisy estimate must not leave eq. (29) without a root
+            s = vmax / vt
+            vtx, vty, vtz = vtx * s, vty * s, vtz * s
+        cx, cy, cz = self.command(rx, ry, rz, vtx, vty, vtz)
+
+        ax = ay = az = 0.0
+        h = p.feedforward_dt
+        if h > 0:
+            # Flow of the relative position under the command: d rel/dt = v_d - v_t.
+            wx, wy, wz = cx - vtx, cy - vty, cz - vtz
+            fx, fy, fz = self.command(rx + h * wx, ry + h * wy, rz + h * wz, vtx, vty, vtz)
+            bx, by, bz = self.command(rx - h * wx, ry - h * wy, rz - h * wz, vtx, vty, vtz)
+            inv = 0.5 / h
+            ax, ay, az = (fx - bx) * inv, (fy - by) * inv, (fz - bz) * inv
+
+        if p.dimension == 2:
+            # Constant altitude (section 4): hold it with a bounded proportional climb rate.
+            lim = p.climb_rate_max
+            cz = min(lim, max(-lim, p.altitude_gain * (p.altitude - uav_pos_w[2])))
+            az = 0.0
+
+        # Face the target; bearing rate of the line of sight as feed-forward.
+        dx, dy = -rx, -ry
+        d2 = dx * dx + dy * dy
+        if d2 > 1.0:
+            self._yaw = math.atan2(dy, dx)
+            dvx, dvy = target_vel_w[0] - cx, target_vel_w[1] - cy
+            yaw_rate = (dx * dvy - dy * dvx) / d2
+        else:
+            yaw_rate = 0.0
+        return VelocitySetpoint((cx, cy, cz), (ax, ay, az), self._yaw, yaw_rate)

@@ -1,0 +1,129 @@
+"""The run log: preallocated time series at the log rate, saved as ``log.npz``.
+
+Fields (N samples at ``log_hz``; world ENU metres, seconds, radians):
+
+==================  =========  =====================================================
+``t``               (N,)       simulation time [s]
+``uav_pos``         (N, 3)     UAV centre of mass [m]
+``uav_vel``         (N, 3)     UAV velocity [m/s]
+``uav_quat``        (N, 4)     UAV attitude, wxyz, body FLU -> world
+``uav_rate``        (N, 3)     body rates, FLU [rad/s]
+``rotor_cmd``       (N, 4)     rotor thrust commands [N] (rotor order of the model)
+``vel_cmd``         (N, 3)     guidance velocity command [m/s]
+``target_pos``      (N, 3)     true target position (body origin, on the ground) [m]
+``target_vel``      (N, 3)     true target velocity [m/s]
+``target_yaw``      (N,)       true target heading [rad]
+``target_est_pos``  (N, 3)     target position guidance flies on [m] (EKF or truth)
+``target_est_vel``  (N, 3)     target velocity guidance flies on [m/s]
+``target_est_std``  (N, 6)     EKF 1-sigma of position (3) and velocity (3); NaN if none
+``track_status``    (N,)       0 searching, 1 tracking, 2 coasting, 3 lost, -1 truth-fed
+``gimbal``          (N, 2)     gimbal pan (azimuth) and tilt (elevation) [rad]
+``detections``      (M, 6)     one row per camera frame with a detection:
+                               t_capture [s], u [px], v [px], size [px],
+                               accepted by the EKF gate (0/1), false detection (0/1)
+``det_cam_pos``     (M, 3)     camera position at capture [m]
+``det_cam_rot``     (M, 9)     camera rotation R_wc at capture, row-major
+``det_ground``      (M, 3)     detection back-projected onto the target's plane [m]
+                               (the paper's raw position measurement; NaN if no hit)
+==================  =========  =====================================================
+
+Scalars: ``log_hz``, ``physics_dt``, ``radius``, ``height``, ``dimension``,
+``status`` and ``reason`` (strings).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+SERIES = {
+    "t": (),
+    "uav_pos": (3,),
+    "uav_vel": (3,),
+    "uav_quat": (4,),
+    "uav_rate": (3,),
+    "rotor_cmd": (4,),
+    "vel_cmd": (3,),
+    "target_pos": (3,),
+    "target_vel": (3,),
+    "target_yaw": (),
+    "target_est_pos": (3,),
+    "target_est_vel": (3,),
+    "target_est_std": (6,),
+    "track_status": (),
+    "gimbal": (2,),
+}
+EVENTS = {"detections": (6,), "det_cam_pos": (3,), "det_cam_rot": (9,), "det_ground": (3,)}
+STATUS_CODES = {"searching": 0, "tracking": 1, "coasting": 2, "lost": 3, "truth": -1}
+
+
+@dataclass
+class Log:
+    """Arrays of one run (see module docstring); ``n`` rows of the series are filled."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        try:
+            return self.__dict__["arrays"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __len__(self) -> int:
+        return len(self.arrays["t"])
+
+    def save_npz(self, path: str | os.PathLike) -> Path:
+        """Write ``log.npz`` (compressed) atomically: a partial file is never left behind."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".part")
+        payload = dict(self.arrays)
+        for k, v in self.meta.items():
+            payload[k] = np.asarray(v)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **payload)
+        tmp.write_bytes(buf.getvalue())
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load_npz(cls, path: str | os.PathLike) -> Log:
+        """Read a log written by :meth:`save_npz`."""
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files if k in SERIES or k in EVENTS}
+            meta = {k: z[k].item() for k in z.files if k not in arrays}
+        return cls(arrays, meta)
+
+
+class LogBuffer:
+    """Preallocated buffers filled row by row in the loop, trimmed by :meth:`finish`."""
+
+    def __init__(self, n_samples: int, n_events: int) -> None:
+        self.series = {k: np.full((n_samples, *s), np.nan) for k, s in SERIES.items()}
+        self.events = {k: np.full((n_events, *s), np.nan) for k, s in EVENTS.items()}
+        self.n = 0
+        self.m = 0
+        # Row views bound once: the loop writes ``row[i] = values``.
+        for k, v in self.series.items():
+            setattr(self, k, v)
+        for k, v in self.events.items():
+            setattr(self, k, v)
+        self.capacity = n_samples
+        self.event_capacity = n_events
+
+    def finish(self, meta: dict) -> Log:
+        """A :class:`Log` of the rows written so far (copies, so the buffer can be dropped)."""
+        arrays = {k: v[: self.n].copy() for k, v in self.series.items()}
+        arrays.update({k: v[: self.m].copy() for k, v in self.events.items()})
+        return Log(arrays, meta)
+
+
+def npz_member_names(path: str | os.PathLike) -> list[str]:
+    """Array names stored in an ``.npz`` (without loading them)."""
+    with zipfile.ZipFile(path) as z:
+        return [n[:-4] for n in z.namelist()]

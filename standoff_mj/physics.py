@@ -1,0 +1,274 @@
+"""Thin wrapper around the MuJoCo scene: load, resolve names once, read state, write rotors.
+
+The MJCF is the source of truth: mass, inertia, rotor geometry and gears, thrust
+limits, motor time constant and the drag coefficient are all read from the
+compiled ``MjModel`` here, never restated in Python.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from standoff_mj.control.setpoints import VehicleState
+from standoff_mj.control.velocity import VehicleConstants
+from standoff_mj.frames import Quat, Vec3
+
+ROTOR_NAMES = ("rotor0", "rotor1", "rotor2", "rotor3")
+
+
+def models_dir() -> Path:
+    """Folder holding ``scene.xml`` and ``quadrotor.xml`` (``$STANDOFF_MJ_MODELS`` overrides)."""
+    env = os.environ.get("STANDOFF_MJ_MODELS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "models"
+
+
+def load_model(path: str | os.PathLike | None = None) -> mujoco.MjModel:
+    """Compile the scene MJCF at ``path`` (default ``models/scene.xml``)."""
+    p = Path(path) if path is not None else models_dir() / "scene.xml"
+    if not p.is_file():
+        raise FileNotFoundError(f"model file not found: {p}")
+    try:
+        return mujoco.MjModel.from_xml_path(str(p))
+    except ValueError as exc:  # MuJoCo's compile errors arrive as ValueError
+        raise ValueError(f"model {p} failed to compile: {exc}") from exc
+
+
+def compose_scene(target_xml: str | os.PathLike | None = None) -> mujoco.MjModel:
+    """Build the scene with dm_control's ``mjcf``, optionally swapping in another target.
+
+    ``target_xml`` is an MJCF file whose worldbody holds the target's geoms (and
+    a ``target_center`` site); it is attached to the scene's ``target`` mocap body
+    in place of the default car. Without it this equals :func:`load_model`.
+    """
+    from dm_control import mjcf
+
+    scene = mjcf.from_path(str(models_dir() / "scene.xml"))
+    if target_xml is not None:
+        target = scene.find("body", "target")
+        for child in list(target.all_children()):
+            child.remove()
+        target.attach(mjcf.from_path(str(target_xml)))
+    # Export with assets so the compiled model is identical to loading the file.
+    return mujoco.MjModel.from_xml_string(scene.to_xml_string(), assets=scene.get_assets())
+
+
+def allocation_matrix(model: mujoco.MjModel, actuator_ids, body_id: int) -> np.ndarray:
+    """Wrench allocation ``[T, tau_x, tau_y, tau_z]^T = B f`` for rotor thrusts ``f`` [N].
+
+    Built from each actuator's site pose in the body frame and its gear: the force
+    gear (site frame) gives the thrust direction, the torque gear the reaction
+    torque; moments are taken about the body's centre of mass.
+    """
+    b = np.zeros((4, len(actuator_ids)))
+    com_b = model.body_ipos[body_id]
+    for col, a in enumerate(actuator_ids):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_SITE):
+            raise ValueError(f"actuator {a} does not act on a site")
+        s = model.actuator_trnid[a, 0]
+        if model.site_bodyid[s] != body_id:
+            raise ValueError(f"actuator {a}'s site is not on the vehicle body")
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.site_quat[s])
+        rot = rot.reshape(3, 3)
+        gear = model.actuator_gear[a]
+        f_b = rot @ gear[:3]
+        tau_b = np.cross(model.site_pos[s] - com_b, f_b) + rot @ gear[3:]
+        b[0, col] = f_b[2]
+        b[1:, col] = tau_b
+    return b
+
+
+def measure_drag_coefficient(model: mujoco.MjModel, body_id: int, speed: float = 20.0) -> float:
+    """Quadratic drag coefficient k [N/(m/s)^2] of the body, probed from MuJoCo's fluid model.
+
+    Sets the body moving at ``speed`` along world x in still air on a scratch
+    ``MjData`` and reads the fluid force: k = |F| / speed^2.
+    """
+    d = mujoco.MjData(model)
+    jnt = model.body_jntadr[body_id]
+    dof = model.jnt_dofadr[jnt]
+    qadr = model.jnt_qposadr[jnt]
+    d.qpos[qadr + 2] = 100.0
+    d.qvel[dof] = speed
+    saved_wind = model.opt.wind.copy()
+    model.opt.wind[:] = 0.0
+    try:
+        mujoco.mj_forward(model, d)
+    finally:
+        model.opt.wind[:] = saved_wind
+    return float(abs(d.qfrc_fluid[dof]) / speed**2)
+
+
+class Simulation:
+    """The quadrotor scene: state in named fields, rotor commands in newtons, target moves.
+
+    Attributes read from the model: ``dt`` [s], ``mass`` [kg], ``inertia_b`` [kg m^2],
+    ``gravity`` [m/s^2], ``rotor_thrust_max`` [N per rotor], ``motor_tau`` [s],
+    ``allocation`` (4x4), ``drag_coefficient`` [N/(m/s)^2].
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel | None = None,
+        vehicle_body: str = "quadrotor",
+        rotor_names: tuple[str, ...] = ROTOR_NAMES,
+        target_body: str = "target",
+        target_site: str = "target_center",
+        camera: str = "gimbal",
+    ) -> None:
+        self.model = m = model if model is not None else load_model()
+        self.data = d = mujoco.MjData(m)
+
+        def _id(kind: mujoco.mjtObj, name: str, what: str) -> int:
+            i = mujoco.mj_name2id(m, kind, name)
+            if i < 0:
+                raise ValueError(f"model has no {what} named {name!r}")
+            return i
+
+        self.body_id = _id(mujoco.mjtObj.mjOBJ_BODY, vehicle_body, "body")
+        jnt = m.body_jntadr[self.body_id]
+        if jnt < 0 or m.jnt_type[jnt] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"body {vehicle_body!r} has no free joint")
+        self._qadr = int(m.jnt_qposadr[jnt])
+        self._vadr = int(m.jnt_dofadr[jnt])
+        if len(rotor_names) != 4:
+            raise ValueError(f"expected 4 rotor actuators, got {len(rotor_names)}: {rotor_names}")
+        self.actuator_ids = tuple(
+            _id(mujoco.mjtObj.mjOBJ_ACTUATOR, n, "rotor actuator") for n in rotor_names
+        )
+        lo = m.actuator_ctrlrange[list(self.actuator_ids), 0]
+        hi = m.actuator_ctrlrange[list(self.actuator_ids), 1]
+        if not np.all(m.actuator_ctrllimited[list(self.actuator_ids)]) or np.any(lo != 0.0):
+            raise ValueError(f"rotor actuators must have ctrlrange [0, max], got {lo} .. {hi}")
+        if not np.allclose(hi, hi[0]):
+            raise ValueError(f"rotors must share one thrust limit, got {hi}")
+        self._ctrl_slice = slice(min(self.actuator_ids), max(self.actuator_ids) + 1)
+        if sorted(self.actuator_ids) != list(range(self._ctrl_slice.start, self._ctrl_slice.stop)):
+            raise ValueError("rotor actuators must be consecutive in the model")
+
+        tb = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, target_body)
+        self.target_mocap = int(m.body_mocapid[tb]) if tb >= 0 else -1
+        ts = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, target_site)
+        self.target_center_offset = tuple(float(v) for v in m.site_pos[ts]) if ts >= 0 else (0.0,) * 3
+        self.target_radius = float(m.site_size[ts, 0]) if ts >= 0 else 1.0
+        self.camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+
+        self.dt = float(m.opt.timestep)
+        self.mass = float(m.body_subtreemass[self.body_id])
+        self.inertia_b = tuple(float(v) for v in m.body_inertia[self.body_id])
+        self.gravity = float(-m.opt.gravity[2])
+        self.rotor_thrust_max = float(hi[0])
+        dyn = int(m.actuator_dyntype[self.actuator_ids[0]])
+        filters = (int(mujoco.mjtDyn.mjDYN_FILTER), int(mujoco.mjtDyn.mjDYN_FILTEREXACT))
+        self.motor_tau = float(m.actuator_dynprm[self.actuator_ids[0], 0]) if dyn in filters else 0.0
+        self.allocation = allocation_matrix(m, self.actuator_ids, self.body_id)
+        self.drag_coefficient = measure_drag_coefficient(m, self.body_id)
+        self._key_hover = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "hover")
+
+        # Views into MjData, fetched once: attribute access costs ~0.15 us per call.
+        self._qpos = d.qpos
+        self._qvel = d.qvel
+        self._ctrl = d.ctrl
+        self._mocap_pos = d.mocap_pos
+        self._mocap_quat = d.mocap_quat
+        self._a0 = self._ctrl_slice.start
+
+    # --- set-up -----------------------------------------------------------------
+    def vehicle_constants(self) -> VehicleConstants:
+        """Mass, gravity, total thrust limit and drag coefficient for the velocity loop."""
+        return VehicleConstants(
+            mass=self.mass,
+            gravity=self.gravity,
+            thrust_max=4.0 * self.rotor_thrust_max,
+            drag_coefficient=self.drag_coefficient,
+        )
+
+    def reset(
+        self,
+        position_w: Vec3 = (0.0, 0.0, 10.0),
+        yaw: float = 0.0,
+        velocity_w: Vec3 = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Reset to the hover keyframe (rotors at m g / 4, motors settled), then move it."""
+        m, d = self.model, self.data
+        if self._key_hover >= 0:
+            mujoco.mj_resetDataKeyframe(m, d, self._key_hover)
+        else:
+            mujoco.mj_resetData(m, d)
+        q, v = self._qadr, self._vadr
+        d.qpos[q : q + 3] = position_w
+        d.qpos[q + 3 : q + 7] = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+        d.qvel[v : v + 3] = velocity_w
+        d.qvel[v + 3 : v + 6] = 0.0
+        mujoco.mj_forward(m, d)
+
+    def set_wind(self, wind_w: Vec3) -> None:
+        """Steady wind, world ENU [m/s]; drag acts on velocity relative to it."""
+        self.model.opt.wind[:] = wind_w
+
+    # --- hot path ---------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulation time [s]."""
+        return self.data.time
+
+    def attitude(self) -> tuple[Quat, Vec3]:
+        """(quat_wb wxyz, rate_b [rad/s] FLU), the inner loops' inputs."""
+        q = self._qpos[self._qadr + 3 : self._qadr + 7].tolist()
+        w = self._qvel[self._vadr + 3 : self._vadr + 6].tolist()
+        return (q[0], q[1], q[2], q[3]), (w[0], w[1], w[2])
+
+    def state(self) -> VehicleState:
+        """Full rigid-body state (free joint: linear velocity world, angular body)."""
+        q = self._qpos[self._qadr : self._qadr + 7].tolist()
+        v = self._qvel[self._vadr : self._vadr + 6].tolist()
+        return VehicleState(
+            self.data.time,
+            (q[0], q[1], q[2]),
+            (v[0], v[1], v[2]),
+            (q[3], q[4], q[5], q[6]),
+            (v[3], v[4], v[5]),
+        )
+
+    def set_rotor_thrusts(self, f: tuple[float, float, float, float]) -> None:
+        """Rotor thrust commands [N], in rotor order; the motor lag acts on them."""
+        c, a = self._ctrl, self._a0
+        c[a] = f[0]
+        c[a + 1] = f[1]
+        c[a + 2] = f[2]
+        c[a + 3] = f[3]
+
+    def rotor_commands(self) -> np.ndarray:
+        """Current rotor commands [N] (copy)."""
+        return self._ctrl[self._ctrl_slice].copy()
+
+    def set_target(self, position_w: Vec3, yaw: float) -> None:
+        """Move the kinematic target body (mocap) to ``position_w`` facing ``yaw``."""
+        if self.target_mocap < 0:
+            return
+        p = self._mocap_pos[self.target_mocap]
+        p[0], p[1], p[2] = position_w
+        qq = self._mocap_quat[self.target_mocap]
+        qq[0] = math.cos(0.5 * yaw)
+        qq[3] = math.sin(0.5 * yaw)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance the physics by ``nstep`` steps in C."""
+        mujoco.mj_step(self.model, self.data, nstep)
+
+    def diverged(self) -> str | None:
+        """A reason string if MuJoCo flagged instability or the state is not finite."""
+        d = self.data
+        bad = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        if bad:
+            return f"MuJoCo reported unstable accelerations (mjWARN_BADQACC x{bad})"
+        if not (np.isfinite(self._qpos).all() and np.isfinite(self._qvel).all()):
+            return "state is not finite"
+        return None

@@ -1,0 +1,347 @@
+"""One closed-loop run: target -> sensing -> estimation -> guidance -> control -> physics.
+
+Each block runs at its own rate, every period a whole multiple of the physics
+step. The loop precomputes, over one hyper-period, which blocks are due at
+which step and steps MuJoCo in C (``mj_step(m, d, nstep)``) between events, so
+the physics step does not force any Python to run. Logging writes into
+preallocated buffers at the log rate.
+
+``run(scenario) -> Result`` is the Python API; the CLI adds files around it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from functools import reduce
+
+import numpy as np
+
+from standoff_mj import kinematic
+from standoff_mj.control._validate import steps_per_period
+from standoff_mj.control.cascade import Cascade
+from standoff_mj.control.setpoints import VelocitySetpoint
+from standoff_mj.estimation import TargetEKF
+from standoff_mj.frames import quat_to_mat
+from standoff_mj.guidance import GuidanceLaw
+from standoff_mj.log import STATUS_CODES, Log, LogBuffer
+from standoff_mj.metrics import Metrics, metrics_of_log
+from standoff_mj.physics import Simulation
+from standoff_mj.scenario import Scenario
+from standoff_mj.sensing import Camera, CameraIntrinsics, back_project_to_plane
+
+# Exit statuses: "ok" (converged), "not_converged", "crashed", "diverged".
+EXIT_CODES = {"ok": 0, "not_converged": 1, "crashed": 1, "diverged": 1}
+
+
+@dataclass(frozen=True)
+class Result:
+    """Outcome of a run: the log, its metrics, an exit status and reason, wall time [s]."""
+
+    scenario: Scenario
+    log: Log
+    metrics: Metrics | None
+    status: str
+    reason: str
+    wall_time: float
+
+    @property
+    def exit_code(self) -> int:
+        """0 converged, 1 not converged or ended abnormally."""
+        return EXIT_CODES.get(self.status, 1)
+
+
+def _hyperperiod_pattern(periods: dict[str, int]) -> list[tuple[tuple[str, ...], int]]:
+    """Compress one hyper-period into ``[(due task names, steps to the next event), ...]``."""
+    lcm = reduce(math.lcm, periods.values())
+    events = sorted({k for p in periods.values() for k in range(0, lcm, p)})
+    pattern = []
+    for i, k in enumerate(events):
+        nxt = events[i + 1] if i + 1 < len(events) else lcm
+        due = tuple(name for name, p in periods.items() if k % p == 0)
+        pattern.append((due, nxt - k))
+    return pattern
+
+
+class Rollout:
+    """A closed-loop 6-DOF run of a :class:`Scenario` (construct, then :meth:`run`)."""
+
+    def __init__(self, scenario: Scenario, sim: Simulation | None = None) -> None:
+        self.scenario = s = scenario
+        self.sim = sim if sim is not None else Simulation()
+        dt = self.sim.dt
+        self.rng = np.random.default_rng(s.seed)
+        self.cascade = Cascade(
+            s.control,
+            self.sim.vehicle_constants(),
+            self.sim.inertia_b,
+            self.sim.allocation,
+            self.sim.rotor_thrust_max,
+            dt,
+        )
+        self.guidance = GuidanceLaw(s.guidance)
+        self.target = s.target.build()
+        self.use_ekf = s.estimation.source == "ekf"
+        periods = {
+            "target": self.cascade.velocity_steps,
+            "log": steps_per_period("output.log_hz", s.output.log_hz, dt),
+        }
+        if self.use_ekf:
+            periods["camera"] = steps_per_period("camera.rate_hz", s.camera.rate_hz, dt)
+        periods["guidance"] = self.cascade.velocity_steps
+        periods["attitude"] = self.cascade.attitude_steps
+        periods["rate"] = self.cascade.rate_steps
+        self.periods = periods
+        self.pattern = _hyperperiod_pattern(periods)
+        self.n_steps = int(round(s.duration / dt))
+        n_log = self.n_steps // periods["log"] + 2
+        n_cam = self.n_steps // periods.get("camera", self.n_steps) + 2
+        self.buf = LogBuffer(n_log, n_cam)
+        self.intrinsics = CameraIntrinsics.from_model(self.sim.model)
+        cam_rng, cue_rng = self.rng.spawn(2)
+        mount = tuple(float(v) for v in self.sim.model.cam_pos[self.sim.camera_id])
+        self.camera = Camera(self.intrinsics, s.camera, mount, self.sim.target_radius, cam_rng)
+        self._center_dz = self.sim.target_center_offset[2]
+        t0 = self.target.state(0.0)
+        cue = np.asarray(t0.position_w) + cue_rng.normal(0.0, s.target.cue_error, 3) * (
+            1.0,
+            1.0,
+            0.0 if s.guidance.dimension == 2 else 1.0,
+        )
+        self.cue = tuple(float(c) for c in cue)
+        self.ekf = TargetEKF(s.ekf, self.intrinsics, self._center_dz, self.cue)
+
+    # --------------------------------------------------------------- loop tasks
+    def _task_target(self) -> None:
+        ts = self.target.state(self.sim.data.time)
+        self._ts = ts
+        self.sim.set_target(ts.position_w, ts.yaw)
+
+    def _task_camera(self) -> None:
+        t = self.sim.data.time
+        ts = self.target.state(t)
+        st = self.sim.state()
+        r_wb = quat_to_mat(st.quat_wb)
+        ekf = self.ekf
+        ekf.predict(t)
+        est = ekf.estimate()
+        dz = self._center_dz
+        aim = (est.position_w[0], est.position_w[1], est.position_w[2] + dz)
+        p = ts.position_w
+        det = self.camera.capture(t, st.position_w, r_wb, aim, (p[0], p[1], p[2] + dz))
+        if det is not None:
+            accepted = ekf.update(det)
+            b = self.buf
+            m = b.m
+            if m < b.event_capacity:
+                b.detections[m] = (
+                    det.t_capture,
+                    det.u_px,
+                    det.v_px,
+                    det.size_px,
+                    1.0 if accepted else 0.0,
+                    1.0 if det.is_outlier else 0.0,
+                )
+                b.det_cam_pos[m] = det.cam_pos_w
+                b.det_cam_rot[m] = det.R_wc
+                g = back_project_to_plane(det, self.intrinsics, p[2] + dz)
+                if g is not None:
+                    b.det_ground[m] = (g[0], g[1], g[2] - dz)
+                b.m = m + 1
+        self._est = ekf.estimate()
+
+    def _task_guidance(self) -> None:
+        st = self.sim.state()
+        self._state = st
+        if self.use_ekf:
+            est = self.ekf
+            est.predict(st.t)
+            e = est.estimate()
+            self._est = e
+            tp, tv = e.position_w, e.velocity_w
+        else:
+            tp, tv = self._ts.position_w, self._ts.velocity_w
+        sp = self.guidance.update(st.position_w, tp, tv)
+        self._vel_sp = sp
+        self.cascade.update_velocity(st, sp)
+
+    def _task_attitude(self) -> None:
+        q, w = self.sim.attitude()
+        self._w = w
+        self.cascade.update_attitude(q)
+
+    def _task_rate(self) -> None:
+        self.sim.set_rotor_thrusts(self.cascade.update_rate(self._w))
+
+    def _task_log(self) -> None:
+        b = self.buf
+        i = b.n
+        if i >= b.capacity:
+            return
+        st = self.sim.state()
+        ts = self.target.state(st.t)
+        b.t[i] = st.t
+        b.uav_pos[i] = st.position_w
+        b.uav_vel[i] = st.velocity_w
+        b.uav_quat[i] = st.quat_wb
+        b.uav_rate[i] = st.rate_b
+        b.rotor_cmd[i] = self.cascade.rotor_thrusts
+        b.vel_cmd[i] = self._vel_sp.velocity_w
+        b.target_pos[i] = ts.position_w
+        b.target_vel[i] = ts.velocity_w
+        b.target_yaw[i] = ts.yaw
+        if self.use_ekf:
+            e = self.ekf.estimate()
+            b.target_est_pos[i] = e.position_w
+            b.target_est_vel[i] = e.velocity_w
+            b.target_est_std[i] = e.std
+            b.track_status[i] = STATUS_CODES[e.status]
+            b.gimbal[i] = self.camera.gimbal.pan, self.camera.gimbal.tilt
+        else:
+            b.target_est_pos[i] = ts.position_w
+            b.target_est_vel[i] = ts.velocity_w
+            b.track_status[i] = -1
+        b.n = i + 1
+        self._check_health(st)
+
+    def _check_health(self, st) -> None:
+        reason = self.sim.diverged()
+        if reason:
+            self._stop = ("diverged", reason)
+        elif st.position_w[2] < 0.3:
+            self._stop = ("crashed", f"UAV hit the ground at t = {st.t:.2f} s")
+
+    # --------------------------------------------------------------- run
+    def run(self, progress=None) -> Result:
+        """Fly the scenario; ``progress(t_sim)`` is called about once per simulated second."""
+        s = self.scenario
+        t_wall = time.perf_counter()
+        u = s.uav
+        self.sim.reset(u.position, u.yaw, u.velocity)
+        self.sim.set_wind(s.wind.velocity)
+        self.cascade.reset(u.yaw)
+        self.guidance.reset()
+        self.camera.reset()
+        self.ekf.reset()
+        self._stop = None
+        self._w = (0.0, 0.0, 0.0)
+        self._vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=u.yaw)
+        self._task_target()
+        tasks = {
+            "target": self._task_target,
+            "camera": self._task_camera,
+            "guidance": self._task_guidance,
+            "attitude": self._task_attitude,
+            "rate": self._task_rate,
+            "log": self._task_log,
+        }
+        # Order inside a tick follows the data flow: truth, sensing/estimation, guidance,
+        # control; the log records the state the tick started from.
+        order = ("target", "log", "camera", "guidance", "attitude", "rate")
+        pattern = [
+            (tuple(tasks[name] for name in order if name in due), n) for due, n in self.pattern
+        ]
+        step = self.sim.step
+        done = 0
+        total = self.n_steps
+        next_progress = 1000
+        status, reason = None, ""
+        while done < total and self._stop is None:
+            for fns, n in pattern:
+                for fn in fns:
+                    fn()
+                n = min(n, total - done)
+                step(n)
+                done += n
+                if done >= total or self._stop is not None:
+                    break
+            if progress is not None and done >= next_progress:
+                progress(self.sim.data.time)
+                next_progress = done + 1000
+        if self._stop is None:
+            self._task_log()  # final sample at t = duration
+        if self._stop is not None:
+            status, reason = self._stop
+        log = self.buf.finish(self._meta())
+        metrics = None
+        if len(log) >= 2:
+            g = s.guidance
+            window = min(60.0, 0.5 * float(log.t[-1]))
+            metrics = metrics_of_log(log, g.radius, g.height, g.dimension, window)
+        if status is None:
+            if metrics is not None and metrics.converged:
+                status, reason = "ok", "converged"
+            else:
+                status, reason = "not_converged", "standoff band not held over the final window"
+        log.meta.update(status=status, reason=reason)
+        return Result(s, log, metrics, status, reason, time.perf_counter() - t_wall)
+
+    def _meta(self) -> dict:
+        g = self.scenario.guidance
+        return {
+            "log_hz": float(self.scenario.output.log_hz),
+            "physics_dt": self.sim.dt,
+            "radius": g.radius,
+            "height": g.height,
+            "dimension": g.dimension,
+            "scenario_name": self.scenario.name,
+            "model": "6dof",
+        }
+
+
+def run_kinematic(scenario: Scenario) -> Result:
+    """The scenario in the paper's kinematic model (point mass or unicycle), on target truth."""
+    s = scenario
+    t_wall = time.perf_counter()
+    target = s.target.build()
+    k = s.kinematic
+    if k.model == "unicycle":
+        klog = kinematic.simulate_unicycle(
+            s.guidance, target, s.uav.position[:2], s.uav.yaw, k.w_max, k.k1, s.duration, k.dt
+        )
+    else:
+        klog = kinematic.simulate_point_mass(s.guidance, target, s.uav.position, s.duration, k.dt)
+    n = len(klog.t)
+    every = max(1, int(round(1.0 / (s.output.log_hz * k.dt))))
+    idx = np.arange(0, n, every)
+    buf = LogBuffer(len(idx), 0)
+    buf.t[:] = klog.t[idx]
+    buf.uav_pos[:] = klog.uav_pos[idx]
+    buf.uav_vel[:] = klog.uav_vel[idx]
+    buf.vel_cmd[:] = klog.uav_vel[idx]
+    buf.target_pos[:] = klog.target_pos[idx]
+    buf.target_vel[:] = klog.target_vel[idx]
+    buf.target_est_pos[:] = klog.target_pos[idx]
+    buf.target_est_vel[:] = klog.target_vel[idx]
+    buf.target_yaw[:] = np.arctan2(klog.target_vel[idx, 1], klog.target_vel[idx, 0])
+    h = klog.heading[idx]
+    buf.uav_quat[:] = np.stack((np.cos(h / 2), 0 * h, 0 * h, np.sin(h / 2)), axis=-1)
+    buf.track_status[:] = -1
+    buf.n = len(idx)
+    g = s.guidance
+    meta = {
+        "log_hz": 1.0 / (every * k.dt),
+        "physics_dt": k.dt,
+        "radius": g.radius,
+        "height": g.height,
+        "dimension": g.dimension,
+        "scenario_name": s.name,
+        "model": f"kinematic-{k.model}",
+    }
+    log = buf.finish(meta)
+    window = min(60.0, 0.5 * s.duration)
+    metrics = metrics_of_log(klog, g.radius, g.height, g.dimension, window)
+    status, reason = ("ok", "converged") if metrics.converged else (
+        "not_converged",
+        "standoff band not held over the final window",
+    )
+    log.meta.update(status=status, reason=reason)
+    return Result(s, log, metrics, status, reason, time.perf_counter() - t_wall)
+
+
+def run(scenario: Scenario, progress=None) -> Result:
+    """Run a scenario with the model it names (``6dof`` or ``kinematic``)."""
+    if scenario.model == "kinematic":
+        return run_kinematic(scenario)
+    return Rollout(scenario).run(progress)

@@ -1,0 +1,397 @@
+"""Scenarios: TOML files mapped onto frozen dataclasses, validated with the key path named.
+
+A scenario holds everything a run needs; together with its seed it reproduces
+the run bit for bit. Every key has a default (so a file names only what it
+changes) and a documented unit. Unknown keys, wrong types and out-of-range
+values raise :class:`ScenarioError` naming the key path and what is allowed.
+
+Public key paths (used by scripts with ``--set``): ``duration`` [s], ``seed``,
+``guidance.radius`` [m], ``guidance.height`` [m], ``guidance.speed`` [m/s],
+``guidance.kappa``, ``guidance.direction`` (+1/-1), ``target.speed`` [m/s]
+(magnitude of the target's velocity, direction kept), ``wind.velocity``
+[m/s, 3-vector].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from standoff_mj.control.attitude import AttitudeGains
+from standoff_mj.control.cascade import ControlParams
+from standoff_mj.control.rate import RateGains
+from standoff_mj.control.velocity import VelocityGains
+from standoff_mj.estimation import EKFParams
+from standoff_mj.guidance import GuidanceParams
+from standoff_mj.sensing import CameraParams
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+TARGET_PROFILES = ("stationary", "constant_velocity", "circle", "s_turn", "stop_and_go")
+
+
+class ScenarioError(ValueError):
+    """A scenario key is unknown, of the wrong type or out of range (message names the key)."""
+
+
+# ----------------------------------------------------------------------------- sections
+@dataclass(frozen=True)
+class UavSpec:
+    """Initial UAV state. position [m, world ENU]; yaw [rad]; velocity [m/s, world ENU]."""
+
+    position: tuple[float, float, float] = (400.0, 400.0, 100.0)
+    yaw: float = 0.0
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    """Target motion (see :mod:`standoff_mj.target`).
+
+    profile: one of stationary, constant_velocity, circle, s_turn, stop_and_go.
+    position [m, world ENU]: start (or circle centre for ``circle``).
+    velocity [m/s, world ENU]: constant_velocity only.
+    speed [m/s]: magnitude; for constant_velocity, rescales ``velocity`` keeping
+        its direction (``target.speed`` key); required >= 0 for the other profiles.
+    heading [rad]: initial heading (s_turn, stop_and_go).
+    turn_radius [m]: circle radius. turn_direction: +1 CCW / -1 CW (circle).
+    amplitude [rad], period [s]: s_turn heading oscillation.
+    go_duration, stop_duration [s], accel [m/s^2]: stop_and_go.
+    cue_error [m]: standard deviation of the initial hand-off position error per axis
+        (the prior the gimbal points at before the first detection).
+    """
+
+    profile: str = "stationary"
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    speed: float = -1.0
+    heading: float = 0.0
+    turn_radius: float = 150.0
+    turn_direction: int = 1
+    amplitude: float = 0.6
+    period: float = 60.0
+    go_duration: float = 30.0
+    stop_duration: float = 15.0
+    accel: float = 1.0
+    cue_error: float = 10.0
+
+    def max_speed(self) -> float:
+        """Largest speed the profile reaches [m/s]."""
+        if self.profile == "stationary":
+            return 0.0
+        if self.profile == "constant_velocity":
+            return self.speed if self.speed >= 0 else math.sqrt(sum(v * v for v in self.velocity))
+        return max(self.speed, 0.0)
+
+    def build(self, rng=None):
+        """The motion profile object (``state(t) -> TargetState``)."""
+        from standoff_mj import target as tg
+
+        p = self.position
+        if self.profile == "stationary":
+            return tg.Stationary(p)
+        if self.profile == "constant_velocity":
+            v = self.velocity
+            if self.speed >= 0:
+                n = math.sqrt(sum(c * c for c in v))
+                if n == 0 and self.speed > 0:
+                    raise ScenarioError("target.speed > 0 needs a non-zero target.velocity direction")
+                v = tuple(c * self.speed / n for c in v) if n > 0 else v
+            return tg.ConstantVelocity(p, v)
+        if self.profile == "circle":
+            return tg.CircleTurn(p, self.turn_radius, self.speed, self.turn_direction, 0.0)
+        if self.profile == "s_turn":
+            return tg.STurn(p, self.speed, self.heading, self.amplitude, self.period)
+        return tg.StopAndGo(
+            p, self.heading, self.speed, self.go_duration, self.stop_duration, self.accel
+        )
+
+
+@dataclass(frozen=True)
+class WindSpec:
+    """Steady wind. velocity [m/s, world ENU]; drag acts on velocity relative to it."""
+
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class EstimationSpec:
+    """Which target state guidance flies on. source: ``ekf`` (default) or ``truth``."""
+
+    source: str = "ekf"
+
+
+@dataclass(frozen=True)
+class KinematicSpec:
+    """Kinematic model (section 4). w_max [rad/s] turn-rate limit; k1 [1/s] heading gain;
+    dt [s] integration step; model: ``point_mass`` or ``unicycle``."""
+
+    model: str = "point_mass"
+    w_max: float = 0.1
+    k1: float = 0.5
+    dt: float = 0.01
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """Outputs. log_hz [Hz]: log rate (a whole divisor of the physics rate);
+    video: render a composite mp4; plots: write the figure set;
+    video_fps [Hz], time_lapse [-] (sim seconds per video second), video_width/height [px]."""
+
+    log_hz: float = 20.0
+    video: bool = False
+    plots: bool = False
+    video_fps: float = 20.0
+    time_lapse: float = 8.0
+    video_width: int = 480
+    video_height: int = 360
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete run description.
+
+    name, description; duration [s] (> 0); seed (int >= 0); model: ``6dof`` or
+    ``kinematic``; uav, guidance, control, target, camera, ekf, estimation, wind,
+    kinematic, output: the sections above.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    duration: float = 400.0
+    seed: int = 0
+    model: str = "6dof"
+    uav: UavSpec = field(default_factory=UavSpec)
+    guidance: GuidanceParams = field(default_factory=GuidanceParams)
+    control: ControlParams = field(default_factory=ControlParams)
+    target: TargetSpec = field(default_factory=TargetSpec)
+    camera: CameraParams = field(default_factory=CameraParams)
+    ekf: EKFParams = field(default_factory=EKFParams)
+    estimation: EstimationSpec = field(default_factory=EstimationSpec)
+    wind: WindSpec = field(default_factory=WindSpec)
+    kinematic: KinematicSpec = field(default_factory=KinematicSpec)
+    output: OutputSpec = field(default_factory=OutputSpec)
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+
+def _fail(path: str, msg: str) -> typing.NoReturn:
+    raise ScenarioError(f"{path}: {msg}")
+
+
+def _check(s: Scenario) -> None:
+    """Cross-field checks that no single section can make."""
+    if not (isinstance(s.duration, (int, float)) and math.isfinite(s.duration) and s.duration > 0):
+        _fail("duration", f"must be > 0 s, got {s.duration!r}")
+    if isinstance(s.seed, bool) or not isinstance(s.seed, int) or s.seed < 0:
+        _fail("seed", f"must be an integer >= 0, got {s.seed!r}")
+    if s.model not in ("6dof", "kinematic"):
+        _fail("model", f"must be '6dof' or 'kinematic', got {s.model!r}")
+    if s.target.profile not in TARGET_PROFILES:
+        _fail("target.profile", f"must be one of {', '.join(TARGET_PROFILES)}, got {s.target.profile!r}")
+    if s.target.profile not in ("stationary", "constant_velocity") and s.target.speed < 0:
+        _fail("target.speed", f"must be >= 0 m/s for profile {s.target.profile!r}, got {s.target.speed!r}")
+    if s.target.cue_error < 0:
+        _fail("target.cue_error", f"must be >= 0 m, got {s.target.cue_error!r}")
+    vt = s.target.max_speed()
+    if vt >= s.guidance.speed:
+        _fail(
+            "target.speed",
+            f"target speed {vt:.6g} m/s must be below guidance.speed {s.guidance.speed:.6g} m/s "
+            "(eq. 29 has no positive root otherwise)",
+        )
+    if s.estimation.source not in ("ekf", "truth"):
+        _fail("estimation.source", f"must be 'ekf' or 'truth', got {s.estimation.source!r}")
+    if s.kinematic.model not in ("point_mass", "unicycle"):
+        _fail("kinematic.model", f"must be 'point_mass' or 'unicycle', got {s.kinematic.model!r}")
+    for name in ("w_max", "k1", "dt"):
+        v = getattr(s.kinematic, name)
+        if not (math.isfinite(v) and v > 0):
+            _fail(f"kinematic.{name}", f"must be > 0, got {v!r}")
+    o = s.output
+    for name in ("log_hz", "video_fps", "time_lapse"):
+        v = getattr(o, name)
+        if not (math.isfinite(v) and v > 0):
+            _fail(f"output.{name}", f"must be > 0, got {v!r}")
+    for name in ("video_width", "video_height"):
+        v = getattr(o, name)
+        if not (16 <= v <= 4096) or v % 2:
+            _fail(f"output.{name}", f"must be an even number of pixels in [16, 4096], got {v!r}")
+    if s.uav.position[2] <= 0:
+        _fail("uav.position", f"the UAV must start above the ground (z > 0), got {s.uav.position!r}")
+
+
+# ----------------------------------------------------------------------------- mapping
+def _hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
+def _coerce(path: str, typ, value):
+    """Check/convert one TOML value to the field type ``typ``; raise naming ``path``."""
+    origin = typing.get_origin(typ)
+    if dataclasses.is_dataclass(typ):
+        if not isinstance(value, dict):
+            _fail(path, f"must be a table, got {type(value).__name__} {value!r}")
+        return from_dict(typ, value, path)
+    if origin is tuple:
+        args = typing.get_args(typ)
+        if not isinstance(value, (list, tuple)):
+            _fail(path, f"must be a list of {len(args)} numbers, got {value!r}")
+        if len(value) != len(args):
+            _fail(path, f"must have {len(args)} elements, got {len(value)}: {value!r}")
+        return tuple(_coerce(f"{path}[{i}]", a, v) for i, (a, v) in enumerate(zip(args, value)))
+    if typ is bool:
+        if not isinstance(value, bool):
+            _fail(path, f"must be true or false, got {value!r}")
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            _fail(path, f"must be an integer, got {type(value).__name__} {value!r}")
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(path, f"must be a number, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            _fail(path, f"must be finite, got {value!r}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            _fail(path, f"must be a string, got {type(value).__name__} {value!r}")
+        return value
+    return value
+
+
+def from_dict(cls, data: dict, path: str = ""):
+    """Build the dataclass ``cls`` from a nested dict, rejecting unknown keys."""
+    hints = _hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    kwargs = {}
+    for key, value in data.items():
+        kp = f"{path}.{key}" if path else key
+        if key not in names:
+            _fail(kp, f"unknown key (allowed here: {', '.join(names)})")
+        kwargs[key] = _coerce(kp, hints[key], value)
+    try:
+        return cls(**kwargs)
+    except ScenarioError:
+        raise
+    except (ValueError, TypeError) as exc:
+        _fail(path or cls.__name__, str(exc))
+
+
+def to_dict(obj) -> dict:
+    """Nested plain dict of a scenario (tuples as lists), the inverse of :func:`from_dict`."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = to_dict(v)
+        elif isinstance(v, tuple):
+            out[f.name] = list(v)
+        else:
+            out[f.name] = v
+    return out
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)  # repr round-trips a float exactly
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def to_toml(s: Scenario) -> str:
+    """The fully resolved scenario as TOML text (reads back to an equal scenario)."""
+    lines: list[str] = []
+
+    def table(d: dict, prefix: str) -> None:
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        subs = {k: v for k, v in d.items() if isinstance(v, dict)}
+        if prefix:
+            lines.append(f"\n[{prefix}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_toml_value(v)}")
+        for k, v in subs.items():
+            table(v, f"{prefix}.{k}" if prefix else k)
+
+    table(to_dict(s), "")
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def parse_toml(text: str, source: str = "<string>") -> Scenario:
+    """Parse scenario TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+    return from_dict(Scenario, data)
+
+
+def list_presets() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name, or a TOML file by path."""
+    p = Path(name_or_path)
+    if not p.suffix and (SCENARIO_DIR / f"{name_or_path}.toml").is_file():
+        p = SCENARIO_DIR / f"{name_or_path}.toml"
+    if not p.is_file():
+        raise ScenarioError(
+            f"scenario {str(name_or_path)!r}: no such file or preset "
+            f"(presets: {', '.join(list_presets())})"
+        )
+    return parse_toml(p.read_text(), str(p))
+
+
+def apply_overrides(s: Scenario, overrides: typing.Iterable[str]) -> Scenario:
+    """Apply ``key.path=value`` strings (values parsed as TOML: 3, 2.5, true, [0, 5, 0], "x")."""
+    data = to_dict(s)
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(f"--set {item!r}: expected key.path=value")
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        if not key or any(not part for part in key.split(".")):
+            raise ScenarioError(f"--set {item!r}: malformed key path {key!r}")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()  # a bare word: keep it as a string and let type checks judge
+        node = data
+        parts = key.split(".")
+        for i, part in enumerate(parts[:-1]):
+            if not isinstance(node.get(part), dict):
+                raise ScenarioError(f"{'.'.join(parts[: i + 1])}: unknown section in --set {item!r}")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ScenarioError(
+                f"{key}: unknown key in --set (allowed here: {', '.join(node)})"
+            )
+        node[parts[-1]] = value
+    return from_dict(Scenario, data)
+
+
+def replace(s: Scenario, **sections) -> Scenario:
+    """``dataclasses.replace`` that re-runs validation (for Python callers)."""
+    return dataclasses.replace(s, **sections)

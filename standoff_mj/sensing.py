@@ -1,0 +1,476 @@
+"""Pinhole camera on a stabilised gimbal, and its box detector.
+
+Camera frame ``_c`` = MuJoCo's: x right, y up, the camera looks along -z. Pixels: u to the
+right from the left image edge, v downward from the top edge (continuous coordinates, so the
+optical axis hits (width/2, height/2)). ``R_wc`` is a row-major 9-tuple whose columns are the
+camera axes expressed in world ENU. The detector reports the centre (u, v) and size of a box
+around the target's bounding sphere (radius r_b, centred on the ``target_center`` site): size
+``s = 2 f r_b / rho`` with rho the camera-to-centre distance, so s halves when range doubles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from standoff_mj.frames import Mat3, Vec3, wrap_angle
+
+__all__ = [
+    "CameraIntrinsics",
+    "CameraParams",
+    "Detection",
+    "Gimbal",
+    "Camera",
+    "back_project_to_plane",
+    "mount_offset_from_model",
+    "target_radius_from_model",
+]
+
+# Random numbers are drawn for this many frames at once (one Generator call per block).
+_RNG_BLOCK = 256
+
+
+def _positive(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
+
+
+def _non_negative(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{owner}.{name} must be >= 0, got {value!r}")
+
+
+def _probability(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not (0.0 <= value < 1.0):
+        raise ValueError(f"{owner}.{name} must be in [0, 1), got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class CameraIntrinsics:
+    """Ideal pinhole intrinsics (MuJoCo's convention: ``fovy`` is the vertical field of view).
+
+    width_px, height_px: image size [px] > 0. fovy_rad: vertical field of view [rad] in (0, pi).
+    Derived: f_px = (height/2) / tan(fovy/2) focal length [px]; cx, cy = width/2, height/2
+    principal point [px].
+    """
+
+    width_px: int
+    height_px: int
+    fovy_rad: float
+    f_px: float = field(init=False)
+    cx: float = field(init=False)
+    cy: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        _positive("CameraIntrinsics", "width_px", self.width_px)
+        _positive("CameraIntrinsics", "height_px", self.height_px)
+        fov = self.fovy_rad
+        if not isinstance(fov, (int, float)) or not (0.0 < fov < math.pi):
+            deg = math.degrees(fov) if isinstance(fov, (int, float)) else float("nan")
+            raise ValueError(
+                f"CameraIntrinsics.fovy_rad must be in (0, pi) rad = (0, 180) deg, "
+                f"got {fov!r} ({deg:.6g} deg)"
+            )
+        object.__setattr__(self, "f_px", 0.5 * self.height_px / math.tan(0.5 * fov))
+        object.__setattr__(self, "cx", 0.5 * self.width_px)
+        object.__setattr__(self, "cy", 0.5 * self.height_px)
+
+    @classmethod
+    def from_model(cls, model: Any, camera_name: str = "gimbal") -> CameraIntrinsics:
+        """Intrinsics of MuJoCo camera ``camera_name`` (``cam_fovy`` [deg], ``cam_resolution``)."""
+        cam_id = _camera_id(model, camera_name)
+        width, height = (int(x) for x in model.cam_resolution[cam_id])
+        return cls(width, height, math.radians(float(model.cam_fovy[cam_id])))
+
+    def project(self, point_w: Vec3, cam_pos_w: Vec3, R_wc: Mat3) -> tuple[float, float, float]:
+        """Pixel (u, v) [px] and depth [m] along the optical axis of a world point.
+
+        depth > 0 in front of the camera; for depth <= 0, u and v are NaN.
+        """
+        dx = point_w[0] - cam_pos_w[0]
+        dy = point_w[1] - cam_pos_w[1]
+        dz = point_w[2] - cam_pos_w[2]
+        depth = -(R_wc[2] * dx + R_wc[5] * dy + R_wc[8] * dz)
+        if depth <= 0.0:
+            return math.nan, math.nan, depth
+        k = self.f_px / depth
+        xc = R_wc[0] * dx + R_wc[3] * dy + R_wc[6] * dz
+        yc = R_wc[1] * dx + R_wc[4] * dy + R_wc[7] * dz
+        return self.cx + k * xc, self.cy - k * yc, depth
+
+    def project_array(
+        self, points_w: np.ndarray, cam_pos_w: Vec3, R_wc: Mat3 | np.ndarray
+    ) -> np.ndarray:
+        """Vectorised :meth:`project`: ``(N, 3)`` world points -> ``(N, 3)`` of (u, v, depth).
+
+        u, v are NaN where depth <= 0.
+        """
+        r = np.asarray(R_wc, dtype=float).reshape(3, 3)
+        pc = (np.asarray(points_w, dtype=float) - np.asarray(cam_pos_w, dtype=float)) @ r
+        depth = -pc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.where(depth > 0.0, self.f_px / depth, np.nan)
+        out = np.empty((pc.shape[0], 3))
+        out[:, 0] = self.cx + k * pc[:, 0]
+        out[:, 1] = self.cy - k * pc[:, 1]
+        out[:, 2] = depth
+        return out
+
+    def ray_w(self, u_px: float, v_px: float, R_wc: Mat3) -> Vec3:
+        """World direction (not normalised; camera-frame z component -1) of the ray of pixel (u, v)."""
+        a = (u_px - self.cx) / self.f_px
+        b = -(v_px - self.cy) / self.f_px
+        return (
+            R_wc[0] * a + R_wc[1] * b - R_wc[2],
+            R_wc[3] * a + R_wc[4] * b - R_wc[5],
+            R_wc[6] * a + R_wc[7] * b - R_wc[8],
+        )
+
+
+def _camera_id(model: Any, camera_name: str) -> int:
+    try:
+        return int(model.camera(camera_name).id)
+    except KeyError:
+        raise ValueError(f"MuJoCo model has no camera named {camera_name!r}") from None
+
+
+def mount_offset_from_model(model: Any, camera_name: str = "gimbal") -> Vec3:
+    """Camera position in its parent body's frame [m] (``model.cam_pos``), body FLU."""
+    p = model.cam_pos[_camera_id(model, camera_name)]
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+def target_radius_from_model(model: Any, site_name: str = "target_center") -> float:
+    """Bounding-sphere radius of the target [m]: the size of site ``site_name``."""
+    try:
+        return float(model.site(site_name).size[0])
+    except KeyError:
+        raise ValueError(f"MuJoCo model has no site named {site_name!r}") from None
+
+
+@dataclass(frozen=True, slots=True)
+class CameraParams:
+    """Detector and gimbal parameters.
+
+    rate_hz: frame rate [Hz] > 0 (capture must be called once per period 1/rate_hz).
+    pixel_noise_px: Gaussian std of the box centre, each of u and v [px] >= 0 (0 = noise-free).
+    size_noise_px: Gaussian std of the box size [px] >= 0 (0 = noise-free).
+    miss_probability: chance a detectable target is not reported, in [0, 1).
+    outlier_probability: chance a detection is replaced by a false one, uniformly placed in
+    the image, with a plausible size (true size times 2^U(-1, 1)), in [0, 1).
+    latency_s: delivery delay [s] >= 0, a whole multiple of the camera period.
+    max_range_m: no detection beyond this camera-to-target distance [m] > 0.
+    min_box_px: apparent sizes below this are not detected [px] >= 0.
+    tilt_min_deg, tilt_max_deg: gimbal elevation limits [deg] in [-90, 90], min < max
+    (negative = looking down). max_slew_rate_deg_s: gimbal slew limit per axis [deg/s] > 0
+    (inf = unlimited); applied between consecutive captures.
+    """
+
+    rate_hz: float = 20.0
+    pixel_noise_px: float = 1.0
+    size_noise_px: float = 1.0
+    miss_probability: float = 0.05
+    outlier_probability: float = 0.0
+    latency_s: float = 0.0
+    max_range_m: float = 2500.0
+    min_box_px: float = 3.0
+    tilt_min_deg: float = -90.0
+    tilt_max_deg: float = 20.0
+    max_slew_rate_deg_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        own = "CameraParams"
+        _positive(own, "rate_hz", self.rate_hz)
+        _non_negative(own, "pixel_noise_px", self.pixel_noise_px)
+        _non_negative(own, "size_noise_px", self.size_noise_px)
+        _probability(own, "miss_probability", self.miss_probability)
+        _probability(own, "outlier_probability", self.outlier_probability)
+        _non_negative(own, "latency_s", self.latency_s)
+        frames = self.latency_s * self.rate_hz
+        if abs(frames - round(frames)) > 1e-9 * max(1.0, frames):
+            raise ValueError(
+                f"CameraParams.latency_s must be a whole multiple of the camera period "
+                f"{1.0 / self.rate_hz:.6g} s, got {self.latency_s!r}"
+            )
+        _positive(own, "max_range_m", self.max_range_m)
+        _non_negative(own, "min_box_px", self.min_box_px)
+        for name in ("tilt_min_deg", "tilt_max_deg"):
+            val = getattr(self, name)
+            if not isinstance(val, (int, float)) or not (-90.0 <= val <= 90.0):
+                raise ValueError(f"{own}.{name} must be in [-90, 90] deg, got {val!r}")
+        if self.tilt_min_deg >= self.tilt_max_deg:
+            raise ValueError(
+                f"{own}.tilt_min_deg must be < tilt_max_deg = {self.tilt_max_deg!r}, "
+                f"got {self.tilt_min_deg!r}"
+            )
+        slew = self.max_slew_rate_deg_s
+        if not isinstance(slew, (int, float)) or math.isnan(slew) or slew <= 0:
+            raise ValueError(f"{own}.max_slew_rate_deg_s must be > 0 (inf allowed), got {slew!r}")
+
+    @property
+    def period_s(self) -> float:
+        """Camera period [s]."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def latency_frames(self) -> int:
+        """Latency in whole camera periods."""
+        return round(self.latency_s * self.rate_hz)
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """One box detection, with the camera pose at capture.
+
+    t_capture: capture time [s]. u_px, v_px: box centre [px] (u right from the left edge,
+    v down from the top edge). size_px: box size (bounding-sphere diameter) [px].
+    cam_pos_w: camera centre at capture, world ENU [m]. R_wc: camera orientation at capture,
+    row-major 9-tuple, columns = camera axes (x right, y up, z backward) in world.
+    is_outlier: truth flag (false detection) for tests and logs; estimators must not read it.
+    """
+
+    t_capture: float
+    u_px: float
+    v_px: float
+    size_px: float
+    cam_pos_w: Vec3
+    R_wc: Mat3
+    is_outlier: bool = False
+
+
+class Gimbal:
+    """Two-axis stabilised gimbal: orientation set by pan and tilt only, not by body attitude.
+
+    pan_rad: azimuth of the optical axis about world +z, from +x [rad].
+    tilt_rad: elevation of the optical axis [rad] (negative = looking down), limited to
+    [tilt_min_rad, tilt_max_rad]. max_slew_rate_rad_s: per-axis rate limit [rad/s] (inf = none).
+    """
+
+    __slots__ = (
+        "tilt_min_rad",
+        "tilt_max_rad",
+        "max_slew_rate_rad_s",
+        "_pan0",
+        "_tilt0",
+        "pan_rad",
+        "tilt_rad",
+        "_R_wc",
+    )
+
+    def __init__(
+        self,
+        tilt_min_rad: float = -0.5 * math.pi,
+        tilt_max_rad: float = math.radians(20.0),
+        max_slew_rate_rad_s: float = math.inf,
+        pan_rad: float = 0.0,
+        tilt_rad: float = 0.0,
+    ) -> None:
+        if not (-0.5 * math.pi - 1e-12 <= tilt_min_rad < tilt_max_rad <= 0.5 * math.pi + 1e-12):
+            raise ValueError(
+                f"Gimbal tilt limits must satisfy -pi/2 <= tilt_min_rad < tilt_max_rad <= pi/2, "
+                f"got tilt_min_rad={tilt_min_rad!r}, tilt_max_rad={tilt_max_rad!r}"
+            )
+        if math.isnan(max_slew_rate_rad_s) or max_slew_rate_rad_s <= 0:
+            raise ValueError(f"Gimbal.max_slew_rate_rad_s must be > 0, got {max_slew_rate_rad_s!r}")
+        self.tilt_min_rad = tilt_min_rad
+        self.tilt_max_rad = tilt_max_rad
+        self.max_slew_rate_rad_s = max_slew_rate_rad_s
+        self._pan0 = pan_rad
+        self._tilt0 = min(max(tilt_rad, tilt_min_rad), tilt_max_rad)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial pan and tilt."""
+        self.pan_rad = self._pan0
+        self.tilt_rad = self._tilt0
+        self._update_rotation()
+
+    def point(self, mount_pos_w: Vec3, aim_w: Vec3, dt: float | None = None) -> None:
+        """Turn towards ``aim_w`` [m, world] from ``mount_pos_w`` [m, world].
+
+        Tilt is clamped to its limits; with ``dt`` [s] given, each axis moves at most
+        max_slew_rate_rad_s * dt (pan the short way round). Aiming straight up or down keeps
+        the current pan.
+        """
+        dx = aim_w[0] - mount_pos_w[0]
+        dy = aim_w[1] - mount_pos_w[1]
+        dz = aim_w[2] - mount_pos_w[2]
+        horiz = math.hypot(dx, dy)
+        pan = math.atan2(dy, dx) if horiz > 1e-9 else self.pan_rad
+        tilt = math.atan2(dz, horiz)
+        tilt = min(max(tilt, self.tilt_min_rad), self.tilt_max_rad)
+        if dt is not None and self.max_slew_rate_rad_s != math.inf:
+            step = self.max_slew_rate_rad_s * dt
+            dpan = wrap_angle(pan - self.pan_rad)
+            pan = self.pan_rad + min(max(dpan, -step), step)
+            tilt = self.tilt_rad + min(max(tilt - self.tilt_rad, -step), step)
+        self.pan_rad = wrap_angle(pan)
+        self.tilt_rad = tilt
+        self._update_rotation()
+
+    def rotation_wc(self) -> Mat3:
+        """Camera orientation R_wc (row-major 9-tuple, columns = camera x, y, z in world)."""
+        return self._R_wc
+
+    def _update_rotation(self) -> None:
+        ca, sa = math.cos(self.pan_rad), math.sin(self.pan_rad)
+        ce, se = math.cos(self.tilt_rad), math.sin(self.tilt_rad)
+        # forward f = (ce ca, ce sa, se); x = (sa, -ca, 0) (right, horizontal); z = -f;
+        # y = z cross x = (-se ca, -se sa, ce) (up).
+        self._R_wc = (sa, -se * ca, -ce * ca, -ca, -se * sa, -ce * sa, 0.0, ce, -se)
+
+
+class Camera:
+    """Box detector on a stabilised gimbal mounted on the vehicle.
+
+    Call :meth:`capture` once per camera period (``params.period_s``). Give the camera its own
+    ``numpy.random.Generator`` (e.g. spawned from a SeedSequence): it draws its random numbers
+    in blocks of 256 frames, a fixed number per frame whatever happens, so a given seed always
+    gives the same detection sequence.
+    """
+
+    def __init__(
+        self,
+        intrinsics: CameraIntrinsics,
+        params: CameraParams,
+        mount_offset_b: Vec3,
+        target_radius_m: float,
+        rng: np.random.Generator,
+    ) -> None:
+        _positive("Camera", "target_radius_m", target_radius_m)
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"Camera.rng must be a numpy.random.Generator, got {rng!r}")
+        self.intrinsics = intrinsics
+        self.params = params
+        self.mount_offset_b: Vec3 = (
+            float(mount_offset_b[0]),
+            float(mount_offset_b[1]),
+            float(mount_offset_b[2]),
+        )
+        self.target_radius_m = float(target_radius_m)
+        self.gimbal = Gimbal(
+            math.radians(params.tilt_min_deg),
+            math.radians(params.tilt_max_deg),
+            math.radians(params.max_slew_rate_deg_s),
+        )
+        self._rng = rng
+        self._normals: list[list[float]] = []
+        self._uniforms: list[list[float]] = []
+        self._i_rng = _RNG_BLOCK
+        n = params.latency_frames
+        self._ring: list[Detection | None] = [None] * (n + 1)
+        self.reset()
+
+    @property
+    def period_s(self) -> float:
+        """Camera period [s]."""
+        return self.params.period_s
+
+    @property
+    def cam_pos_w(self) -> Vec3:
+        """Camera centre at the latest capture, world ENU [m]."""
+        return self._cam_pos_w
+
+    def reset(self) -> None:
+        """Clear the latency buffer and re-centre the gimbal (the random stream continues)."""
+        self.gimbal.reset()
+        self._t_last: float | None = None
+        self._k = 0
+        for i in range(len(self._ring)):
+            self._ring[i] = None
+        self._cam_pos_w: Vec3 = (0.0, 0.0, 0.0)
+
+    def capture(
+        self,
+        t: float,
+        body_pos_w: Vec3,
+        R_wb: Mat3,
+        aim_w: Vec3,
+        target_center_w: Vec3,
+    ) -> Detection | None:
+        """Capture a frame at time ``t`` [s] and return the detection due now, if any.
+
+        body_pos_w: vehicle CoM [m, world]. R_wb: body-to-world rotation (row-major 9-tuple).
+        aim_w: point the gimbal is aimed at (the current target estimate) [m, world].
+        target_center_w: true target centre (``target_center`` site) [m, world].
+        Returns the detection captured ``latency_frames`` calls ago (None if that frame had
+        none), with its own capture time and pose.
+        """
+        o = self.mount_offset_b
+        cam = (
+            body_pos_w[0] + R_wb[0] * o[0] + R_wb[1] * o[1] + R_wb[2] * o[2],
+            body_pos_w[1] + R_wb[3] * o[0] + R_wb[4] * o[1] + R_wb[5] * o[2],
+            body_pos_w[2] + R_wb[6] * o[0] + R_wb[7] * o[1] + R_wb[8] * o[2],
+        )
+        self._cam_pos_w = cam
+        dt = None if self._t_last is None else t - self._t_last
+        self._t_last = t
+        self.gimbal.point(cam, aim_w, dt)
+        det = self._detect(t, cam, self.gimbal.rotation_wc(), target_center_w)
+        ring = self._ring
+        if len(ring) == 1:
+            return det
+        n = len(ring)
+        k = self._k
+        ring[k % n] = det
+        self._k = k + 1
+        # The slot written next holds the frame captured latency_frames calls ago.
+        return ring[(k + 1) % n]
+
+    def _draw(self) -> tuple[list[float], list[float]]:
+        if self._i_rng >= _RNG_BLOCK:
+            self._normals = self._rng.standard_normal((_RNG_BLOCK, 3)).tolist()
+            self._uniforms = self._rng.random((_RNG_BLOCK, 5)).tolist()
+            self._i_rng = 0
+        i = self._i_rng
+        self._i_rng = i + 1
+        return self._normals[i], self._uniforms[i]
+
+    def _detect(self, t: float, cam: Vec3, R: Mat3, target: Vec3) -> Detection | None:
+        nrm, uni = self._draw()
+        p = self.params
+        intr = self.intrinsics
+        f = intr.f_px
+        dx, dy, dz = target[0] - cam[0], target[1] - cam[1], target[2] - cam[2]
+        depth = -(R[2] * dx + R[5] * dy + R[8] * dz)
+        rho = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if depth <= 0.0 or rho > p.max_range_m:
+            return None
+        s_true = 2.0 * f * self.target_radius_m / rho
+        k = f / depth
+        u = intr.cx + k * (R[0] * dx + R[3] * dy + R[6] * dz)
+        v = intr.cy - k * (R[1] * dx + R[4] * dy + R[7] * dz)
+        if not (0.0 <= u < intr.width_px and 0.0 <= v < intr.height_px):
+            return None
+        if s_true < p.min_box_px or uni[0] < p.miss_probability:
+            return None
+        if uni[1] < p.outlier_probability:
+            size = max(s_true * 2.0 ** (2.0 * uni[4] - 1.0), p.min_box_px)
+            return Detection(t, uni[2] * intr.width_px, uni[3] * intr.height_px, size, cam, R, True)
+        size = s_true + p.size_noise_px * nrm[2]
+        if size <= 0.0:  # a box cannot have a non-positive size (~10-sigma event at 2500 m)
+            return None
+        return Detection(
+            t, u + p.pixel_noise_px * nrm[0], v + p.pixel_noise_px * nrm[1], size, cam, R, False
+        )
+
+
+def back_project_to_plane(
+    detection: Detection, intrinsics: CameraIntrinsics, plane_z: float
+) -> Vec3 | None:
+    """World point [m] where the ray through the box centre meets the plane z = plane_z [m].
+
+    Returns None when the ray is parallel to the plane or meets it behind the camera (e.g. a
+    ray at or above the horizon for a plane below the camera).
+    """
+    d = intrinsics.ray_w(detection.u_px, detection.v_px, detection.R_wc)
+    c = detection.cam_pos_w
+    if d[2] == 0.0:
+        return None
+    lam = (plane_z - c[2]) / d[2]
+    if lam <= 0.0:
+        return None
+    return (c[0] + lam * d[0], c[1] + lam * d[1], plane_z)
