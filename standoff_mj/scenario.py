@@ -263,8 +263,8 @@ def _coerce(path: str, typ, value):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             _fail(path, f"must be a number, got {type(value).__name__} {value!r}")
         value = float(value)
-        if not math.isfinite(value):
-            _fail(path, f"must be finite, got {value!r}")
+        if math.isnan(value):  # inf is legal TOML and means "no limit" for some keys
+            _fail(path, f"must be a number, got {value!r}")
         return value
     if typ is str:
         if not isinstance(value, str):
