@@ -153,15 +153,18 @@ class TargetEstimate:
     velocity_w: world ENU [m/s] (z = 0 in 2-D). covariance: copy of the state covariance,
     numpy (n, n), n = 2 dim, state order [position, velocity] of the target centre, [m, m/s]
     (while "searching": diag of cue_position_std_m^2 and init_velocity_std^2).
+    std: 1-sigma of position (x, y, z) [m] and velocity (x, y, z) [m/s], the sqrt of the
+    covariance diagonal; in 2-D the known z and vz have std 0.
     status: "searching" (no detection yet: the estimate is the cue), "tracking", "coasting"
     (predicting through missing detections), "lost". last_nis: NIS of the latest gated
-    innovation (NaN before the first).
+    innovation (NaN before the first and right after an initialisation).
     """
 
     t: float
     position_w: Vec3
     velocity_w: Vec3
     covariance: np.ndarray
+    std: tuple[float, float, float, float, float, float]
     status: str
     last_nis: float
 
@@ -191,7 +194,10 @@ class TargetEKF:
         self.params = params
         self.intrinsics = intrinsics
         self.target_center_height_m = float(target_center_height_m)
-        self.cue_position_w: Vec3 = tuple(float(c) for c in cue_position_w)  # type: ignore[assignment]
+        cue = tuple(float(c) for c in cue_position_w)
+        if len(cue) != 3 or not all(math.isfinite(c) for c in cue):
+            raise ValueError(f"TargetEKF.cue_position_w must be a finite 3-vector, got {cue!r}")
+        self.cue_position_w: Vec3 = (cue[0], cue[1], cue[2])
         self.target_radius_m = float(target_radius_m)
         d = params.dim
         n = 2 * d
@@ -275,21 +281,23 @@ class TargetEKF:
             t = math.nan if self._t is None else self._t
             h = self.target_center_height_m
             if self.status == SEARCHING:
-                self._est = TargetEstimate(
-                    t, self.cue_position_w, (0.0, 0.0, 0.0), self._searching_cov.copy(),
-                    SEARCHING, self.last_nis,
-                )  # fmt: skip
+                cov = self._searching_cov.copy()
+                pos, vel = self.cue_position_w, (0.0, 0.0, 0.0)
             else:
                 xs = self._kf.x.ravel().tolist()
+                cov = self._kf.P.copy()
                 if self.params.dim == 2:
                     pos = (xs[0], xs[1], self._plane_z - h)
                     vel = (xs[2], xs[3], 0.0)
                 else:
                     pos = (xs[0], xs[1], xs[2] - h)
                     vel = (xs[3], xs[4], xs[5])
-                self._est = TargetEstimate(
-                    t, pos, vel, self._kf.P.copy(), self.status, self.last_nis
-                )
+            sd = [math.sqrt(v) for v in cov.diagonal().tolist()]
+            if self.params.dim == 2:  # known plane: z and vz are exact
+                std = (sd[0], sd[1], 0.0, sd[2], sd[3], 0.0)
+            else:
+                std = (sd[0], sd[1], sd[2], sd[3], sd[4], sd[5])
+            self._est = TargetEstimate(t, pos, vel, cov, std, self.status, self.last_nis)
         return self._est
 
     # ---------------------------------------------------------------- predict
@@ -310,7 +318,8 @@ class TargetEKF:
         self._kf.predict()
 
     def predict(self, t: float) -> None:
-        """Propagate to time ``t`` [s] (pure prediction; also updates the track status).
+        """Propagate to time ``t`` [s]: eq. (10) state equation, F and Q of the white-noise-
+        acceleration model for dt (pure prediction through misses); updates the track status.
 
         Raises ``ValueError`` if ``t`` is more than 1 ns before the filter time.
         """
@@ -335,7 +344,7 @@ class TargetEKF:
 
     # ---------------------------------------------------------------- update
     def update(self, detection: Detection) -> bool:
-        """Fuse one detection; returns True if it was accepted.
+        """Fuse one detection (eq. 10 observation equation); returns True if accepted.
 
         The first detection (or the first after "lost") initialises the track by
         back-projection (2-D: onto the centre plane; 3-D: range from the box size), covariance

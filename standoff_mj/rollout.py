@@ -90,8 +90,12 @@ class Rollout:
         if self.use_ekf:
             periods["camera"] = steps_per_period("camera.rate_hz", s.camera.rate_hz, dt)
         periods["guidance"] = self.cascade.velocity_steps
-        periods["attitude"] = self.cascade.attitude_steps
-        periods["rate"] = self.cascade.rate_steps
+        if self.cascade.attitude_steps == self.cascade.rate_steps:
+            periods["inner"] = self.cascade.rate_steps
+        else:
+            periods["attitude"] = self.cascade.attitude_steps
+            periods["rate"] = self.cascade.rate_steps
+        self._rate_reads_state = True
         self.periods = periods
         self.pattern = _hyperperiod_pattern(periods)
         self.n_steps = int(round(s.duration / dt))
@@ -125,7 +129,7 @@ class Rollout:
         r_wb = quat_to_mat(st.quat_wb)
         ekf = self.ekf
         ekf.predict(t)
-        est = ekf.estimate()
+        est = self._est if self._est.t == t else ekf.estimate()
         dz = self._center_dz
         aim = (est.position_w[0], est.position_w[1], est.position_w[2] + dz)
         p = ts.position_w
@@ -149,17 +153,21 @@ class Rollout:
                 if g is not None:
                     b.det_ground[m] = (g[0], g[1], g[2] - dz)
                 b.m = m + 1
-        self._est = ekf.estimate()
+            self._est = ekf.estimate()
+        else:
+            self._est = est
 
     def _task_guidance(self) -> None:
         st = self.sim.state()
         self._state = st
         if self.use_ekf:
-            est = self.ekf
-            est.predict(st.t)
-            e = est.estimate()
-            self._est = e
-            tp, tv = e.position_w, e.velocity_w
+            # Between camera frames the estimate is extrapolated with the filter's own
+            # constant-velocity model: the same mean as a predict(), without its matrices.
+            e = self._est
+            tv = e.velocity_w
+            h = st.t - e.t
+            p = e.position_w
+            tp = (p[0] + tv[0] * h, p[1] + tv[1] * h, p[2] + tv[2] * h)
         else:
             tp, tv = self._ts.position_w, self._ts.velocity_w
         sp = self.guidance.update(st.position_w, tp, tv)
@@ -172,7 +180,16 @@ class Rollout:
         self.cascade.update_attitude(q)
 
     def _task_rate(self) -> None:
+        if self._rate_reads_state:
+            self._w = self.sim.attitude()[1]
         self.sim.set_rotor_thrusts(self.cascade.update_rate(self._w))
+
+    def _task_inner(self) -> None:
+        # Attitude and rate loops at the same rate: one state read, one task call.
+        q, w = self.sim.attitude()
+        c = self.cascade
+        c.update_attitude(q)
+        self.sim.set_rotor_thrusts(c.update_rate(w))
 
     def _task_log(self) -> None:
         b = self.buf
@@ -192,9 +209,12 @@ class Rollout:
         b.target_vel[i] = ts.velocity_w
         b.target_yaw[i] = ts.yaw
         if self.use_ekf:
-            e = self.ekf.estimate()
-            b.target_est_pos[i] = e.position_w
-            b.target_est_vel[i] = e.velocity_w
+            e = self._est
+            # The estimate at the log time (constant-velocity extrapolation, as guidance uses).
+            h = st.t - e.t
+            p, v = e.position_w, e.velocity_w
+            b.target_est_pos[i] = (p[0] + v[0] * h, p[1] + v[1] * h, p[2] + v[2] * h)
+            b.target_est_vel[i] = v
             b.target_est_std[i] = e.std
             b.track_status[i] = STATUS_CODES[e.status]
             b.gimbal[i] = self.camera.gimbal.pan, self.camera.gimbal.tilt
@@ -228,17 +248,19 @@ class Rollout:
         self._w = (0.0, 0.0, 0.0)
         self._vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=u.yaw)
         self._task_target()
+        self._est = self.ekf.estimate()
         tasks = {
             "target": self._task_target,
             "camera": self._task_camera,
             "guidance": self._task_guidance,
             "attitude": self._task_attitude,
             "rate": self._task_rate,
+            "inner": self._task_inner,
             "log": self._task_log,
         }
         # Order inside a tick follows the data flow: truth, sensing/estimation, guidance,
         # control; the log records the state the tick started from.
-        order = ("target", "log", "camera", "guidance", "attitude", "rate")
+        order = ("target", "log", "camera", "guidance", "attitude", "rate", "inner")
         pattern = [
             (tuple(tasks[name] for name in order if name in due), n) for due, n in self.pattern
         ]

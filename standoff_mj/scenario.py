@@ -146,7 +146,7 @@ class OutputSpec:
     video: render a composite mp4; plots: write the figure set;
     video_fps [Hz], time_lapse [-] (sim seconds per video second), video_width/height [px]."""
 
-    log_hz: float = 20.0
+    log_hz: float = 25.0
     video: bool = False
     plots: bool = False
     video_fps: float = 20.0

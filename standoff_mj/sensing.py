@@ -120,7 +120,7 @@ class CameraIntrinsics:
         return out
 
     def ray_w(self, u_px: float, v_px: float, R_wc: Mat3) -> Vec3:
-        """World direction (not normalised; camera-frame z component -1) of the ray of pixel (u, v)."""
+        """World direction of the ray through pixel (u, v): not normalised, camera-frame z = -1."""
         a = (u_px - self.cx) / self.f_px
         b = -(v_px - self.cy) / self.f_px
         return (
@@ -169,7 +169,7 @@ class CameraParams:
     (inf = unlimited); applied between consecutive captures.
     """
 
-    rate_hz: float = 20.0
+    rate_hz: float = 25.0  # 40 ms: a whole number of 4 ms inner-loop ticks
     pixel_noise_px: float = 1.0
     size_noise_px: float = 1.0
     miss_probability: float = 0.05
@@ -244,8 +244,8 @@ class Detection:
 class Gimbal:
     """Two-axis stabilised gimbal: orientation set by pan and tilt only, not by body attitude.
 
-    pan_rad: azimuth of the optical axis about world +z, from +x [rad].
-    tilt_rad: elevation of the optical axis [rad] (negative = looking down), limited to
+    pan: azimuth of the optical axis about world +z, from +x [rad] (attribute).
+    tilt: elevation of the optical axis [rad] (negative = looking down; attribute), limited to
     [tilt_min_rad, tilt_max_rad]. max_slew_rate_rad_s: per-axis rate limit [rad/s] (inf = none).
     """
 
@@ -255,8 +255,8 @@ class Gimbal:
         "max_slew_rate_rad_s",
         "_pan0",
         "_tilt0",
-        "pan_rad",
-        "tilt_rad",
+        "pan",
+        "tilt",
         "_R_wc",
     )
 
@@ -265,8 +265,8 @@ class Gimbal:
         tilt_min_rad: float = -0.5 * math.pi,
         tilt_max_rad: float = math.radians(20.0),
         max_slew_rate_rad_s: float = math.inf,
-        pan_rad: float = 0.0,
-        tilt_rad: float = 0.0,
+        pan: float = 0.0,
+        tilt: float = 0.0,
     ) -> None:
         if not (-0.5 * math.pi - 1e-12 <= tilt_min_rad < tilt_max_rad <= 0.5 * math.pi + 1e-12):
             raise ValueError(
@@ -278,14 +278,14 @@ class Gimbal:
         self.tilt_min_rad = tilt_min_rad
         self.tilt_max_rad = tilt_max_rad
         self.max_slew_rate_rad_s = max_slew_rate_rad_s
-        self._pan0 = pan_rad
-        self._tilt0 = min(max(tilt_rad, tilt_min_rad), tilt_max_rad)
+        self._pan0 = pan
+        self._tilt0 = min(max(tilt, tilt_min_rad), tilt_max_rad)
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial pan and tilt."""
-        self.pan_rad = self._pan0
-        self.tilt_rad = self._tilt0
+        self.pan = self._pan0
+        self.tilt = self._tilt0
         self._update_rotation()
 
     def point(self, mount_pos_w: Vec3, aim_w: Vec3, dt: float | None = None) -> None:
@@ -299,16 +299,16 @@ class Gimbal:
         dy = aim_w[1] - mount_pos_w[1]
         dz = aim_w[2] - mount_pos_w[2]
         horiz = math.hypot(dx, dy)
-        pan = math.atan2(dy, dx) if horiz > 1e-9 else self.pan_rad
+        pan = math.atan2(dy, dx) if horiz > 1e-9 else self.pan
         tilt = math.atan2(dz, horiz)
         tilt = min(max(tilt, self.tilt_min_rad), self.tilt_max_rad)
         if dt is not None and self.max_slew_rate_rad_s != math.inf:
             step = self.max_slew_rate_rad_s * dt
-            dpan = wrap_angle(pan - self.pan_rad)
-            pan = self.pan_rad + min(max(dpan, -step), step)
-            tilt = self.tilt_rad + min(max(tilt - self.tilt_rad, -step), step)
-        self.pan_rad = wrap_angle(pan)
-        self.tilt_rad = tilt
+            dpan = wrap_angle(pan - self.pan)
+            pan = self.pan + min(max(dpan, -step), step)
+            tilt = self.tilt + min(max(tilt - self.tilt, -step), step)
+        self.pan = wrap_angle(pan)
+        self.tilt = tilt
         self._update_rotation()
 
     def rotation_wc(self) -> Mat3:
@@ -316,8 +316,8 @@ class Gimbal:
         return self._R_wc
 
     def _update_rotation(self) -> None:
-        ca, sa = math.cos(self.pan_rad), math.sin(self.pan_rad)
-        ce, se = math.cos(self.tilt_rad), math.sin(self.tilt_rad)
+        ca, sa = math.cos(self.pan), math.sin(self.pan)
+        ce, se = math.cos(self.tilt), math.sin(self.tilt)
         # forward f = (ce ca, ce sa, se); x = (sa, -ca, 0) (right, horizontal); z = -f;
         # y = z cross x = (-se ca, -se sa, ce) (up).
         self._R_wc = (sa, -se * ca, -ce * ca, -ca, -se * sa, -ce * sa, 0.0, ce, -se)

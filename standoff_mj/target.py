@@ -175,7 +175,7 @@ class STurn:
     ``exp(i A sin th) = sum_n J_n(A) exp(i n th)``: the integral of cos/sin(A sin w t) is a
     linear drift ``J_0(A) t`` plus a Fourier series whose Bessel coefficients J_n(A) are
     computed at construction (trapezoidal rule over one period, spectrally exact) and truncated
-    where |J_n| < 1e-15 (position error < 1e-15 * speed * period), so positions are exact to rounding at any t.
+    where |J_n| < 1e-15 (position error < 1e-15 * speed * period): exact to rounding at any t.
     """
 
     position0_w: Vec3
@@ -232,7 +232,7 @@ class STurn:
         sn, cn = 0.0, 1.0
         ic = self._j0 * t  # int cos(A sin ws) ds
         is_ = 0.0  # int sin(A sin ws) ds
-        for a, b in zip(self._coef_sin, self._coef_cos):
+        for a, b in zip(self._coef_sin, self._coef_cos, strict=True):
             sn, cn = sn * c1 + cn * s1, cn * c1 - sn * s1
             ic += a * sn
             is_ += b * (1.0 - cn)
@@ -362,7 +362,9 @@ class RandomAcceleration:
         elif isinstance(self.rng, (int, np.integer)) and not isinstance(self.rng, bool):
             gen = np.random.default_rng(int(self.rng))
         else:
-            raise ValueError(f"{own}.rng must be a numpy Generator or an int seed, got {self.rng!r}")
+            raise ValueError(
+                f"{own}.rng must be a numpy Generator or an int seed, got {self.rng!r}"
+            )
         n_steps = math.ceil(self.duration / self.dt - 1e-9)
         dt, q = self.dt, self.intensity
         z = gen.standard_normal((n_steps, self.noise_axes, 2))

@@ -194,3 +194,17 @@ def test_cascade_rates_must_divide_physics_step():
         Cascade(ControlParams(velocity_hz=-5.0), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
     with pytest.raises(ValueError, match="nest"):
         Cascade(ControlParams(velocity_hz=40.0, attitude_hz=250.0), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
+
+
+def test_attitude_inlined_error_matches_reference():
+    from standoff_mj.control.attitude import attitude_error
+
+    rng = np.random.default_rng(3)
+    c = AttitudeController(AttitudeGains(kp_rp=1.0, kp_yaw=1.0, rate_max_rp=1e9, rate_max_yaw=1e9))
+    for _ in range(100):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        qs = rng.normal(size=4)
+        qs /= np.linalg.norm(qs)
+        r = c.update(tuple(q), AttitudeSetpoint(tuple(qs), 1.0))
+        np.testing.assert_allclose(r.rate_b, attitude_error(tuple(q), tuple(qs)), atol=1e-12)

@@ -55,7 +55,14 @@ class AttitudeController:
     def update(self, quat_wb: Quat, sp: AttitudeSetpoint) -> RateSetpoint:
         """One attitude-loop step."""
         g = self.gains
-        ex, ey, ez = attitude_error(quat_wb, sp.quat_wb)
+        # attitude_error() inlined: this runs at the attitude-loop rate in plain floats.
+        w, x, y, z = quat_wb
+        sw, sx, sy, sz = sp.quat_wb
+        ew = w * sw + x * sx + y * sy + z * sz
+        s = 2.0 if ew >= 0.0 else -2.0
+        ex = s * (w * sx - x * sw - y * sz + z * sy)
+        ey = s * (w * sy + x * sz - y * sw - z * sx)
+        ez = s * (w * sz - x * sy + y * sx - z * sw)
         rm, ry = g.rate_max_rp, g.rate_max_yaw
         wx = min(rm, max(-rm, g.kp_rp * ex))
         wy = min(rm, max(-rm, g.kp_rp * ey))

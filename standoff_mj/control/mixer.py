@@ -44,32 +44,39 @@ class Mixer:
         t = sp.thrust
         tx, ty, tz = sp.torque_b
         umax = self.thrust_max
-        d = [tx * c1[i] + ty * c2[i] for i in range(4)]
-        u = [t * c0[i] + d[i] for i in range(4)]
-        lo, hi = min(u), max(u)
+        # Unrolled over the 4 rotors: this runs at the rate-loop rate in plain floats.
+        d0 = tx * c1[0] + ty * c2[0]
+        d1 = tx * c1[1] + ty * c2[1]
+        d2 = tx * c1[2] + ty * c2[2]
+        d3 = tx * c1[3] + ty * c2[3]
+        u0, u1, u2, u3 = t * c0[0] + d0, t * c0[1] + d1, t * c0[2] + d2, t * c0[3] + d3
+        lo = min(u0, u1, u2, u3)
+        hi = max(u0, u1, u2, u3)
         if lo < 0.0 or hi > umax:
-            spread = max(d) - min(d)
+            dmin = min(d0, d1, d2, d3)
+            spread = max(d0, d1, d2, d3) - dmin
             if spread > umax:
                 # Roll/pitch alone exceed the range: scale them and centre in the range.
                 s = umax / spread
-                dmin = min(d) * s
-                u = [d[i] * s - dmin for i in range(4)]
+                u0, u1, u2, u3 = (d0 - dmin) * s, (d1 - dmin) * s, (d2 - dmin) * s, (d3 - dmin) * s
             else:
                 # Keep roll/pitch, give up collective thrust: shift all rotors together.
                 shift = -lo if lo < 0.0 else umax - hi
-                u = [u[i] + shift for i in range(4)]
+                u0, u1, u2, u3 = u0 + shift, u1 + shift, u2 + shift, u3 + shift
         # Yaw with what headroom is left on every rotor.
+        y0, y1, y2, y3 = tz * c3[0], tz * c3[1], tz * c3[2], tz * c3[3]
         lam = 1.0
-        for i in range(4):
-            y = tz * c3[i]
+        for u, y in ((u0, y0), (u1, y1), (u2, y2), (u3, y3)):
             if y > 0.0:
-                lam = min(lam, (umax - u[i]) / y)
-            elif y < 0.0:
-                lam = min(lam, -u[i] / y)
-        lam = max(lam, 0.0)
+                if umax - u < lam * y:
+                    lam = (umax - u) / y
+            elif y < 0.0 and u < -lam * y:
+                lam = -u / y
+        if lam < 0.0:
+            lam = 0.0
         return (
-            min(umax, max(0.0, u[0] + lam * tz * c3[0])),
-            min(umax, max(0.0, u[1] + lam * tz * c3[1])),
-            min(umax, max(0.0, u[2] + lam * tz * c3[2])),
-            min(umax, max(0.0, u[3] + lam * tz * c3[3])),
+            min(umax, max(0.0, u0 + lam * y0)),
+            min(umax, max(0.0, u1 + lam * y1)),
+            min(umax, max(0.0, u2 + lam * y2)),
+            min(umax, max(0.0, u3 + lam * y3)),
         )

@@ -1,0 +1,275 @@
+"""Benchmark suite: ``python -m benchmarks`` (or ``make bench``).
+
+Prints a table and appends a dated section to ``BENCHMARKS.md``. Every figure is
+the median of several repetitions and every comparison is measured side by side
+in the same process, so ratios are meaningful even on a noisy machine.
+
+Options: ``--quick`` (fewer repetitions, shorter runs), ``--no-write`` (print only),
+``--skip render,sweep,...`` (sections to skip).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import standoff_mj  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+
+import mujoco
+import numpy as np
+
+from standoff_mj import scenario as sc
+from standoff_mj.physics import load_model
+from standoff_mj.rollout import Rollout, run_kinematic
+
+ROOT = Path(__file__).resolve().parent.parent
+STAGES = ("target", "camera", "guidance", "inner", "attitude", "rate", "log")
+
+
+def median_time(fn, reps: int) -> float:
+    """Median wall time [s] of ``fn()`` over ``reps`` calls."""
+    out = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return statistics.median(out)
+
+
+def bare_step_rate(n: int, reps: int) -> float:
+    """Bare ``mj_step`` steps/s on the project's scene, stepped in C (the physical limit)."""
+    m = load_model()
+    d = mujoco.MjData(m)
+    key = m.key("hover").id
+
+    def go():
+        mujoco.mj_resetDataKeyframe(m, d, key)
+        mujoco.mj_step(m, d, n)
+
+    return n / median_time(go, reps)
+
+
+def closed_loop(name: str, duration: float, source: str, reps: int) -> dict:
+    """Closed-loop steps/s and real-time factor of a preset, fresh Rollout per repetition."""
+    s = sc.apply_overrides(sc.load(name), [f"duration={duration}", f'estimation.source="{source}"'])
+    times = []
+    for _ in range(reps):
+        ro = Rollout(s)
+        t = time.perf_counter()
+        ro.run()
+        times.append(time.perf_counter() - t)
+    w = statistics.median(times)
+    steps = int(round(duration / ro.sim.dt))
+    return {"steps_per_s": steps / w, "rtf": duration / w, "wall_s": w}
+
+
+def stage_profile(name: str, duration: float) -> dict:
+    """Share of wall time per stage (each task and the physics), from one instrumented run."""
+    s = sc.apply_overrides(sc.load(name), [f"duration={duration}"])
+    ro = Rollout(s)
+    acc: dict[str, float] = {}
+    pc = time.perf_counter
+    for stage in STAGES:
+        f = getattr(ro, f"_task_{stage}")
+
+        def timed(f=f, stage=stage):
+            t = pc()
+            f()
+            acc[stage] = acc.get(stage, 0.0) + pc() - t
+
+        setattr(ro, f"_task_{stage}", timed)
+    step = ro.sim.step
+
+    def timed_step(n, step=step):
+        t = pc()
+        step(n)
+        acc["physics"] = acc.get("physics", 0.0) + pc() - t
+
+    ro.sim.step = timed_step
+    t = pc()
+    ro.run()
+    total = pc() - t
+    acc["loop overhead"] = total - sum(acc.values())
+    n = ro.n_steps
+    return {k: (v / total, v / n * 1e6) for k, v in acc.items() if v > 0}
+
+
+def kinematic_time(reps: int) -> float:
+    s = sc.load("paper-2d-moving")  # 400 s, unicycle at 100 Hz
+    return median_time(lambda: run_kinematic(s), reps)
+
+
+def rss_and_log_size(duration: float) -> tuple[float, float]:
+    """Peak RSS [MB] of a fresh process running a full run, and its log.npz size [MB]."""
+    with tempfile.TemporaryDirectory() as tmp:
+        code = (
+            "import resource, sys; import standoff_mj; from standoff_mj import scenario as sc; "
+            "from standoff_mj.rollout import run; "
+            f"r = run(sc.apply_overrides(sc.load('paper-2d-moving'), ['duration={duration}'])); "
+            f"r.log.save_npz(r'{tmp}/log.npz'); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        rss_mb = int(out.stdout.strip().splitlines()[-1]) / 1024.0
+        size_mb = os.path.getsize(f"{tmp}/log.npz") / 1e6
+    return rss_mb, size_mb
+
+
+def field_eval_time(reps: int) -> float:
+    from standoff_mj.guidance import lyapunov_field_3d
+
+    pts = np.random.default_rng(0).uniform(-2000, 2000, (1_000_000, 3))
+    return median_time(lambda: lyapunov_field_3d(pts, 300.0, 100.0, 20.0), reps)
+
+
+def sweep_throughput(duration: float, n_runs: int) -> dict | None:
+    try:
+        from standoff_mj import sweep
+    except ImportError:
+        return None
+    out = {}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            sweep.run_sweep(
+                sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"]),
+                seeds=range(n_runs),
+                grid={},
+                out_dir=Path(tmp) / "sweep",
+                workers=workers,
+                backend="local",
+                quiet=True,
+            )
+            out[workers] = n_runs / (time.perf_counter() - t) * 60.0
+    return out
+
+
+def render_figures() -> dict | None:
+    try:
+        from standoff_mj.render import benchmark_render
+    except ImportError:
+        return None
+    return benchmark_render(width=640, height=480, n=20)
+
+
+def rotorpy_rtf() -> float | None:
+    """RotorPy's real-time factor on a 60 s, 5 m circle with its SE3 controller, if installed."""
+    try:
+        from rotorpy.controllers.quadrotor_control import SE3Control
+        from rotorpy.environments import Environment
+        from rotorpy.trajectories.circular_traj import CircularTraj
+        from rotorpy.vehicles.crazyflie_params import quad_params
+        from rotorpy.vehicles.multirotor import Multirotor
+    except ImportError:
+        return None
+    env = Environment(
+        vehicle=Multirotor(quad_params),
+        controller=SE3Control(quad_params),
+        trajectory=CircularTraj(radius=5),
+        sim_rate=100,
+    )
+    t = time.perf_counter()
+    env.run(t_final=60, use_mocap=False, plot=False, animate_bool=False, verbose=False)
+    return 60.0 / (time.perf_counter() - t)
+
+
+def machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import filterpy
+
+    vers = f"Python {platform.python_version()}, mujoco {mujoco.__version__}, numpy {np.__version__}"
+    vers += f", filterpy {filterpy.__version__}"
+    return f"{os.cpu_count()} cores, {cpu}; {vers}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--skip", default="", help="comma list: closed,profile,kinematic,rss,field,sweep,render,rotorpy")
+    a = ap.parse_args(argv)
+    skip = set(filter(None, a.skip.split(",")))
+    reps = 3 if a.quick else 5
+    dur = 100.0 if a.quick else 400.0
+    rows: list[tuple[str, str]] = []
+
+    def add(k: str, v: str) -> None:
+        rows.append((k, v))
+        print(f"{k:62s} {v}", flush=True)
+
+    print(f"machine: {machine()}")
+    if "closed" not in skip:
+        bare = bare_step_rate(100_000, reps)
+        full = closed_loop("paper-2d-moving", dur, "ekf", reps)
+        truth = closed_loop("paper-2d-moving", dur, "truth", reps)
+        bare2 = bare_step_rate(100_000, reps)  # measured again after: drift check
+        bare_m = statistics.median([bare, bare2])
+        add("bare mj_step, scene.xml, stepped in C [steps/s]", f"{bare_m:,.0f} ({1e6 / bare_m:.2f} us/step)")
+        add(f"closed loop, paper-2d-moving, camera+EKF, {dur:.0f} s [steps/s]", f"{full['steps_per_s']:,.0f}")
+        add("  ratio closed loop / bare", f"{full['steps_per_s'] / bare_m:.3f}")
+        add("  real-time factor", f"{full['rtf']:.0f}")
+        add(f"closed loop, guidance fed truth (no camera/EKF) [steps/s]", f"{truth['steps_per_s']:,.0f}")
+        add("  ratio truth-fed / bare", f"{truth['steps_per_s'] / bare_m:.3f}")
+        add("  real-time factor", f"{truth['rtf']:.0f}")
+    if "profile" not in skip:
+        prof = stage_profile("paper-2d-moving", dur / 4)
+        for k, (share, us) in sorted(prof.items(), key=lambda kv: -kv[1][0]):
+            add(f"  profile: {k}", f"{100 * share:5.1f} % ({us:.2f} us per physics step)")
+    if "kinematic" not in skip:
+        add("kinematic unicycle, paper-2d-moving 400 s at 100 Hz [s]", f"{kinematic_time(reps):.3f}")
+    if "field" not in skip:
+        add("lyapunov_field_3d on 10^6 points, one call [s]", f"{field_eval_time(reps):.3f}")
+    if "rss" not in skip:
+        rss, size = rss_and_log_size(400.0)
+        add("peak RSS of a 400 s run (fresh process) [MB]", f"{rss:.0f}")
+        add("log.npz of a 400 s run [MB]", f"{size:.2f}")
+    if "sweep" not in skip:
+        sw = sweep_throughput(30.0 if a.quick else 60.0, 4 if a.quick else 8)
+        if sw is None:
+            add("sweep throughput", "skipped (standoff_mj.sweep unavailable)")
+        else:
+            add("sweep, 1 worker [runs/min]", f"{sw[1]:.1f}")
+            add("sweep, 2 workers [runs/min]", f"{sw[2]:.1f}")
+            add("  ratio 2 / 1 workers", f"{sw[2] / sw[1]:.2f}")
+    if "render" not in skip:
+        rf = render_figures()
+        if rf is None:
+            add("rendering", "skipped (standoff_mj.render unavailable)")
+        else:
+            for k, v in rf.items():
+                add(f"render: {k}", f"{v:.2f}" if isinstance(v, float) else str(v))
+    if "rotorpy" not in skip:
+        rp = rotorpy_rtf()
+        add("RotorPy SE3, 60 s circle, real-time factor", "not installed" if rp is None else f"{rp:.1f}")
+    if not a.no_write:
+        path = ROOT / "BENCHMARKS.md"
+        head = "" if path.exists() else "# Benchmarks\n\nAppended by `python -m benchmarks`.\n"
+        stamp = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
+        lines = [head, f"\n## {stamp}{' (quick)' if a.quick else ''}\n", f"\n{machine()}\n\n"]
+        lines += ["| figure | value |\n", "|---|---|\n"]
+        lines += [f"| {k.strip()} | {v} |\n" for k, v in rows]
+        with path.open("a") as f:
+            f.writelines(lines)
+        print(f"appended to {path}")
+    print(json.dumps({k.strip(): v for k, v in rows}, indent=None)[:0])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
