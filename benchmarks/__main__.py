@@ -22,11 +22,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import standoff_mj  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-
 import mujoco
 import numpy as np
 
+import standoff_mj  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from standoff_mj import scenario as sc
 from standoff_mj.physics import load_model
 from standoff_mj.rollout import Rollout, run_kinematic
@@ -118,7 +117,9 @@ def rss_and_log_size(duration: float) -> tuple[float, float]:
             f"r.log.save_npz(r'{tmp}/log.npz'); "
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
         )
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        )
         rss_mb = int(out.stdout.strip().splitlines()[-1]) / 1024.0
         size_mb = os.path.getsize(f"{tmp}/log.npz") / 1e6
     return rss_mb, size_mb
@@ -193,7 +194,9 @@ def machine() -> str:
         pass
     import filterpy
 
-    vers = f"Python {platform.python_version()}, mujoco {mujoco.__version__}, numpy {np.__version__}"
+    vers = (
+        f"Python {platform.python_version()}, mujoco {mujoco.__version__}, numpy {np.__version__}"
+    )
     vers += f", filterpy {filterpy.__version__}"
     return f"{os.cpu_count()} cores, {cpu}; {vers}"
 
@@ -202,7 +205,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-write", action="store_true")
-    ap.add_argument("--skip", default="", help="comma list: closed,profile,kinematic,rss,field,sweep,render,rotorpy")
+    ap.add_argument(
+        "--skip",
+        default="",
+        help="comma list: closed,profile,kinematic,rss,field,sweep,render,rotorpy",
+    )
     a = ap.parse_args(argv)
     skip = set(filter(None, a.skip.split(",")))
     reps = 3 if a.quick else 5
@@ -220,11 +227,20 @@ def main(argv=None) -> int:
         truth = closed_loop("paper-2d-moving", dur, "truth", reps)
         bare2 = bare_step_rate(100_000, reps)  # measured again after: drift check
         bare_m = statistics.median([bare, bare2])
-        add("bare mj_step, scene.xml, stepped in C [steps/s]", f"{bare_m:,.0f} ({1e6 / bare_m:.2f} us/step)")
-        add(f"closed loop, paper-2d-moving, camera+EKF, {dur:.0f} s [steps/s]", f"{full['steps_per_s']:,.0f}")
+        add(
+            "bare mj_step, scene.xml, stepped in C [steps/s]",
+            f"{bare_m:,.0f} ({1e6 / bare_m:.2f} us/step)",
+        )
+        add(
+            f"closed loop, paper-2d-moving, camera+EKF, {dur:.0f} s [steps/s]",
+            f"{full['steps_per_s']:,.0f}",
+        )
         add("  ratio closed loop / bare", f"{full['steps_per_s'] / bare_m:.3f}")
         add("  real-time factor", f"{full['rtf']:.0f}")
-        add(f"closed loop, guidance fed truth (no camera/EKF) [steps/s]", f"{truth['steps_per_s']:,.0f}")
+        add(
+            "closed loop, guidance fed truth (no camera/EKF) [steps/s]",
+            f"{truth['steps_per_s']:,.0f}",
+        )
         add("  ratio truth-fed / bare", f"{truth['steps_per_s'] / bare_m:.3f}")
         add("  real-time factor", f"{truth['rtf']:.0f}")
     if "profile" not in skip:
@@ -232,7 +248,9 @@ def main(argv=None) -> int:
         for k, (share, us) in sorted(prof.items(), key=lambda kv: -kv[1][0]):
             add(f"  profile: {k}", f"{100 * share:5.1f} % ({us:.2f} us per physics step)")
     if "kinematic" not in skip:
-        add("kinematic unicycle, paper-2d-moving 400 s at 100 Hz [s]", f"{kinematic_time(reps):.3f}")
+        add(
+            "kinematic unicycle, paper-2d-moving 400 s at 100 Hz [s]", f"{kinematic_time(reps):.3f}"
+        )
     if "field" not in skip:
         add("lyapunov_field_3d on 10^6 points, one call [s]", f"{field_eval_time(reps):.3f}")
     if "rss" not in skip:
@@ -256,7 +274,10 @@ def main(argv=None) -> int:
                 add(f"render: {k}", f"{v:.2f}" if isinstance(v, float) else str(v))
     if "rotorpy" not in skip:
         rp = rotorpy_rtf()
-        add("RotorPy SE3, 60 s circle, real-time factor", "not installed" if rp is None else f"{rp:.1f}")
+        add(
+            "RotorPy SE3, 60 s circle, real-time factor",
+            "not installed" if rp is None else f"{rp:.1f}",
+        )
     if not a.no_write:
         path = ROOT / "BENCHMARKS.md"
         head = "" if path.exists() else "# Benchmarks\n\nAppended by `python -m benchmarks`.\n"

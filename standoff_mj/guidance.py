@@ -46,7 +46,9 @@ def _check_positive(name: str, value: float) -> None:
 
 def _check_direction(direction: int) -> None:
     if direction not in (1, -1):
-        raise ValueError(f"direction must be +1 (counter-clockwise) or -1 (clockwise), got {direction!r}")
+        raise ValueError(
+            f"direction must be +1 (counter-clockwise) or -1 (clockwise), got {direction!r}"
+        )
 
 
 def _points(rel: np.ndarray, dim: int, name: str) -> np.ndarray:
@@ -149,9 +151,7 @@ def speed_correction(field, target_velocity, speed: float) -> np.ndarray:
     g = np.asarray(field, dtype=float)
     vt = np.asarray(target_velocity, dtype=float)
     if vt.shape[-1] != g.shape[-1]:
-        raise ValueError(
-            f"target_velocity has dimension {vt.shape[-1]}, field has {g.shape[-1]}"
-        )
+        raise ValueError(f"target_velocity has dimension {vt.shape[-1]}, field has {g.shape[-1]}")
     vt2 = np.sum(vt * vt, axis=-1)
     vmax = float(np.sqrt(np.max(vt2)))
     if not np.all(np.isfinite(vt2)) or vmax >= speed:
@@ -198,7 +198,9 @@ def lyapunov_3d(rel_xyz, radius: float, height: float) -> np.ndarray:
 def corrected_command(rel, target_velocity, params: GuidanceParams) -> np.ndarray:
     """Eq. (26) (2-D) / (33) (3-D), vectorised: ``alpha g + v_t`` [m/s]."""
     if params.dimension == 2:
-        g = lyapunov_field_2d(np.asarray(rel)[..., :2], params.radius, params.speed, params.direction)
+        g = lyapunov_field_2d(
+            np.asarray(rel)[..., :2], params.radius, params.speed, params.direction
+        )
         vt = np.asarray(target_velocity, dtype=float)[..., :2]
     else:
         g = lyapunov_field_3d(

@@ -70,7 +70,7 @@ def simulate_unicycle(
     duration: float = 400.0,
     dt: float = 0.01,
 ) -> KinematicLog:
-    """Eqs. (11)-(16), (24): unicycle at airspeed ``params.speed`` [m/s], turn rate ``|u2| <= w_max``.
+    """Eqs. (11)-(16), (24): unicycle at airspeed ``params.speed`` [m/s], ``|u2| <= w_max``.
 
     ``target`` is a motion profile (``state(t)``, see :mod:`standoff_mj.target`);
     ``uav_position`` (x, y) [m]; ``heading0`` [rad]; ``k1`` [1/s] heading gain.
@@ -142,7 +142,9 @@ def simulate_point_mass(
     cmd = law.command
     for i in range(n):
         t_i, v_i = tp[i], tv[i]
-        cx, cy, cz = cmd(x - t_i[0], y - t_i[1], z - t_i[2], v_i[0], v_i[1], v_i[2] if three_d else 0.0)
+        cx, cy, cz = cmd(
+            x - t_i[0], y - t_i[1], z - t_i[2], v_i[0], v_i[1], v_i[2] if three_d else 0.0
+        )
         if not three_d:
             cz = 0.0
         pos[i] = (x, y, z)

@@ -156,7 +156,9 @@ class Simulation:
         tb = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, target_body)
         self.target_mocap = int(m.body_mocapid[tb]) if tb >= 0 else -1
         ts = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, target_site)
-        self.target_center_offset = tuple(float(v) for v in m.site_pos[ts]) if ts >= 0 else (0.0,) * 3
+        self.target_center_offset = (
+            tuple(float(v) for v in m.site_pos[ts]) if ts >= 0 else (0.0,) * 3
+        )
         self.target_radius = float(m.site_size[ts, 0]) if ts >= 0 else 1.0
         self.camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
 
@@ -167,7 +169,9 @@ class Simulation:
         self.rotor_thrust_max = float(hi[0])
         dyn = int(m.actuator_dyntype[self.actuator_ids[0]])
         filters = (int(mujoco.mjtDyn.mjDYN_FILTER), int(mujoco.mjtDyn.mjDYN_FILTEREXACT))
-        self.motor_tau = float(m.actuator_dynprm[self.actuator_ids[0], 0]) if dyn in filters else 0.0
+        self.motor_tau = (
+            float(m.actuator_dynprm[self.actuator_ids[0], 0]) if dyn in filters else 0.0
+        )
         self.allocation = allocation_matrix(m, self.actuator_ids, self.body_id)
         self.drag_coefficient = measure_drag_coefficient(m, self.body_id)
         self._key_hover = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "hover")

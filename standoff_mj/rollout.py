@@ -354,9 +354,13 @@ def run_kinematic(scenario: Scenario) -> Result:
     log = buf.finish(meta)
     window = min(60.0, 0.5 * s.duration)
     metrics = metrics_of_log(klog, g.radius, g.height, g.dimension, window)
-    status, reason = ("ok", "converged") if metrics.converged else (
-        "not_converged",
-        "standoff band not held over the final window",
+    status, reason = (
+        ("ok", "converged")
+        if metrics.converged
+        else (
+            "not_converged",
+            "standoff band not held over the final window",
+        )
     )
     log.meta.update(status=status, reason=reason)
     return Result(s, log, metrics, status, reason, time.perf_counter() - t_wall)

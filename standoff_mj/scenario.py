@@ -21,10 +21,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from standoff_mj.control.attitude import AttitudeGains
 from standoff_mj.control.cascade import ControlParams
-from standoff_mj.control.rate import RateGains
-from standoff_mj.control.velocity import VelocityGains
 from standoff_mj.estimation import EKFParams
 from standoff_mj.guidance import GuidanceParams
 from standoff_mj.sensing import CameraParams
@@ -103,7 +100,9 @@ class TargetSpec:
             if self.speed >= 0:
                 n = math.sqrt(sum(c * c for c in v))
                 if n == 0 and self.speed > 0:
-                    raise ScenarioError("target.speed > 0 needs a non-zero target.velocity direction")
+                    raise ScenarioError(
+                        "target.speed > 0 needs a non-zero target.velocity direction"
+                    )
                 v = tuple(c * self.speed / n for c in v) if n > 0 else v
             return tg.ConstantVelocity(p, v)
         if self.profile == "circle":
@@ -197,9 +196,15 @@ def _check(s: Scenario) -> None:
     if s.model not in ("6dof", "kinematic"):
         _fail("model", f"must be '6dof' or 'kinematic', got {s.model!r}")
     if s.target.profile not in TARGET_PROFILES:
-        _fail("target.profile", f"must be one of {', '.join(TARGET_PROFILES)}, got {s.target.profile!r}")
+        _fail(
+            "target.profile",
+            f"must be one of {', '.join(TARGET_PROFILES)}, got {s.target.profile!r}",
+        )
     if s.target.profile not in ("stationary", "constant_velocity") and s.target.speed < 0:
-        _fail("target.speed", f"must be >= 0 m/s for profile {s.target.profile!r}, got {s.target.speed!r}")
+        _fail(
+            "target.speed",
+            f"must be >= 0 m/s for profile {s.target.profile!r}, got {s.target.speed!r}",
+        )
     if s.target.cue_error < 0:
         _fail("target.cue_error", f"must be >= 0 m, got {s.target.cue_error!r}")
     vt = s.target.max_speed()
@@ -227,7 +232,9 @@ def _check(s: Scenario) -> None:
         if not (16 <= v <= 4096) or v % 2:
             _fail(f"output.{name}", f"must be an even number of pixels in [16, 4096], got {v!r}")
     if s.uav.position[2] <= 0:
-        _fail("uav.position", f"the UAV must start above the ground (z > 0), got {s.uav.position!r}")
+        _fail(
+            "uav.position", f"the UAV must start above the ground (z > 0), got {s.uav.position!r}"
+        )
 
 
 # ----------------------------------------------------------------------------- mapping
@@ -248,7 +255,8 @@ def _coerce(path: str, typ, value):
             _fail(path, f"must be a list of {len(args)} numbers, got {value!r}")
         if len(value) != len(args):
             _fail(path, f"must have {len(args)} elements, got {len(value)}: {value!r}")
-        return tuple(_coerce(f"{path}[{i}]", a, v) for i, (a, v) in enumerate(zip(args, value)))
+        pairs = enumerate(zip(args, value, strict=True))
+        return tuple(_coerce(f"{path}[{i}]", a, v) for i, (a, v) in pairs)
     if typ is bool:
         if not isinstance(value, bool):
             _fail(path, f"must be true or false, got {value!r}")
@@ -382,12 +390,12 @@ def apply_overrides(s: Scenario, overrides: typing.Iterable[str]) -> Scenario:
         parts = key.split(".")
         for i, part in enumerate(parts[:-1]):
             if not isinstance(node.get(part), dict):
-                raise ScenarioError(f"{'.'.join(parts[: i + 1])}: unknown section in --set {item!r}")
+                raise ScenarioError(
+                    f"{'.'.join(parts[: i + 1])}: unknown section in --set {item!r}"
+                )
             node = node[part]
         if parts[-1] not in node:
-            raise ScenarioError(
-                f"{key}: unknown key in --set (allowed here: {', '.join(node)})"
-            )
+            raise ScenarioError(f"{key}: unknown key in --set (allowed here: {', '.join(node)})")
         node[parts[-1]] = value
     return from_dict(Scenario, data)
 

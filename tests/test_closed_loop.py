@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from standoff_mj import scenario as sc
-from standoff_mj.guidance import GuidanceParams
 from standoff_mj.kinematic import simulate_point_mass
 from standoff_mj.metrics import metrics_of_log
 from standoff_mj.rollout import Rollout, run

@@ -193,7 +193,14 @@ def test_cascade_rates_must_divide_physics_step():
     with pytest.raises(ValueError, match="velocity_hz"):
         Cascade(ControlParams(velocity_hz=-5.0), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
     with pytest.raises(ValueError, match="nest"):
-        Cascade(ControlParams(velocity_hz=40.0, attitude_hz=250.0), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
+        Cascade(
+            ControlParams(velocity_hz=40.0, attitude_hz=250.0),
+            VEH,
+            (0.02, 0.02, 0.04),
+            B,
+            12.5,
+            0.001,
+        )
 
 
 def test_attitude_inlined_error_matches_reference():

@@ -7,7 +7,6 @@ import pytest
 
 from standoff_mj.control import Cascade, ControlParams, VelocitySetpoint
 from standoff_mj.frames import tilt_angle, wrap_angle, yaw_from_quat
-from standoff_mj.physics import Simulation
 
 TILT_MAX = ControlParams().velocity.tilt_max
 
@@ -55,7 +54,12 @@ def test_hover_from_keyframe(sim):
 
 @pytest.mark.parametrize(
     "v_sp",
-    [(20.0, 0.0, 0.0), (20 / math.sqrt(2), 20 / math.sqrt(2), 0.0), (0.0, 0.0, 3.0), (0.0, 0.0, -3.0)],
+    [
+        (20.0, 0.0, 0.0),
+        (20 / math.sqrt(2), 20 / math.sqrt(2), 0.0),
+        (0.0, 0.0, 3.0),
+        (0.0, 0.0, -3.0),
+    ],
     ids=["x20", "diag20", "up3", "down3"],
 )
 def test_velocity_step(sim, v_sp):
@@ -81,7 +85,7 @@ def test_yaw_step_holds_position_and_altitude(sim):
     r = fly(sim, VelocitySetpoint((0.0, 0.0, 0.0), yaw=math.pi / 2), 10.0)
     err = np.abs([wrap_angle(y - math.pi / 2) for y in r["yaw"]])
     settled = np.flatnonzero(err < math.radians(2))
-    assert settled.size and np.all(err[settled[0]:] < math.radians(2))
+    assert settled.size and np.all(err[settled[0] :] < math.radians(2))
     assert r["t"][settled[0]] < 5.0
     assert 50.0 - r["pos"][:, 2].min() < 0.3  # the X2 yaw-sign bug loses height here
     assert np.max(np.hypot(r["pos"][:, 0], r["pos"][:, 1])) < 0.3

@@ -37,7 +37,9 @@ def test_field_2d_norm_radial_rate_and_direction(x, y, R, v, d):
     r = math.hypot(x, y)
     if r > 1e-6:
         radial = (g[0] * x + g[1] * y) / r
-        assert radial == pytest.approx(-v * (r * r - R * R) / (r * r + R * R), rel=1e-7, abs=1e-9 * v)
+        assert radial == pytest.approx(
+            -v * (r * r - R * R) / (r * r + R * R), rel=1e-7, abs=1e-9 * v
+        )
         # Tangential component: sign = direction (counter-clockwise for +1).
         tangential = (x * g[1] - y * g[0]) / r
         assert math.copysign(1, tangential) == d or abs(tangential) < 1e-9 * v
@@ -69,7 +71,7 @@ def test_lyapunov_3d_never_increases_above_target(x, y, z, R, H, v, k, d):
 
 
 def test_3d_vertical_sign_corrected():
-    """ERRATA #4: above H the field descends, below it climbs (the printed sign does the reverse)."""
+    """ERRATA #4: above H the field descends, below H it climbs (the printed sign: reverse)."""
     assert lyapunov_field_3d([300.0, 0, 150.0], 300, 100, 20)[2] < 0
     assert lyapunov_field_3d([300.0, 0, 50.0], 300, 100, 20)[2] > 0
     assert lyapunov_field_3d([300.0, 0, 100.0], 300, 100, 20)[2] == 0
@@ -89,7 +91,9 @@ def test_ring_field_norm_and_rotation_perpendicular(x, y, z, R, v, gamma):
         grad = np.array([(rho - R) * x / rho, (rho - R) * y / rho, z])
         alpha = math.sqrt(z * z + (rho - R) ** 2 + R * R * gamma * gamma) / v
         s = gamma * R / (alpha * rho) * np.array([-y, x, 0.0])
-        assert float(s @ grad) == pytest.approx(0.0, abs=1e-9 * (1 + np.abs(s).max() * np.abs(grad).max()))
+        assert float(s @ grad) == pytest.approx(
+            0.0, abs=1e-9 * (1 + np.abs(s).max() * np.abs(grad).max())
+        )
         np.testing.assert_allclose(g - s, -grad / alpha, rtol=1e-7, atol=1e-9 * v)
 
 
@@ -144,7 +148,10 @@ def test_vectorised_shapes():
         (lambda: lyapunov_field_2d([1.0, 2.0], 100, 0.0), "speed must be .* got 0.0"),
         (lambda: lyapunov_field_2d([1.0, 2.0], 100, 20, direction=2), "direction .* got 2"),
         (lambda: lyapunov_field_3d([1.0, 2, 3], 100, -1.0, 20), "height must be .* got -1.0"),
-        (lambda: lyapunov_field_3d([1.0, 2, 3], 100, 50, 20, kappa=0.0), "kappa must be .* got 0.0"),
+        (
+            lambda: lyapunov_field_3d([1.0, 2, 3], 100, 50, 20, kappa=0.0),
+            "kappa must be .* got 0.0",
+        ),
         (lambda: lyapunov_field_2d([np.nan, 2.0], 100, 20), "rel_xy must be finite"),
         (lambda: lyapunov_field_3d([1.0, np.inf, 2], 100, 50, 20), "rel_xyz must be finite"),
         (lambda: ring_field([1.0, 2, 3], 100, 20, 0.0), "gamma must be"),

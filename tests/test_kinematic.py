@@ -79,7 +79,11 @@ def test_kappa_speeds_up_height_convergence():
     ts = []
     for kappa in (1.0, 2.0):
         p = GuidanceParams(radius=300.0, height=100.0, speed=20.0, dimension=3, kappa=kappa)
-        ts.append(metrics_of_log(simulate_point_mass(p, tgt, (800.0, 800.0, 800.0)), 300, 100, 3).settling_time)
+        ts.append(
+            metrics_of_log(
+                simulate_point_mass(p, tgt, (800.0, 800.0, 800.0)), 300, 100, 3
+            ).settling_time
+        )
     assert ts[1] < ts[0]
 
 

@@ -41,7 +41,7 @@ def test_allocation_rank_and_signs(sim):
     y = np.array([-0.18, 0.18, 0.18, -0.18])  # rotor y positions (left +)
     # roll torque = sum(y_i f_i): left rotors roll right-side-down (+x torque)
     np.testing.assert_allclose(b[1], y, atol=1e-12)
-    # pitch torque = -sum(x_i f_i): front rotors pitch nose-up (-y torque... i.e. +pitch is nose down)
+    # pitch torque = -sum(x_i f_i): more front thrust pitches the nose up (-y torque)
     np.testing.assert_allclose(b[2], -x, atol=1e-12)
     # yaw: CCW rotors 0, 1 push the body clockwise (-z), CW rotors 2, 3 counter-clockwise.
     assert b[3, 0] < 0 and b[3, 1] < 0 and b[3, 2] > 0 and b[3, 3] > 0

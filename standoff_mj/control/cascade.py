@@ -65,7 +65,9 @@ class Cascade:
                 f"multiple of the next): got {params.velocity_hz}, {params.attitude_hz}, "
                 f"{params.rate_hz} Hz"
             )
-        self.velocity = VelocityController(params.velocity, vehicle, self.velocity_steps * physics_dt)
+        self.velocity = VelocityController(
+            params.velocity, vehicle, self.velocity_steps * physics_dt
+        )
         self.attitude = AttitudeController(params.attitude)
         self.rate = RateController(params.rate, inertia_b, self.rate_steps * physics_dt)
         self.mixer = Mixer(allocation, rotor_thrust_max)
@@ -80,7 +82,9 @@ class Cascade:
         self.attitude.reset()
         self.rate.reset()
         self.mixer.reset()
-        self.attitude_sp = AttitudeSetpoint((math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)), self._hover)
+        self.attitude_sp = AttitudeSetpoint(
+            (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)), self._hover
+        )
         self.rate_sp = RateSetpoint((0.0, 0.0, 0.0), self._hover)
         self.rotor_thrusts = (self._hover / 4,) * 4
 
