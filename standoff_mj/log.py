@@ -101,24 +101,39 @@ class Log:
 
 
 class LogBuffer:
-    """Preallocated buffers filled row by row in the loop, trimmed by :meth:`finish`."""
+    """Preallocated buffers filled row by row in the loop, trimmed by :meth:`finish`.
+
+    The series live in one ``(N, columns)`` array in the order of :data:`SERIES`, so
+    the loop writes a whole sample with a single assignment ``rows[i] = values``
+    (one numpy call instead of one per field); :meth:`finish` splits the columns.
+    Named per-field views (``buf.uav_pos`` ...) are available for bulk writes.
+    """
 
     def __init__(self, n_samples: int, n_events: int) -> None:
-        self.series = {k: np.full((n_samples, *s), np.nan) for k, s in SERIES.items()}
+        widths = [int(np.prod(s)) for s in SERIES.values()]
+        self.rows = np.full((n_samples, sum(widths)), np.nan)
+        self.columns: dict[str, tuple[slice, tuple]] = {}
+        c = 0
+        for (k, shape), w in zip(SERIES.items(), widths, strict=True):
+            self.columns[k] = (slice(c, c + w), shape)
+            view = self.rows[:, c : c + w]
+            setattr(self, k, view.reshape(n_samples, *shape) if shape else view[:, 0])
+            c += w
         self.events = {k: np.full((n_events, *s), np.nan) for k, s in EVENTS.items()}
-        self.n = 0
-        self.m = 0
-        # Row views bound once: the loop writes ``row[i] = values``.
-        for k, v in self.series.items():
-            setattr(self, k, v)
         for k, v in self.events.items():
             setattr(self, k, v)
+        self.n = 0
+        self.m = 0
         self.capacity = n_samples
         self.event_capacity = n_events
 
     def finish(self, meta: dict) -> Log:
         """A :class:`Log` of the rows written so far (copies, so the buffer can be dropped)."""
-        arrays = {k: v[: self.n].copy() for k, v in self.series.items()}
+        n = self.n
+        arrays = {}
+        for k, (sl, shape) in self.columns.items():
+            block = self.rows[:n, sl]
+            arrays[k] = block.reshape(n, *shape).copy() if shape else block[:, 0].copy()
         arrays.update({k: v[: self.m].copy() for k, v in self.events.items()})
         return Log(arrays, meta)
 

@@ -31,6 +31,7 @@ from standoff_mj.physics import Simulation
 from standoff_mj.scenario import Scenario
 from standoff_mj.sensing import Camera, CameraIntrinsics, back_project_to_plane
 
+_NAN = float("nan")
 # Exit statuses: "ok" (converged), "not_converged", "crashed", "diverged".
 EXIT_CODES = {"ok": 0, "not_converged": 1, "crashed": 1, "diverged": 1}
 
@@ -198,30 +199,31 @@ class Rollout:
             return
         st = self.sim.state()
         ts = self.target.state(st.t)
-        b.t[i] = st.t
-        b.uav_pos[i] = st.position_w
-        b.uav_vel[i] = st.velocity_w
-        b.uav_quat[i] = st.quat_wb
-        b.uav_rate[i] = st.rate_b
-        b.rotor_cmd[i] = self.cascade.rotor_thrusts
-        b.vel_cmd[i] = self._vel_sp.velocity_w
-        b.target_pos[i] = ts.position_w
-        b.target_vel[i] = ts.velocity_w
-        b.target_yaw[i] = ts.yaw
         if self.use_ekf:
             e = self._est
             # The estimate at the log time (constant-velocity extrapolation, as guidance uses).
             h = st.t - e.t
             p, v = e.position_w, e.velocity_w
-            b.target_est_pos[i] = (p[0] + v[0] * h, p[1] + v[1] * h, p[2] + v[2] * h)
-            b.target_est_vel[i] = v
-            b.target_est_std[i] = e.std
-            b.track_status[i] = STATUS_CODES[e.status]
-            b.gimbal[i] = self.camera.gimbal.pan, self.camera.gimbal.tilt
+            est = (p[0] + v[0] * h, p[1] + v[1] * h, p[2] + v[2] * h, *v, *e.std)
+            track = (STATUS_CODES[e.status], self.camera.gimbal.pan, self.camera.gimbal.tilt)
         else:
-            b.target_est_pos[i] = ts.position_w
-            b.target_est_vel[i] = ts.velocity_w
-            b.track_status[i] = -1
+            est = (*ts.position_w, *ts.velocity_w) + (_NAN,) * 6
+            track = (-1.0, _NAN, _NAN)
+        # One row in SERIES order: a single numpy assignment per sample.
+        b.rows[i] = (
+            st.t,
+            *st.position_w,
+            *st.velocity_w,
+            *st.quat_wb,
+            *st.rate_b,
+            *self.cascade.rotor_thrusts,
+            *self._vel_sp.velocity_w,
+            *ts.position_w,
+            *ts.velocity_w,
+            ts.yaw,
+            *est,
+            *track,
+        )
         b.n = i + 1
         self._check_health(st)
 
