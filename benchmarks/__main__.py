@@ -133,23 +133,18 @@ def field_eval_time(reps: int) -> float:
 
 
 def sweep_throughput(duration: float, n_runs: int) -> dict | None:
+    """Runs per minute of the local sweep backend with 1 and 2 workers (same tasks)."""
     try:
         from standoff_mj import sweep
     except ImportError:
         return None
+    base = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
+    spec = sweep.make_spec(base, [], seeds=f"0:{n_runs}")
     out = {}
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
-            sweep.run_sweep(
-                sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"]),
-                seeds=range(n_runs),
-                grid={},
-                out_dir=Path(tmp) / "sweep",
-                workers=workers,
-                backend="local",
-                quiet=True,
-            )
+            sweep.run_sweep(spec, Path(tmp) / "sweep", workers=workers, backend="local")
             out[workers] = n_runs / (time.perf_counter() - t) * 60.0
     return out
 
@@ -258,7 +253,7 @@ def main(argv=None) -> int:
         add("peak RSS of a 400 s run (fresh process) [MB]", f"{rss:.0f}")
         add("log.npz of a 400 s run [MB]", f"{size:.2f}")
     if "sweep" not in skip:
-        sw = sweep_throughput(30.0 if a.quick else 60.0, 4 if a.quick else 8)
+        sw = sweep_throughput(100.0 if a.quick else 400.0, 4 if a.quick else 8)
         if sw is None:
             add("sweep throughput", "skipped (standoff_mj.sweep unavailable)")
         else:

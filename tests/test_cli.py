@@ -1,0 +1,213 @@
+"""Command line: outputs, bit-exact reruns, failures recorded, bad input -> exit 2."""
+
+import json
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from standoff_mj import cli, outputs
+from standoff_mj import scenario as sc
+from standoff_mj.log import Log
+from standoff_mj.rollout import Rollout
+
+
+def _arrays_identical(a_path, b_path):
+    with np.load(a_path) as a, np.load(b_path) as b:
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
+            assert a[k].tobytes() == b[k].tobytes(), k  # bit for bit, NaNs included
+
+
+def _leftovers(root):
+    return [p.name for p in root.iterdir() if p.name.startswith(".")]
+
+
+def test_run_writes_outputs_and_reruns_bit_identically(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    argv = ["run", "paper-3d", "--set", "duration=10", "--seed", "3", "--out", str(a)]
+    assert cli.main(argv) in (0, 1)
+    assert {p.name for p in a.iterdir()} == {"scenario.toml", "log.npz", "metrics.json"}
+    rec = json.loads((a / "metrics.json").read_text())
+    assert rec["seed"] == 3 and rec["scenario"] == "paper-3d" and rec["model"] == "6dof"
+    assert rec["status"] in ("ok", "not_converged") and rec["exit_code"] in (0, 1)
+    assert set(rec["metrics"]) >= {"converged", "settling_time", "standoff_rms", "height_rms"}
+    assert rec["versions"]["mujoco"] and rec["wall_time_s"] > 0
+    assert rec["estimate"]["n"] > 0  # the EKF flew: its error against truth is reported
+    out = capsys.readouterr().out
+    assert "standoff" in out and "EKF position RMSE" in out and str(a) in out
+
+    # The resolved scenario.toml alone (no --seed, no --set) reproduces the log exactly.
+    assert cli.main(["run", str(a / "scenario.toml"), "--out", str(b)]) == rec["exit_code"]
+    _arrays_identical(a / "log.npz", b / "log.npz")
+    assert (a / "scenario.toml").read_text() == (b / "scenario.toml").read_text()
+    assert _leftovers(tmp_path) == []
+
+
+def test_seed_changes_the_noisy_run(tmp_path):
+    for seed in (0, 1):
+        out = tmp_path / f"s{seed}"
+        argv = ["run", "paper-2d-static", "--set", "duration=5", "--seed", str(seed)]
+        cli.main([*argv, "--out", str(out)])
+    a, b = Log.load_npz(tmp_path / "s0/log.npz"), Log.load_npz(tmp_path / "s1/log.npz")
+    assert not np.array_equal(a.target_est_pos, b.target_est_pos)
+
+
+def test_default_out_dir_and_kinematic_model(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["run", "paper-2d-static", "--model", "kinematic", "--seed", "4"]) == 0
+    out = tmp_path / "runs" / "paper-2d-static-seed4"
+    assert (out / "log.npz").is_file()
+    assert sc.load(out / "scenario.toml").model == "kinematic"
+    text = capsys.readouterr().out
+    assert "converged   yes" in text and "guidance flew on target truth" in text
+
+
+BAD = [
+    (["--set", "guidance.bogus=1"], "guidance.bogus"),
+    (["--set", "guidance.radius=-5"], "guidance.radius"),
+    (["--set", "guidance.radius=far"], "guidance.radius"),
+    (["--set", "target.speed=25"], "target.speed"),
+    (["--set", "duration=0"], "duration"),
+    (["--set", "guidance.radius"], "guidance.radius"),  # no '='
+    (["--set", "=3"], "--set"),
+    (["--seed", "-1"], "seed"),
+    (["--seed", "x"], "--seed"),
+]
+
+
+@pytest.mark.parametrize(("extra", "key"), BAD, ids=[k for _, k in BAD])
+def test_bad_input_exits_2_naming_the_key(tmp_path, capsys, extra, key):
+    out = tmp_path / "out"
+    assert cli.main(["run", "paper-2d-moving", "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert key in err
+    assert not out.exists() and _leftovers(tmp_path) == []
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["run", str(tmp_path / "nope.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "nope.toml" in err and "no such file" in err
+    assert not out.exists()
+
+
+def test_bad_file_content_exits_2(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text("[guidance]\nradius = 'wide'\n")
+    assert cli.main(["run", str(f), "--out", str(tmp_path / "out")]) == 2
+    assert "guidance.radius" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_failure_mid_run_keeps_the_partial_log(tmp_path, monkeypatch):
+    real = Rollout._task_guidance
+
+    def failing(self):
+        if self.sim.data.time > 1.0:
+            raise RuntimeError("injected guidance fault")
+        real(self)
+
+    monkeypatch.setattr(Rollout, "_task_guidance", failing)
+    out = tmp_path / "out"
+    assert cli.main(["run", "paper-2d-static", "--set", "duration=5", "--out", str(out)]) == 1
+    rec = json.loads((out / "metrics.json").read_text())
+    assert rec["status"] == "error" and "injected guidance fault" in rec["reason"]
+    log = Log.load_npz(out / "log.npz")
+    hz = log.meta["log_hz"]
+    assert abs(len(log) - hz * 1.0) <= 2 and log.t[-1] <= 1.1  # samples up to the fault at ~1 s
+    assert log.meta["status"] == "error"
+
+
+def test_write_failure_leaves_nothing_behind(tmp_path, monkeypatch):
+    s = sc.apply_overrides(sc.load("paper-2d-static"), ["duration=2"])
+    result = outputs.run_guarded(s)
+    out = tmp_path / "out"
+    outputs.write_outputs(result, out)
+    before = (out / "metrics.json").read_text()
+
+    def broken(self, path):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Log, "save_npz", broken)
+    with pytest.raises(OSError, match="disk full"):
+        outputs.write_outputs(result, out)
+    assert (out / "metrics.json").read_text() == before  # the old complete dir is untouched
+    with pytest.raises(OSError):
+        outputs.write_outputs(result, tmp_path / "new")
+    assert not (tmp_path / "new").exists() and _leftovers(tmp_path) == []
+
+
+def test_plots_and_missing_renderer(tmp_path, monkeypatch, capsys):
+    fake = types.ModuleType("standoff_mj.plots")
+
+    def plot_run(log, out_dir, name):
+        (out_dir / f"{name}-track.png").write_bytes(b"png")
+
+    fake.plot_run = plot_run
+    monkeypatch.setitem(sys.modules, "standoff_mj.plots", fake)
+    monkeypatch.setitem(sys.modules, "standoff_mj.render", None)  # import fails
+    out = tmp_path / "out"
+    argv = ["run", "paper-2d-static", "--model", "kinematic", "--plots", "--video"]
+    assert cli.main([*argv, "--out", str(out)]) == 1  # asked for a video, got none
+    assert (out / "paper-2d-static-track.png").is_file() and (out / "log.npz").is_file()
+    assert not (out / "video.mp4").exists()
+    assert "video skipped: module standoff_mj.render is not available" in capsys.readouterr().out
+
+
+def test_scenarios_and_help(capsys):
+    assert cli.main(["scenarios"]) == 0
+    text = capsys.readouterr().out
+    for name in sc.list_presets():
+        assert name in text
+    assert "Paper Fig. 5" in text
+    assert cli.main(["--help"]) == 0
+    assert cli.main([]) == 2
+
+
+def test_demo_quick(tmp_path, capsys):
+    argv = ["demo", "--out", str(tmp_path), "--no-video", "--no-plots", "--jobs", "1"]
+    assert cli.main([*argv, "--set", "duration=4"]) in (0, 1)
+    for p in cli.DEMO_PRESETS:
+        rec = json.loads((tmp_path / p / "metrics.json").read_text())
+        assert rec["model"] == "6dof" and rec["estimate"]["n"] > 0
+    text = capsys.readouterr().out
+    assert all(p in text for p in cli.DEMO_PRESETS) and "settle [s]" in text
+
+
+def test_demo_bad_set_exits_2(tmp_path):
+    assert cli.main(["demo", "--out", str(tmp_path / "r"), "--set", "duration=0"]) == 2
+    assert not (tmp_path / "r").exists()
+
+
+def test_ctrl_c_writes_the_partial_run_and_exits_130(tmp_path, monkeypatch):
+    real = Rollout._task_guidance
+
+    def interrupted(self):
+        if self.sim.data.time > 2.0:
+            raise KeyboardInterrupt
+        real(self)
+
+    monkeypatch.setattr(Rollout, "_task_guidance", interrupted)
+    out = tmp_path / "out"
+    assert cli.main(["run", "paper-2d-static", "--set", "duration=5", "--out", str(out)]) == 130
+    rec = json.loads((out / "metrics.json").read_text())
+    assert rec["status"] == "interrupted" and "Ctrl-C" in rec["reason"]
+    assert 1.9 < rec["simulated_s"] < 2.1
+
+
+@pytest.mark.slow
+def test_run_with_real_video_and_plots(tmp_path):
+    pytest.importorskip("standoff_mj.render", reason="standoff_mj.render is not available")
+    pytest.importorskip("standoff_mj.plots", reason="standoff_mj.plots is not available")
+    out = tmp_path / "out"
+    argv = ["run", "paper-3d", "--set", "duration=8", "--video", "--plots", "--out", str(out)]
+    assert cli.main(argv) in (0, 1)
+    rec = json.loads((out / "metrics.json").read_text())
+    assert rec["status"] in ("ok", "not_converged")
+    assert (out / cli.VIDEO_FILE).stat().st_size > 1000
+    assert len(list(out.glob("*.png"))) >= 4

@@ -1,0 +1,79 @@
+"""Scenarios: every preset parses, validates, round-trips through TOML and flies briefly."""
+
+import math
+
+import numpy as np
+import pytest
+
+from standoff_mj import cli
+from standoff_mj import scenario as sc
+from standoff_mj.rollout import run
+
+PRESETS = sc.list_presets()
+
+
+def test_presets_are_shipped():
+    assert {"paper-2d-static", "paper-2d-moving", "paper-3d"} <= set(PRESETS)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_preset_parses_and_describes_itself(name):
+    s = sc.load(name)
+    assert s.name == name
+    assert s.description
+    assert s.duration > 0
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_show_reads_back_identical(name, capsys):
+    assert cli.main(["show", name]) == 0
+    text = capsys.readouterr().out
+    assert sc.parse_toml(text) == sc.load(name)
+    assert sc.to_toml(sc.parse_toml(text)) == text  # and the text is a fixed point
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_preset_flies_three_seconds_6dof(name):
+    s = sc.apply_overrides(sc.load(name), ["duration=3", 'model="6dof"'])
+    r = run(s)
+    assert r.status in ("ok", "not_converged")  # 3 s is too short to converge
+    assert len(r.log) == int(round(3 * s.output.log_hz)) + 1
+    assert math.isclose(r.log.t[-1], 3.0, abs_tol=1e-6)
+    assert np.isfinite(r.log.uav_pos).all()
+    assert r.log.uav_pos[:, 2].min() > 0.3  # no crash at the start
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_preset_runs_kinematic(name):
+    s = sc.apply_overrides(sc.load(name), ["duration=3", 'model="kinematic"'])
+    r = run(s)
+    assert r.metrics is not None and np.isfinite(r.log.uav_pos).all()
+
+
+def test_overrides_keep_unlimited_values_round_tripping():
+    s = sc.apply_overrides(sc.load("paper-3d"), ["camera.max_slew_rate_deg_s=inf"])
+    assert math.isinf(s.camera.max_slew_rate_deg_s)
+    assert sc.parse_toml(sc.to_toml(s)) == s
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("bogus = 1", "bogus"),
+        ("[guidance]\nbogus = 1", "guidance.bogus"),
+        ("[guidance]\nradius = -5.0", "guidance.radius"),
+        ('[guidance]\nradius = "far"', "guidance.radius"),
+        ("duration = 0", "duration"),
+        ("[target]\nprofile = 'constant_velocity'\nvelocity = [30.0, 0.0, 0.0]", "target.speed"),
+        ("[uav]\nposition = [1.0, 2.0]", "uav.position"),
+        ("duration = ", "not valid TOML"),
+    ],
+)
+def test_bad_files_name_the_key(text, key):
+    with pytest.raises(sc.ScenarioError, match=key.replace(".", r"\.")):
+        sc.parse_toml(text)
+
+
+def test_missing_file_is_a_scenario_error(tmp_path):
+    with pytest.raises(sc.ScenarioError, match="no such file"):
+        sc.load(tmp_path / "nope.toml")

@@ -1,0 +1,204 @@
+"""Sweeps: rows independent of workers and backend, resume after a kill, failures as rows."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from standoff_mj import cli, outputs
+from standoff_mj import scenario as sc
+from standoff_mj import sweep as sw
+from standoff_mj.rollout import Result
+
+# 2 grid values x 4 seeds of 5 s 6-DOF runs on the EKF (~0.1 s each).
+BASE = ["paper-2d-moving", "--set", "duration=5"]
+GRID = ["--grid", "target.speed=5,10", "--seeds", "0:4"]
+
+
+def _spec(grid=("target.speed=5,10",), seeds="0:4", duration=5):
+    base = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
+    return sw.make_spec(base, list(grid), seeds)
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _without_wall_time(rows):
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+def test_parse_seeds_and_grid():
+    assert sw.parse_seeds("0:4") == (0, 1, 2, 3)
+    assert sw.parse_seeds("7") == (7,)
+    assert sw.parse_seeds("0:2,10") == (0, 1, 10)
+    g = sw.parse_grid("wind.velocity=[0, 5, 0],[1.5, 0, 0]")
+    assert g == sw.GridAxis("wind.velocity", ("[0, 5, 0]", "[1.5, 0, 0]"))
+    for bad in ("4:2", "a:b", "1:", "-1", "1,1", ""):
+        with pytest.raises(sw.SweepError, match="--seeds"):
+            sw.parse_seeds(bad)
+    for bad in ("target.speed", "=1,2", "target.speed=1,,2", "target..speed=1", "a.b=1,1"):
+        with pytest.raises(sw.SweepError, match="--grid"):
+            sw.parse_grid(bad)
+
+
+def test_make_spec_checks_keys():
+    base = sc.load("paper-2d-moving")
+    with pytest.raises(sw.SweepError, match="guidance.bogus"):
+        sw.make_spec(base, ["guidance.bogus=1,2"], "0:2")
+    with pytest.raises(sw.SweepError, match="section"):
+        sw.make_spec(base, ["guidance=1,2"], "0:2")
+    with pytest.raises(sw.SweepError, match="seeds"):
+        sw.make_spec(base, ["seed=1,2"], "0:2")
+    spec = sw.make_spec(base, ["target.speed=5,10", "guidance.kappa=0.5,1,2"], "0:3")
+    tasks = spec.tasks()
+    assert len(tasks) == 18 and [t.task_id for t in tasks] == list(range(18))
+    assert (
+        tasks[4].params == (("target.speed", "5"), ("guidance.kappa", "1")) and tasks[4].seed == 1
+    )
+
+
+BAD = [
+    (["--seeds", "3:1"], "--seeds '3:1'"),
+    (["--grid", "target.speed"], "--grid 'target.speed'"),
+    (["--grid", "bogus.key=1,2"], "bogus.key"),
+    (["--workers", "0"], "--workers"),
+    (["--metric", "nope"], "--metric 'nope'"),
+    (["--vs", "guidance.kappa"], "--vs 'guidance.kappa'"),
+    (["--set", "duration=0"], "duration"),
+    (["--backend", "slurm"], "--backend"),
+]
+
+
+@pytest.mark.parametrize(("extra", "needle"), BAD, ids=[n for _, n in BAD])
+def test_sweep_bad_input_exits_2(tmp_path, capsys, extra, needle):
+    out = tmp_path / "sw"
+    argv = ["sweep", *BASE, "--grid", "target.speed=5,10", "--seeds", "0:2", "--out", str(out)]
+    assert cli.main([*argv, *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_rows_do_not_depend_on_workers_and_resume_after_truncation(tmp_path, capsys):
+    one, two = tmp_path / "one", tmp_path / "two"
+    t0 = time.perf_counter()
+    assert cli.main(["sweep", *BASE, *GRID, "--workers", "1", "--out", str(one)]) == 0
+    t1 = time.perf_counter()
+    assert cli.main(["sweep", *BASE, *GRID, "--workers", "2", "--out", str(two)]) == 0
+    t2 = time.perf_counter()
+    print(f"8 runs: 1 worker {t1 - t0:.1f} s, 2 workers {t2 - t1:.1f} s (incl. spawn)")
+    rows1, rows2 = _rows(one / sw.RESULTS_FILE), _rows(two / sw.RESULTS_FILE)
+    assert len(rows1) == 8 and [r["task_id"] for r in rows1] == [str(i) for i in range(8)]
+    assert _without_wall_time(rows1) == _without_wall_time(rows2)
+    assert {r["status"] for r in rows1} <= {"ok", "not_converged"}
+    assert all(r["standoff_rms"] and r["ekf_pos_rmse"] for r in rows1)
+    for name in (sw.SUMMARY_FILE, sw.DEFINITION_FILE, "standoff_rms_vs_target.speed.png"):
+        assert (one / name).is_file()
+    summary = _rows(one / sw.SUMMARY_FILE)
+    assert [s["target.speed"] for s in summary] == ["5", "10"] and summary[0]["n"] == "4"
+    assert "standoff_rms_mean" in capsys.readouterr().out
+
+    # A sweep killed part-way: 3 complete rows and one cut off mid-line.
+    lines = (one / sw.RESULTS_FILE).read_text().splitlines(keepends=True)
+    (one / sw.RESULTS_FILE).write_text("".join(lines[:4]) + lines[4][:25])
+    report = sw.run_sweep(_spec(), one, workers=1)
+    assert (report.n_skipped, report.n_run) == (3, 5)
+    resumed = _rows(one / sw.RESULTS_FILE)
+    assert resumed[:3] == rows1[:3]  # untouched, wall time included: not rerun
+    assert _without_wall_time(resumed) == _without_wall_time(rows1)
+    # Nothing left to do: a rerun runs nothing.
+    again = sw.run_sweep(_spec(), one, workers=2)
+    assert (again.n_skipped, again.n_run) == (8, 0)
+
+
+def test_resume_refuses_a_different_definition(tmp_path, capsys):
+    out = tmp_path / "sw"
+    sw.run_sweep(_spec(seeds="0:1", grid=("target.speed=5",)), out, workers=1)
+    argv = ["sweep", *BASE, "--grid", "target.speed=5,10", "--seeds", "0:1", "--out", str(out)]
+    assert cli.main(argv) == 2
+    assert "different sweep" in capsys.readouterr().err
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "x.txt").write_text("x")
+    with pytest.raises(sw.SweepError, match="not empty"):
+        sw.run_sweep(_spec(), tmp_path / "junk", workers=1)
+
+
+def test_failing_runs_become_rows(tmp_path, monkeypatch):
+    real = outputs.run_guarded
+
+    def flaky(s, progress=None, catch_interrupt=False):
+        if s.seed == 1:
+            raise RuntimeError("injected failure")
+        r = real(s, progress, catch_interrupt)
+        if s.seed == 2:
+            return Result(r.scenario, r.log, r.metrics, "diverged", "injected divergence", 0.0)
+        return r
+
+    monkeypatch.setattr(outputs, "run_guarded", flaky)
+    # target.speed = 25 >= guidance.speed = 20 is invalid for that grid point only.
+    spec = _spec(grid=("target.speed=5,25",), seeds="0:3")
+    report = sw.run_sweep(spec, tmp_path, workers=1)
+    by = {(r["target.speed"], r["seed"]): r for r in report.rows}
+    assert len(by) == 6
+    assert by[("5", "0")]["status"] in ("ok", "not_converged")
+    assert by[("5", "1")]["status"] == "error" and "injected failure" in by[("5", "1")]["reason"]
+    assert by[("5", "2")]["status"] == "diverged"
+    for seed in "012":
+        r = by[("25", seed)]
+        assert r["status"] == "error" and "target.speed" in r["reason"]
+    summary = sw.summarize(spec, report.rows, "standoff_rms")
+    assert [s.n_failed for s in summary] == [2, 3]
+    # Failed rows are final: a rerun does not retry them.
+    assert sw.run_sweep(spec, tmp_path, workers=1).n_run == 0
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes_only_the_missing_runs(tmp_path):
+    out = tmp_path / "sw"
+    # Longer runs (~0.5 s each) so the kill lands part-way.
+    cmd = [sys.executable, "-m", "standoff_mj.cli", "sweep", "paper-2d-moving"]
+    cmd += ["--set", "duration=60", *GRID, "--workers", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    results = out / sw.RESULTS_FILE
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if results.is_file() and len(results.read_text().splitlines()) >= 3:  # header + 2
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the sweep finished before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = _rows(results)
+    assert 2 <= len(done_before) < 8
+    assert (out / sw.LOCK_FILE).exists()  # a stale lock from the killed process
+    report = sw.run_sweep(_spec(duration=60), out, workers=2)
+    assert report.n_skipped == len(done_before) and report.n_run == 8 - len(done_before)
+    final = _rows(results)
+    assert [r["task_id"] for r in final] == [str(i) for i in range(8)]
+    by_id = {r["task_id"]: r for r in final}
+    assert all(by_id[r["task_id"]] == r for r in done_before)
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_same_rows(tmp_path):
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'standoff_mj[ray]')")
+    local = sw.run_sweep(_spec(), tmp_path / "local", workers=1)
+    t0 = time.perf_counter()
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    started = time.perf_counter() - t0
+    try:
+        report = sw.run_sweep(_spec(), tmp_path / "ray", workers=2, backend="ray")
+    finally:
+        ray.shutdown()
+    print(f"ray start {started:.1f} s, 8 runs {time.perf_counter() - t0 - started:.1f} s")
+    assert report.n_run == 8
+    assert _without_wall_time(report.rows) == _without_wall_time(local.rows)
+    assert _without_wall_time(_rows(tmp_path / "ray" / sw.RESULTS_FILE)) == _without_wall_time(
+        _rows(tmp_path / "local" / sw.RESULTS_FILE)
+    )
