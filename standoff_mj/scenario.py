@@ -150,7 +150,7 @@ class OutputSpec:
     plots: bool = False
     video_fps: float = 20.0
     time_lapse: float = 8.0
-    video_width: int = 480
+    video_width: int = 960
     video_height: int = 360
 
 

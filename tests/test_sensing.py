@@ -228,7 +228,7 @@ def test_noise_miss_and_outlier_statistics():
 
 def test_latency_delivers_the_earlier_frame():
     n = 40
-    base = _scan(CameraParams(), n, seed=5)
+    base = _scan(CameraParams(rate_hz=20.0), n, seed=5)
     late = _scan(CameraParams(rate_hz=20.0, latency_s=0.1), n, seed=5)  # 2 frames at 20 Hz
     assert late[0] is None and late[1] is None  # nothing captured 0.1 s before t = 0
     # same seed: the delayed stream is the undelayed one shifted by two frames, capture time
@@ -280,4 +280,4 @@ def test_bad_sizes_and_camera_args():
         Camera(INTR, CameraParams(), MOUNT, 0.0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="rng"):
         Camera(INTR, CameraParams(), MOUNT, R_B, 42)
-    assert CameraParams(rate_hz=20.0, latency_s=0.15).latency_frames == 3  # whole multiples are fine
+    assert CameraParams(rate_hz=20.0, latency_s=0.15).latency_frames == 3  # whole multiple
