@@ -44,31 +44,48 @@ def median_time(fn, reps: int) -> float:
     return statistics.median(out)
 
 
-def bare_step_rate(n: int, reps: int) -> float:
-    """Bare ``mj_step`` steps/s on the project's scene, stepped in C (the physical limit)."""
+def closed_loop_once(s) -> float:
+    """Wall time [s] of one run of scenario ``s`` (fresh Rollout, construction excluded)."""
+    ro = Rollout(s)
+    t = time.perf_counter()
+    ro.run()
+    return time.perf_counter() - t
+
+
+def closed_loop_comparison(name: str, duration: float, reps: int) -> dict:
+    """Bare physics, closed loop on the EKF and on truth, interleaved rep by rep.
+
+    Interleaving matters on a shared VM: throughput drifts by tens of percent over
+    a minute, and a ratio of medians taken at different times would carry it.
+    """
+    base = sc.apply_overrides(sc.load(name), [f"duration={duration}"])
+    ekf = sc.apply_overrides(base, ['estimation.source="ekf"'])
+    truth = sc.apply_overrides(base, ['estimation.source="truth"'])
+    steps = int(round(duration / Rollout(base).sim.dt))
     m = load_model()
     d = mujoco.MjData(m)
     key = m.key("hover").id
-
-    def go():
-        mujoco.mj_resetDataKeyframe(m, d, key)
-        mujoco.mj_step(m, d, n)
-
-    return n / median_time(go, reps)
-
-
-def closed_loop(name: str, duration: float, source: str, reps: int) -> dict:
-    """Closed-loop steps/s and real-time factor of a preset, fresh Rollout per repetition."""
-    s = sc.apply_overrides(sc.load(name), [f"duration={duration}", f'estimation.source="{source}"'])
-    times = []
+    out: dict[str, list[float]] = {"bare": [], "ekf": [], "truth": []}
     for _ in range(reps):
-        ro = Rollout(s)
+        mujoco.mj_resetDataKeyframe(m, d, key)
         t = time.perf_counter()
-        ro.run()
-        times.append(time.perf_counter() - t)
-    w = statistics.median(times)
-    steps = int(round(duration / ro.sim.dt))
-    return {"steps_per_s": steps / w, "rtf": duration / w, "wall_s": w}
+        mujoco.mj_step(m, d, steps)
+        out["bare"].append(time.perf_counter() - t)
+        out["ekf"].append(closed_loop_once(ekf))
+        out["truth"].append(closed_loop_once(truth))
+    med = {k: statistics.median(v) for k, v in out.items()}
+    ratio = {k: statistics.median(b / x for b, x in zip(out["bare"], out[k], strict=True))
+             for k in ("ekf", "truth")}  # fmt: skip
+    return {
+        "steps": steps,
+        "bare_steps_per_s": steps / med["bare"],
+        "ekf_steps_per_s": steps / med["ekf"],
+        "truth_steps_per_s": steps / med["truth"],
+        "ekf_ratio": ratio["ekf"],
+        "truth_ratio": ratio["truth"],
+        "ekf_rtf": duration / med["ekf"],
+        "truth_rtf": duration / med["truth"],
+    }
 
 
 def stage_profile(name: str, duration: float) -> dict:
@@ -157,25 +174,19 @@ def render_figures() -> dict | None:
     return benchmark_render(width=640, height=480, n=20)
 
 
-def rotorpy_rtf() -> float | None:
-    """RotorPy's real-time factor on a 60 s, 5 m circle with its SE3 controller, if installed."""
-    try:
-        from rotorpy.controllers.quadrotor_control import SE3Control
-        from rotorpy.environments import Environment
-        from rotorpy.trajectories.circular_traj import CircularTraj
-        from rotorpy.vehicles.crazyflie_params import quad_params
-        from rotorpy.vehicles.multirotor import Multirotor
-    except ImportError:
+def rotorpy_rtf(python: str | None) -> float | None:
+    """RotorPy's real-time factor on a 60 s, 5 m circle with its SE3 controller.
+
+    RotorPy is not a dependency: it runs in a subprocess with ``python`` (an
+    interpreter that has it, e.g. another venv), or with this one if it imports.
+    """
+    exe = python or sys.executable
+    probe = subprocess.run([exe, "-c", "import rotorpy"], capture_output=True)
+    if probe.returncode != 0:
         return None
-    env = Environment(
-        vehicle=Multirotor(quad_params),
-        controller=SE3Control(quad_params),
-        trajectory=CircularTraj(radius=5),
-        sim_rate=100,
-    )
-    t = time.perf_counter()
-    env.run(t_final=60, use_mocap=False, plot=False, animate_bool=False, verbose=False)
-    return 60.0 / (time.perf_counter() - t)
+    script = Path(__file__).with_name("rotorpy_circle.py")
+    out = subprocess.run([exe, str(script)], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def machine() -> str:
@@ -217,27 +228,23 @@ def main(argv=None) -> int:
 
     print(f"machine: {machine()}")
     if "closed" not in skip:
-        bare = bare_step_rate(100_000, reps)
-        full = closed_loop("paper-2d-moving", dur, "ekf", reps)
-        truth = closed_loop("paper-2d-moving", dur, "truth", reps)
-        bare2 = bare_step_rate(100_000, reps)  # measured again after: drift check
-        bare_m = statistics.median([bare, bare2])
+        c = closed_loop_comparison("paper-2d-moving", dur, reps)
         add(
             "bare mj_step, scene.xml, stepped in C [steps/s]",
-            f"{bare_m:,.0f} ({1e6 / bare_m:.2f} us/step)",
+            f"{c['bare_steps_per_s']:,.0f} ({1e6 / c['bare_steps_per_s']:.2f} us/step)",
         )
         add(
             f"closed loop, paper-2d-moving, camera+EKF, {dur:.0f} s [steps/s]",
-            f"{full['steps_per_s']:,.0f}",
+            f"{c['ekf_steps_per_s']:,.0f}",
         )
-        add("  ratio closed loop / bare", f"{full['steps_per_s'] / bare_m:.3f}")
-        add("  real-time factor", f"{full['rtf']:.0f}")
+        add("  ratio closed loop / bare (median of per-rep ratios)", f"{c['ekf_ratio']:.3f}")
+        add("  real-time factor", f"{c['ekf_rtf']:.0f}")
         add(
             "closed loop, guidance fed truth (no camera/EKF) [steps/s]",
-            f"{truth['steps_per_s']:,.0f}",
+            f"{c['truth_steps_per_s']:,.0f}",
         )
-        add("  ratio truth-fed / bare", f"{truth['steps_per_s'] / bare_m:.3f}")
-        add("  real-time factor", f"{truth['rtf']:.0f}")
+        add("  ratio truth-fed / bare", f"{c['truth_ratio']:.3f}")
+        add("  real-time factor", f"{c['truth_rtf']:.0f}")
     if "profile" not in skip:
         prof = stage_profile("paper-2d-moving", dur / 4)
         for k, (share, us) in sorted(prof.items(), key=lambda kv: -kv[1][0]):

@@ -169,6 +169,38 @@ class TargetEstimate:
     last_nis: float
 
 
+class _EKF(ExtendedKalmanFilter):
+    """filterpy's ``ExtendedKalmanFilter`` with a cheaper matrix inverse in ``update``.
+
+    The update is filterpy's own (same equations, Joseph-form covariance, same
+    attributes ``y``, ``S``, ``SI``, ``K``, ``z``, ``x_post``, ``P_post``); only the
+    inverse of the 3x3 innovation covariance uses ``numpy.linalg.inv`` instead of
+    ``scipy.linalg.inv``, whose per-call overhead (~35 us with scipy 1.17's batched
+    linalg, measured) was half the cost of a camera frame, and ``z`` is copied
+    instead of deep-copied.
+    """
+
+    def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
+        if R is None:
+            R = self.R
+        H = HJacobian(self.x, *args)
+        PHT = self.P @ H.T
+        self.S = H @ PHT + R
+        self.SI = np.linalg.inv(self.S)
+        self.K = PHT @ self.SI
+        hx = Hx(self.x, *hx_args)
+        self.y = residual(z, hx)
+        self.x = self.x + self.K @ self.y
+        I_KH = self._I - self.K @ H
+        self.P = I_KH @ self.P @ I_KH.T + self.K @ R @ self.K.T
+        self._log_likelihood = None
+        self._likelihood = None
+        self._mahalanobis = None
+        self.z = np.array(z, copy=True)
+        self.x_post = self.x.copy()
+        self.P_post = self.P.copy()
+
+
 class TargetEKF:
     """EKF on the target's centre (paper eq. 10) fed by :class:`~standoff_mj.sensing.Detection`.
 
@@ -204,7 +236,7 @@ class TargetEKF:
         m = 3 if params.measurement == "camera" else d
         self._n, self._m = n, m
         self._plane_z = self.cue_position_w[2] + self.target_center_height_m
-        self._kf = ExtendedKalmanFilter(dim_x=n, dim_z=m)
+        self._kf = _EKF(dim_x=n, dim_z=m)
         self._F = self._kf.F  # identity; the dt entries are written in place
         self._Q = np.zeros((n, n))
         self._kf.Q = self._Q
@@ -285,7 +317,10 @@ class TargetEKF:
                 pos, vel = self.cue_position_w, (0.0, 0.0, 0.0)
             else:
                 xs = self._kf.x.ravel().tolist()
-                cov = self._kf.P.copy()
+                # A read-only view, not a copy: filterpy replaces P on every predict and
+                # update (never writes it in place), so the view stays this instant's P.
+                cov = self._kf.P.view()
+                cov.flags.writeable = False
                 if self.params.dim == 2:
                     pos = (xs[0], xs[1], self._plane_z - h)
                     vel = (xs[2], xs[3], 0.0)

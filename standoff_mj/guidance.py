@@ -223,7 +223,7 @@ class GuidanceParams:
     dimension: 2 (constant altitude, eqs. 19/26) or 3 (eqs. 31/33).
     altitude: 2-D flight altitude above the world origin [m].
     altitude_gain: 2-D altitude-hold gain [1/s]; climb_rate_max [m/s] bounds it.
-    feedforward_dt: time step of the central difference of the command along its
+    feedforward_dt: time step of the forward difference of the command along its
     flow that gives the acceleration feed-forward [s]; 0 disables feed-forward.
     target_speed_margin: estimated target velocities are scaled down to at most
     this fraction of v0 so that eq. (29) keeps a root on a noisy estimate [-].
@@ -238,7 +238,7 @@ class GuidanceParams:
     altitude: float = 100.0
     altitude_gain: float = 1.0
     climb_rate_max: float = 5.0
-    feedforward_dt: float = 0.1
+    feedforward_dt: float = 0.02
     target_speed_margin: float = 0.9
 
     def __post_init__(self) -> None:
@@ -262,7 +262,7 @@ class GuidanceLaw:
 
     Returns a :class:`VelocitySetpoint`: velocity of eq. (26)/(33) [m/s, world],
     acceleration feed-forward = derivative of that command along its own flow
-    (central difference, ERRATA #3) [m/s^2], yaw facing the target [rad] and the
+    (forward difference, ERRATA #3) [m/s^2], yaw facing the target [rad] and the
     bearing rate as yaw-rate feed-forward [rad/s].
     """
 
@@ -322,12 +322,13 @@ class GuidanceLaw:
         ax = ay = az = 0.0
         h = p.feedforward_dt
         if h > 0:
-            # Flow of the relative position under the command: d rel/dt = v_d - v_t.
+            # Flow of the relative position under the command: d rel/dt = v_d - v_t. A
+            # forward difference over h: relative error ~ h w / 2 (w = the command's turn
+            # rate, <= 0.2 rad/s), 0.2 % at the default 20 ms, for one extra evaluation.
             wx, wy, wz = cx - vtx, cy - vty, cz - vtz
             fx, fy, fz = self.command(rx + h * wx, ry + h * wy, rz + h * wz, vtx, vty, vtz)
-            bx, by, bz = self.command(rx - h * wx, ry - h * wy, rz - h * wz, vtx, vty, vtz)
-            inv = 0.5 / h
-            ax, ay, az = (fx - bx) * inv, (fy - by) * inv, (fz - bz) * inv
+            inv = 1.0 / h
+            ax, ay, az = (fx - cx) * inv, (fy - cy) * inv, (fz - cz) * inv
 
         if p.dimension == 2:
             # Constant altitude (section 4): hold it with a bounded proportional climb rate.

@@ -118,6 +118,14 @@ class Rollout:
         self.ekf = TargetEKF(s.ekf, self.intrinsics, self._center_dz, self.cue)
 
     # --------------------------------------------------------------- loop tasks
+    def _tick_state(self):
+        # One state read per tick, shared by the tasks due at the same step.
+        t = self._data.time
+        if t != self._state_t:
+            self._state_t = t
+            self._state_cache = self.sim.state()
+        return self._state_cache
+
     def _task_target(self) -> None:
         ts = self.target.state(self.sim.data.time)
         self._ts = ts
@@ -126,7 +134,7 @@ class Rollout:
     def _task_camera(self) -> None:
         t = self.sim.data.time
         ts = self.target.state(t)
-        st = self.sim.state()
+        st = self._tick_state()
         r_wb = quat_to_mat(st.quat_wb)
         ekf = self.ekf
         ekf.predict(t)
@@ -159,7 +167,7 @@ class Rollout:
             self._est = est
 
     def _task_guidance(self) -> None:
-        st = self.sim.state()
+        st = self._tick_state()
         self._state = st
         if self.use_ekf:
             # Between camera frames the estimate is extrapolated with the filter's own
@@ -197,7 +205,7 @@ class Rollout:
         i = b.n
         if i >= b.capacity:
             return
-        st = self.sim.state()
+        st = self._tick_state()
         ts = self.target.state(st.t)
         if self.use_ekf:
             e = self._est
@@ -228,11 +236,17 @@ class Rollout:
         self._check_health(st)
 
     def _check_health(self, st) -> None:
-        reason = self.sim.diverged()
-        if reason:
-            self._stop = ("diverged", reason)
-        elif st.position_w[2] < 0.3:
+        p, v = st.position_w, st.velocity_w
+        # Cheap per-sample check on floats already read; MuJoCo's warning counters (a
+        # few microseconds to query) once per 25 samples.
+        if not math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2]):
+            self._stop = ("diverged", f"state is not finite at t = {st.t:.3f} s")
+        elif p[2] < 0.3:
             self._stop = ("crashed", f"UAV hit the ground at t = {st.t:.2f} s")
+        elif self.buf.n % 25 == 0:
+            reason = self.sim.diverged()
+            if reason:
+                self._stop = ("diverged", f"{reason} at t = {st.t:.3f} s")
 
     # --------------------------------------------------------------- run
     def run(self, progress=None) -> Result:
@@ -247,6 +261,8 @@ class Rollout:
         self.camera.reset()
         self.ekf.reset()
         self._stop = None
+        self._data = self.sim.data
+        self._state_t = -1.0
         self._w = (0.0, 0.0, 0.0)
         self._vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=u.yaw)
         self._task_target()

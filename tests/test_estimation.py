@@ -477,3 +477,26 @@ def test_ekf_params_for_camera_and_bad_time():
     ekf.predict(5.0)
     with pytest.raises(ValueError, match="before the filter time"):
         ekf.predict(4.0)
+
+
+def test_fast_update_equals_filterpy_update():
+    """The subclass's update is filterpy's own to rounding (only the 3x3 inverse differs)."""
+    from filterpy.kalman import ExtendedKalmanFilter
+
+    from standoff_mj.estimation import _EKF
+
+    rng = np.random.default_rng(0)
+    a, b = ExtendedKalmanFilter(4, 3), _EKF(4, 3)
+    x = rng.normal(size=(4, 1))
+    p0 = rng.normal(size=(4, 4))
+    p0 = p0 @ p0.T + np.eye(4)
+    h = rng.normal(size=(3, 4))
+    r = np.diag([1.0, 2.0, 0.5])
+    z = rng.normal(size=(3, 1))
+    for f in (a, b):
+        f.x, f.P = x.copy(), p0.copy()
+        f.update(z, lambda s: h, lambda s: h @ s, R=r)
+    # float64 rounding through a handful of 4x4 products: 1e-12 relative.
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(b.SI, a.SI, rtol=1e-12)

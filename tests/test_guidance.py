@@ -206,7 +206,8 @@ def test_guidance_law_feedforward_is_command_derivative():
     rel_v[2] = 0.0
     c1 = np.array(law.command(*(uav - tgt + dt * rel_v), *vt))
     c0 = np.array(law.command(*(uav - tgt - dt * rel_v), *vt))
-    np.testing.assert_allclose(sp.accel_ff_w[:2], ((c1 - c0) / (2 * dt))[:2], rtol=2e-3)
+    # Forward difference over 20 ms vs a fine central one: h w / 2 ~ 0.1 % at w ~ 0.1 rad/s.
+    np.testing.assert_allclose(sp.accel_ff_w[:2], ((c1 - c0) / (2 * dt))[:2], rtol=3e-3)
     # Yaw faces the target, yaw-rate = bearing rate of the line of sight.
     assert sp.yaw == pytest.approx(math.atan2(-130.0, -420.0))
 

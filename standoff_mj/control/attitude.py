@@ -64,9 +64,12 @@ class AttitudeController:
         ey = s * (w * sy + x * sz - y * sw - z * sx)
         ez = s * (w * sz - x * sy + y * sx - z * sw)
         rm, ry = g.rate_max_rp, g.rate_max_yaw
-        wx = min(rm, max(-rm, g.kp_rp * ex))
-        wy = min(rm, max(-rm, g.kp_rp * ey))
+        wx = g.kp_rp * ex
+        wy = g.kp_rp * ey
         # Heading-rate feed-forward is about world z; map it to the body z (cos tilt factor
         # ignored: the orbit tilts are below 35 deg and the P term corrects the rest).
-        wz = min(ry, max(-ry, g.kp_yaw * ez + sp.yaw_rate_ff))
+        wz = g.kp_yaw * ez + sp.yaw_rate_ff
+        wx = rm if wx > rm else (-rm if wx < -rm else wx)
+        wy = rm if wy > rm else (-rm if wy < -rm else wy)
+        wz = ry if wz > ry else (-ry if wz < -ry else wz)
         return RateSetpoint((wx, wy, wz), sp.thrust)

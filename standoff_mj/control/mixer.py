@@ -50,8 +50,13 @@ class Mixer:
         d2 = tx * c1[2] + ty * c2[2]
         d3 = tx * c1[3] + ty * c2[3]
         u0, u1, u2, u3 = t * c0[0] + d0, t * c0[1] + d1, t * c0[2] + d2, t * c0[3] + d3
-        lo = min(u0, u1, u2, u3)
-        hi = max(u0, u1, u2, u3)
+        # Conditional expressions, not min()/max(): builtin calls cost ~0.2 us each here.
+        lo = u0 if u0 < u1 else u1
+        lo = lo if lo < u2 else u2
+        lo = lo if lo < u3 else u3
+        hi = u0 if u0 > u1 else u1
+        hi = hi if hi > u2 else u2
+        hi = hi if hi > u3 else u3
         if lo < 0.0 or hi > umax:
             dmin = min(d0, d1, d2, d3)
             spread = max(d0, d1, d2, d3) - dmin
@@ -74,9 +79,11 @@ class Mixer:
                 lam = -u / y
         if lam < 0.0:
             lam = 0.0
+        f0, f1, f2, f3 = u0 + lam * y0, u1 + lam * y1, u2 + lam * y2, u3 + lam * y3
+        # Clamp against rounding only: the branches above keep every rotor in range.
         return (
-            min(umax, max(0.0, u0 + lam * y0)),
-            min(umax, max(0.0, u1 + lam * y1)),
-            min(umax, max(0.0, u2 + lam * y2)),
-            min(umax, max(0.0, u3 + lam * y3)),
+            0.0 if f0 < 0.0 else (umax if f0 > umax else f0),
+            0.0 if f1 < 0.0 else (umax if f1 > umax else f1),
+            0.0 if f2 < 0.0 else (umax if f2 > umax else f2),
+            0.0 if f3 < 0.0 else (umax if f3 > umax else f3),
         )

@@ -66,9 +66,13 @@ class RateController:
         self._prev = rate_b
         lim = g.integrator_limit
         ix, iy, iz = self.integral
-        ix = min(lim, max(-lim, ix + g.ki_rp * ex * dt))
-        iy = min(lim, max(-lim, iy + g.ki_rp * ey * dt))
-        iz = min(lim, max(-lim, iz + g.ki_yaw * ez * dt))
+        ix += g.ki_rp * ex * dt
+        iy += g.ki_rp * ey * dt
+        iz += g.ki_yaw * ez * dt
+        # Clamps as conditional expressions: cheaper than min()/max() calls at 250 Hz.
+        ix = lim if ix > lim else (-lim if ix < -lim else ix)
+        iy = lim if iy > lim else (-lim if iy < -lim else iy)
+        iz = lim if iz > lim else (-lim if iz < -lim else iz)
         self.integral = (ix, iy, iz)
         jx, jy, jz = self.inertia_b
         ax = g.kp_rp * ex + ix - g.kd_rp * dp
