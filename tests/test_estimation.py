@@ -4,7 +4,7 @@ Synthetic geometry (no MuJoCo): the UAV flies a perfect circle about the TRUE ta
 p_uav = p_target + 300 m (cos wt, sin wt) + (0, 0, 100 m), w = 10/300 rad/s, so for the
 10 m/s target of ``paper-2d-moving`` its ground speed is |(10, 0) + 300 w (-sin, cos)| <= 20 m/s
 (the simpler geometry allowed in place of the converged vector-field orbit). The gimbal aims
-at the current estimate, the camera runs at its default rate with the default noises (1 px centre and
+at the current estimate, the camera runs at its default rate, default noises (1 px centre and
 size, 5 % misses); range ~316 m, so one raw back-projection is good to ~0.14 m across and
 ~0.44 m along the line of sight.
 """
