@@ -28,6 +28,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from standoff_mj.frames import Vec3
 from standoff_mj.sensing import CameraIntrinsics, CameraParams, Detection
+from standoff_mj.validate import positive
 
 __all__ = ["EKFParams", "TargetEstimate", "TargetEKF", "chi2_ppf"]
 
@@ -35,11 +36,6 @@ SEARCHING = "searching"
 TRACKING = "tracking"
 COASTING = "coasting"
 LOST = "lost"
-
-
-def _positive(owner: str, name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
 
 
 def _chi2_cdf(x: float, dof: int) -> float:
@@ -123,7 +119,7 @@ class EKFParams:
             "size_noise_px",
             "cue_position_std_m",
         ):
-            _positive(own, name, getattr(self, name))
+            positive(own, name, getattr(self, name))
         g = self.gate_probability
         if not isinstance(g, (int, float)) or not (0.0 < g < 1.0):
             raise ValueError(f"{own}.gate_probability must be in (0, 1), got {g!r}")
@@ -218,7 +214,7 @@ class TargetEKF:
         cue_position_w: Vec3,
         target_radius_m: float = 2.4,
     ) -> None:
-        _positive("TargetEKF", "target_radius_m", target_radius_m)
+        positive("TargetEKF", "target_radius_m", target_radius_m)
         if not math.isfinite(target_center_height_m):
             raise ValueError(
                 f"TargetEKF.target_center_height_m must be finite, got {target_center_height_m!r}"

@@ -19,7 +19,6 @@ from functools import reduce
 import numpy as np
 
 from standoff_mj import kinematic
-from standoff_mj.control._validate import steps_per_period
 from standoff_mj.control.cascade import Cascade
 from standoff_mj.control.setpoints import VelocitySetpoint
 from standoff_mj.estimation import TargetEKF
@@ -30,6 +29,7 @@ from standoff_mj.metrics import Metrics, metrics_of_log
 from standoff_mj.physics import Simulation
 from standoff_mj.scenario import Scenario
 from standoff_mj.sensing import Camera, CameraIntrinsics, back_project_to_plane
+from standoff_mj.validate import steps_per_period
 
 _NAN = float("nan")
 # Exit statuses: "ok" (converged), "not_converged", "crashed", "diverged".

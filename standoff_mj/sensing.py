@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from standoff_mj.frames import Mat3, Vec3, wrap_angle
+from standoff_mj.validate import non_negative, positive, probability
 
 __all__ = [
     "CameraIntrinsics",
@@ -31,21 +32,6 @@ __all__ = [
 
 # Random numbers are drawn for this many frames at once (one Generator call per block).
 _RNG_BLOCK = 256
-
-
-def _positive(owner: str, name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
-
-
-def _non_negative(owner: str, name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ValueError(f"{owner}.{name} must be >= 0, got {value!r}")
-
-
-def _probability(owner: str, name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or not (0.0 <= value < 1.0):
-        raise ValueError(f"{owner}.{name} must be in [0, 1), got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,8 +51,8 @@ class CameraIntrinsics:
     cy: float = field(init=False)
 
     def __post_init__(self) -> None:
-        _positive("CameraIntrinsics", "width_px", self.width_px)
-        _positive("CameraIntrinsics", "height_px", self.height_px)
+        positive("CameraIntrinsics", "width_px", self.width_px)
+        positive("CameraIntrinsics", "height_px", self.height_px)
         fov = self.fovy_rad
         if not isinstance(fov, (int, float)) or not (0.0 < fov < math.pi):
             deg = math.degrees(fov) if isinstance(fov, (int, float)) else float("nan")
@@ -183,20 +169,20 @@ class CameraParams:
 
     def __post_init__(self) -> None:
         own = "CameraParams"
-        _positive(own, "rate_hz", self.rate_hz)
-        _non_negative(own, "pixel_noise_px", self.pixel_noise_px)
-        _non_negative(own, "size_noise_px", self.size_noise_px)
-        _probability(own, "miss_probability", self.miss_probability)
-        _probability(own, "outlier_probability", self.outlier_probability)
-        _non_negative(own, "latency_s", self.latency_s)
+        positive(own, "rate_hz", self.rate_hz)
+        non_negative(own, "pixel_noise_px", self.pixel_noise_px)
+        non_negative(own, "size_noise_px", self.size_noise_px)
+        probability(own, "miss_probability", self.miss_probability)
+        probability(own, "outlier_probability", self.outlier_probability)
+        non_negative(own, "latency_s", self.latency_s)
         frames = self.latency_s * self.rate_hz
         if abs(frames - round(frames)) > 1e-9 * max(1.0, frames):
             raise ValueError(
                 f"CameraParams.latency_s must be a whole multiple of the camera period "
                 f"{1.0 / self.rate_hz:.6g} s, got {self.latency_s!r}"
             )
-        _positive(own, "max_range_m", self.max_range_m)
-        _non_negative(own, "min_box_px", self.min_box_px)
+        positive(own, "max_range_m", self.max_range_m)
+        non_negative(own, "min_box_px", self.min_box_px)
         for name in ("tilt_min_deg", "tilt_max_deg"):
             val = getattr(self, name)
             if not isinstance(val, (int, float)) or not (-90.0 <= val <= 90.0):
@@ -340,7 +326,7 @@ class Camera:
         target_radius_m: float,
         rng: np.random.Generator,
     ) -> None:
-        _positive("Camera", "target_radius_m", target_radius_m)
+        positive("Camera", "target_radius_m", target_radius_m)
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"Camera.rng must be a numpy.random.Generator, got {rng!r}")
         self.intrinsics = intrinsics

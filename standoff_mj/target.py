@@ -20,6 +20,7 @@ from typing import Protocol
 import numpy as np
 
 from standoff_mj.frames import Vec3, wrap_angle
+from standoff_mj.validate import finite, non_negative, positive, vec3
 
 __all__ = [
     "TargetState",
@@ -34,34 +35,6 @@ __all__ = [
 ]
 
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
-
-
-def _finite(owner: str, name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
-
-
-def _positive(owner: str, name: str, value: float) -> None:
-    _finite(owner, name, value)
-    if value <= 0:
-        raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
-
-
-def _non_negative(owner: str, name: str, value: float) -> None:
-    _finite(owner, name, value)
-    if value < 0:
-        raise ValueError(f"{owner}.{name} must be >= 0, got {value!r}")
-
-
-def _vec3(owner: str, name: str, value: Vec3) -> Vec3:
-    """Validate a finite 3-vector and return it as a tuple of floats."""
-    try:
-        vec = tuple(float(c) for c in value)
-    except TypeError:
-        raise ValueError(f"{owner}.{name} must be a 3-vector, got {value!r}") from None
-    if len(vec) != 3 or not all(math.isfinite(c) for c in vec):
-        raise ValueError(f"{owner}.{name} must be a finite 3-vector, got {value!r}")
-    return vec  # type: ignore[return-value]
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,8 +70,8 @@ class Stationary:
     yaw: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position_w", _vec3("Stationary", "position_w", self.position_w))
-        _finite("Stationary", "yaw", self.yaw)
+        object.__setattr__(self, "position_w", vec3("Stationary", "position_w", self.position_w))
+        finite("Stationary", "yaw", self.yaw)
 
     def state(self, t: float) -> TargetState:
         """State at time ``t`` [s] (independent of ``t``)."""
@@ -117,8 +90,8 @@ class ConstantVelocity:
     velocity_w: Vec3
 
     def __post_init__(self) -> None:
-        p0 = _vec3("ConstantVelocity", "position0_w", self.position0_w)
-        v = _vec3("ConstantVelocity", "velocity_w", self.velocity_w)
+        p0 = vec3("ConstantVelocity", "position0_w", self.position0_w)
+        v = vec3("ConstantVelocity", "velocity_w", self.velocity_w)
         object.__setattr__(self, "position0_w", p0)
         object.__setattr__(self, "velocity_w", v)
 
@@ -145,12 +118,12 @@ class CircleTurn:
     phase0: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center_w", _vec3("CircleTurn", "center_w", self.center_w))
-        _positive("CircleTurn", "radius", self.radius)
-        _non_negative("CircleTurn", "speed", self.speed)
+        object.__setattr__(self, "center_w", vec3("CircleTurn", "center_w", self.center_w))
+        positive("CircleTurn", "radius", self.radius)
+        non_negative("CircleTurn", "speed", self.speed)
         if self.direction not in (1, -1):
             raise ValueError(f"CircleTurn.direction must be +1 or -1, got {self.direction!r}")
-        _finite("CircleTurn", "phase0", self.phase0)
+        finite("CircleTurn", "phase0", self.phase0)
 
     def state(self, t: float) -> TargetState:
         """State at time ``t`` [s]."""
@@ -188,13 +161,13 @@ class STurn:
     _coef_cos: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position0_w", _vec3("STurn", "position0_w", self.position0_w))
-        _non_negative("STurn", "speed", self.speed)
-        _finite("STurn", "heading0", self.heading0)
-        _non_negative("STurn", "amplitude", self.amplitude)
+        object.__setattr__(self, "position0_w", vec3("STurn", "position0_w", self.position0_w))
+        non_negative("STurn", "speed", self.speed)
+        finite("STurn", "heading0", self.heading0)
+        non_negative("STurn", "amplitude", self.amplitude)
         if self.amplitude > math.pi:
             raise ValueError(f"STurn.amplitude must be <= pi rad, got {self.amplitude!r}")
-        _positive("STurn", "period", self.period)
+        positive("STurn", "period", self.period)
         # J_n(A) = (1/2pi) int_0^2pi cos(n tau - A sin tau) dtau; trapezoid on a periodic
         # integrand: aliasing error ~ J_{256-n}(pi) << 1e-100.
         n_max = 64
@@ -267,13 +240,13 @@ class StopAndGo:
     accel: float
 
     def __post_init__(self) -> None:
-        p0 = _vec3("StopAndGo", "position0_w", self.position0_w)
+        p0 = vec3("StopAndGo", "position0_w", self.position0_w)
         object.__setattr__(self, "position0_w", p0)
-        _finite("StopAndGo", "heading", self.heading)
-        _non_negative("StopAndGo", "speed", self.speed)
-        _positive("StopAndGo", "go_duration", self.go_duration)
-        _non_negative("StopAndGo", "stop_duration", self.stop_duration)
-        _positive("StopAndGo", "accel", self.accel)
+        finite("StopAndGo", "heading", self.heading)
+        non_negative("StopAndGo", "speed", self.speed)
+        positive("StopAndGo", "go_duration", self.go_duration)
+        non_negative("StopAndGo", "stop_duration", self.stop_duration)
+        positive("StopAndGo", "accel", self.accel)
         t_ramp = self.speed / self.accel
         if self.go_duration < 2.0 * t_ramp:
             raise ValueError(
@@ -346,13 +319,13 @@ class RandomAcceleration:
 
     def __post_init__(self) -> None:
         own = "RandomAcceleration"
-        p0 = _vec3(own, "position0_w", self.position0_w)
-        v0 = _vec3(own, "velocity0_w", self.velocity0_w)
+        p0 = vec3(own, "position0_w", self.position0_w)
+        v0 = vec3(own, "velocity0_w", self.velocity0_w)
         object.__setattr__(self, "position0_w", p0)
         object.__setattr__(self, "velocity0_w", v0)
-        _positive(own, "intensity", self.intensity)
-        _positive(own, "dt", self.dt)
-        _positive(own, "duration", self.duration)
+        positive(own, "intensity", self.intensity)
+        positive(own, "dt", self.dt)
+        positive(own, "duration", self.duration)
         if self.duration < self.dt:
             raise ValueError(f"{own}.duration must be >= dt = {self.dt!r}, got {self.duration!r}")
         if self.noise_axes not in (2, 3):
@@ -436,7 +409,7 @@ def with_speed(profile: TargetProfile, speed: float) -> TargetProfile:
     replaced (validation reruns). Stationary accepts only 0. RandomAcceleration has no single
     speed and raises. Raises ``ValueError`` naming the problem.
     """
-    _non_negative("with_speed", "speed", speed)
+    non_negative("with_speed", "speed", speed)
     speed = float(speed)
     if isinstance(profile, Stationary):
         if speed != 0.0:

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from standoff_mj.control._validate import positive
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
 from standoff_mj.frames import Quat, Vec3
+from standoff_mj.validate import positive
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from standoff_mj.control._validate import steps_per_period
 from standoff_mj.control.attitude import AttitudeController, AttitudeGains
 from standoff_mj.control.mixer import Mixer
 from standoff_mj.control.rate import RateController, RateGains
@@ -24,6 +23,7 @@ from standoff_mj.control.setpoints import (
 )
 from standoff_mj.control.velocity import VehicleConstants, VelocityController, VelocityGains
 from standoff_mj.frames import Quat, Vec3
+from standoff_mj.validate import steps_per_period
 
 
 @dataclass(frozen=True, slots=True)

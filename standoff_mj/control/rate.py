@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from standoff_mj.control._validate import non_negative, positive
 from standoff_mj.control.setpoints import RateSetpoint, TorqueSetpoint
 from standoff_mj.frames import Vec3
+from standoff_mj.validate import non_negative, positive
 
 
 @dataclass(frozen=True, slots=True)
