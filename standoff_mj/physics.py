@@ -43,18 +43,22 @@ def load_model(path: str | os.PathLike | None = None) -> mujoco.MjModel:
 def compose_scene(target_xml: str | os.PathLike | None = None) -> mujoco.MjModel:
     """Build the scene with dm_control's ``mjcf``, optionally swapping in another target.
 
-    ``target_xml`` is an MJCF file whose worldbody holds the target's geoms (and
-    a ``target_center`` site); it is attached to the scene's ``target`` mocap body
-    in place of the default car. Without it this equals :func:`load_model`.
+    ``target_xml`` is an MJCF file whose worldbody holds the target's geoms; they
+    are attached (namespaced by dm_control) to the scene's ``target`` mocap body
+    in place of the default car's geoms. The scene's ``target_center`` site (the
+    detector's aim point and bounding radius) stays. Without ``target_xml`` this equals
+    :func:`load_model`.
     """
     from dm_control import mjcf
 
     scene = mjcf.from_path(str(models_dir() / "scene.xml"))
     if target_xml is not None:
         target = scene.find("body", "target")
-        for child in list(target.all_children()):
-            child.remove()
-        target.attach(mjcf.from_path(str(target_xml)))
+        for geom in list(target.find_all("geom")):
+            geom.remove()
+        # mjcf attaches models at a site: the new geoms ride on a welded frame.
+        mount = target.add("site", name="target_mount", pos=[0, 0, 0], size=[0.01], group=5)
+        mount.attach(mjcf.from_path(str(target_xml)))
     # Export with assets so the compiled model is identical to loading the file.
     return mujoco.MjModel.from_xml_string(scene.to_xml_string(), assets=scene.get_assets())
 

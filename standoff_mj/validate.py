@@ -56,18 +56,20 @@ def vec3(owner: str, name: str, value) -> Vec3:
     return vec  # type: ignore[return-value]
 
 
-def steps_per_period(name: str, rate_hz: float, physics_dt: float) -> int:
-    """Number of physics steps in one period of a loop running at ``rate_hz``.
+def steps_per_period(key: str, rate_hz: float, physics_dt: float) -> int:
+    """Number of physics steps in one period of a loop running at ``rate_hz`` [Hz].
 
-    Raises ``ValueError`` unless the period is a whole multiple of the physics
-    step (to 1e-9 relative), as every loop must be.
+    ``key`` names the setting in errors (e.g. ``control.rate_hz``). Raises
+    ``ValueError`` unless the rate is positive and its period a whole multiple of
+    the physics step ``physics_dt`` [s] (to 1e-9 relative), as every loop must be.
     """
-    positive("rates", name, rate_hz)
+    if not _number(rate_hz) or not math.isfinite(rate_hz) or rate_hz <= 0:
+        raise ValueError(f"{key} must be > 0 Hz, got {rate_hz!r}")
     ratio = 1.0 / (rate_hz * physics_dt)
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise ValueError(
-            f"rates.{name} = {rate_hz} Hz: its period {1.0 / rate_hz:.6g} s is not a whole "
+            f"{key} = {rate_hz} Hz: its period {1.0 / rate_hz:.6g} s is not a whole "
             f"multiple of the physics step {physics_dt:.6g} s"
         )
     return n

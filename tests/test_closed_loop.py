@@ -128,3 +128,17 @@ def test_same_seed_same_log_bit_for_bit():
         assert np.array_equal(a.arrays[k], b.arrays[k], equal_nan=True), k
     c = run(dataclasses.replace(s, seed=8)).log
     assert not np.array_equal(a.detections, c.detections)
+
+
+@pytest.mark.parametrize(
+    "override,key",
+    [
+        ("camera.rate_hz=30.0", "camera.rate_hz"),  # 33.3 ms is not a whole number of 1 ms steps
+        ("camera.rate_hz=-25.0", "rate_hz"),
+        ("output.log_hz=300.0", "output.log_hz"),
+        ("control.velocity_hz=0.0", "control.velocity_hz"),
+    ],
+)
+def test_rates_that_do_not_fit_the_physics_step_are_named(override, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        Rollout(sc.apply_overrides(sc.load("paper-2d-moving"), [override]))

@@ -111,3 +111,22 @@ def test_compose_scene_matches_file(model):
     m2 = compose_scene()
     assert m2.nbody == model.nbody and m2.nu == model.nu
     assert m2.body("quadrotor").mass[0] == pytest.approx(model.body("quadrotor").mass[0])
+
+
+def test_compose_scene_attaches_another_target(tmp_path, model):
+    """dm_control's mjcf swaps the car for another target; the simulation still runs."""
+    xml = tmp_path / "rover.xml"
+    xml.write_text(
+        "<mujoco model='rover'><worldbody>"
+        "<geom name='hull' type='box' size='1 0.6 0.4' pos='0 0 0.4' rgba='0 0 1 1'"
+        " contype='0' conaffinity='0'/></worldbody></mujoco>"
+    )
+    m = compose_scene(xml)
+    names = [m.geom(i).name for i in range(m.ngeom)]
+    assert "rover/hull" in names and "target_body" not in names
+    s = Simulation(m)
+    assert s.target_mocap >= 0 and s.target_radius == pytest.approx(2.4)
+    s.reset((0, 0, 20))
+    s.set_target((5.0, 0.0, 0.0), 0.3)
+    s.step(10)
+    assert s.diverged() is None

@@ -56,12 +56,16 @@ class Cascade:
         physics_dt: float,
     ) -> None:
         self.params = params
-        self.velocity_steps = steps_per_period("velocity_hz", params.velocity_hz, physics_dt)
-        self.attitude_steps = steps_per_period("attitude_hz", params.attitude_hz, physics_dt)
-        self.rate_steps = steps_per_period("rate_hz", params.rate_hz, physics_dt)
+        self.velocity_steps = steps_per_period(
+            "control.velocity_hz", params.velocity_hz, physics_dt
+        )
+        self.attitude_steps = steps_per_period(
+            "control.attitude_hz", params.attitude_hz, physics_dt
+        )
+        self.rate_steps = steps_per_period("control.rate_hz", params.rate_hz, physics_dt)
         if self.attitude_steps % self.rate_steps or self.velocity_steps % self.attitude_steps:
             raise ValueError(
-                "rates: velocity_hz <= attitude_hz <= rate_hz must nest (each period a whole "
+                "control: velocity_hz <= attitude_hz <= rate_hz must nest (each period a whole "
                 f"multiple of the next): got {params.velocity_hz}, {params.attitude_hz}, "
                 f"{params.rate_hz} Hz"
             )
