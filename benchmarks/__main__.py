@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import os
 import platform
 import statistics
@@ -149,29 +148,36 @@ def field_eval_time(reps: int) -> float:
     return median_time(lambda: lyapunov_field_3d(pts, 300.0, 100.0, 20.0), reps)
 
 
-def sweep_throughput(duration: float, n_runs: int) -> dict | None:
-    """Runs per minute of the local sweep backend with 1 and 2 workers (same tasks)."""
+def sweep_throughput(duration: float, n_runs: int, reps: int = 2) -> dict | None:
+    """Runs per minute of the local sweep backend with 1 and 2 workers (same tasks).
+
+    1- and 2-worker sweeps alternate ``reps`` times; the ratio is the median of the
+    per-pair ratios, so a slow minute of the VM does not land on one side only.
+    """
     try:
         from standoff_mj import sweep
     except ImportError:
         return None
     base = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
     spec = sweep.make_spec(base, [], seeds=f"0:{n_runs}")
-    out = {}
-    for workers in (1, 2):
-        with tempfile.TemporaryDirectory() as tmp:
-            t = time.perf_counter()
-            sweep.run_sweep(spec, Path(tmp) / "sweep", workers=workers, backend="local")
-            out[workers] = n_runs / (time.perf_counter() - t) * 60.0
-    return out
+    rates: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(reps):
+        for workers in (1, 2):
+            with tempfile.TemporaryDirectory() as tmp:
+                t = time.perf_counter()
+                sweep.run_sweep(spec, Path(tmp) / "sweep", workers=workers, backend="local")
+                rates[workers].append(n_runs / (time.perf_counter() - t) * 60.0)
+    ratio = statistics.median(b / a for a, b in zip(rates[1], rates[2], strict=True))
+    return {1: statistics.median(rates[1]), 2: statistics.median(rates[2]), "ratio": ratio}
 
 
-def render_figures() -> dict | None:
+def render_figures(quality: str = "auto") -> dict | None:
+    """ms per frame per view and bare ``Renderer.render`` ms at 640x480 (render module's)."""
     try:
         from standoff_mj.render import benchmark_render
     except ImportError:
         return None
-    return benchmark_render(width=640, height=480, n=20)
+    return benchmark_render(width=640, height=480, n=20, quality=quality)
 
 
 def rotorpy_rtf(python: str | None) -> float | None:
@@ -211,6 +217,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--rotorpy-python", default=None, help="an interpreter that has rotorpy")
     ap.add_argument(
         "--skip",
         default="",
@@ -260,26 +267,38 @@ def main(argv=None) -> int:
         add("peak RSS of a 400 s run (fresh process) [MB]", f"{rss:.0f}")
         add("log.npz of a 400 s run [MB]", f"{size:.2f}")
     if "sweep" not in skip:
-        sw = sweep_throughput(100.0 if a.quick else 400.0, 4 if a.quick else 8)
+        # 12 runs: the two worker processes start once (~1.5 s each); fewer runs would
+        # measure mostly that start-up rather than sweep throughput.
+        sw = sweep_throughput(100.0 if a.quick else 400.0, 4 if a.quick else 12)
         if sw is None:
             add("sweep throughput", "skipped (standoff_mj.sweep unavailable)")
         else:
             add("sweep, 1 worker [runs/min]", f"{sw[1]:.1f}")
             add("sweep, 2 workers [runs/min]", f"{sw[2]:.1f}")
-            add("  ratio 2 / 1 workers", f"{sw[2] / sw[1]:.2f}")
+            add("  ratio 2 / 1 workers (median of alternating pairs)", f"{sw['ratio']:.2f}")
     if "render" not in skip:
         rf = render_figures()
         if rf is None:
             add("rendering", "skipped (standoff_mj.render unavailable)")
         else:
-            for k, v in rf.items():
-                add(f"render: {k}", f"{v:.2f}" if isinstance(v, float) else str(v))
+            add("render: GL renderer, quality profile", f"{rf['gl_renderer']}, {rf['quality']}")
+            full = render_figures(quality="full")
+            for label, r in (("", rf), (", full quality", full)):
+                for view, ms in r["ms"].items():
+                    over = float(r["overhead_pct"][view])
+                    add(
+                        f"render {r['width']}x{r['height']}{label}: {view} [ms] pipeline / bare",
+                        f"{ms:.1f} / {r['bare_ms'][view]:.1f} (+{over:.0f} %)",
+                    )
     if "rotorpy" not in skip:
-        rp = rotorpy_rtf()
-        add(
-            "RotorPy SE3, 60 s circle, real-time factor",
-            "not installed" if rp is None else f"{rp:.1f}",
-        )
+        rp = rotorpy_rtf(a.rotorpy_python)
+        if rp is None:
+            add("RotorPy SE3, 60 s 5 m circle, real-time factor", "not installed")
+        else:
+            ours = closed_loop_comparison("paper-2d-moving", 60.0, reps)["ekf_rtf"]
+            add("RotorPy SE3, 60 s 5 m circle at 100 Hz, real-time factor", f"{rp:.1f}")
+            add("standoff_mj 6-DOF + camera + EKF, 60 s flight, real-time factor", f"{ours:.1f}")
+            add("  ours / RotorPy", f"{ours / rp:.2f}")
     if not a.no_write:
         path = ROOT / "BENCHMARKS.md"
         head = "" if path.exists() else "# Benchmarks\n\nAppended by `python -m benchmarks`.\n"
@@ -290,7 +309,6 @@ def main(argv=None) -> int:
         with path.open("a") as f:
             f.writelines(lines)
         print(f"appended to {path}")
-    print(json.dumps({k.strip(): v for k, v in rows}, indent=None)[:0])
     return 0
 
 
