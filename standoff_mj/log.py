@@ -119,9 +119,15 @@ class LogBuffer:
             view = self.rows[:, c : c + w]
             setattr(self, k, view.reshape(n_samples, *shape) if shape else view[:, 0])
             c += w
-        self.events = {k: np.full((n_events, *s), np.nan) for k, s in EVENTS.items()}
-        for k, v in self.events.items():
-            setattr(self, k, v)
+        # Events (one row per detection) likewise share one array, in EVENTS order.
+        ew = [int(np.prod(s)) for s in EVENTS.values()]
+        self.event_rows = np.full((n_events, sum(ew)), np.nan)
+        self.events = {}
+        c = 0
+        for k, w in zip(EVENTS, ew, strict=True):
+            self.events[k] = self.event_rows[:, c : c + w]
+            setattr(self, k, self.events[k])
+            c += w
         self.n = 0
         self.m = 0
         self.capacity = n_samples

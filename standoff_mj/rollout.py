@@ -28,7 +28,7 @@ from standoff_mj.log import STATUS_CODES, Log, LogBuffer
 from standoff_mj.metrics import Metrics, metrics_of_log
 from standoff_mj.physics import Simulation
 from standoff_mj.scenario import Scenario
-from standoff_mj.sensing import Camera, CameraIntrinsics, back_project_to_plane
+from standoff_mj.sensing import Camera, CameraIntrinsics, Detection, back_project_to_plane
 from standoff_mj.validate import steps_per_period
 
 _NAN = float("nan")
@@ -132,13 +132,13 @@ class Rollout:
         self.sim.set_target(ts.position_w, ts.yaw)
 
     def _task_camera(self) -> None:
-        t = self.sim.data.time
-        ts = self.target.state(t)
+        t = self._data.time
+        ts = self._ts if self._ts.t == t else self.target.state(t)
         st = self._tick_state()
         r_wb = quat_to_mat(st.quat_wb)
         ekf = self.ekf
         ekf.predict(t)
-        est = self._est if self._est.t == t else ekf.estimate()
+        est = ekf.estimate()
         dz = self._center_dz
         aim = (est.position_w[0], est.position_w[1], est.position_w[2] + dz)
         p = ts.position_w
@@ -148,23 +148,38 @@ class Rollout:
             b = self.buf
             m = b.m
             if m < b.event_capacity:
-                b.detections[m] = (
+                # One row in EVENTS order; det_ground is filled after the run (_finish_events).
+                b.event_rows[m, :18] = (
                     det.t_capture,
                     det.u_px,
                     det.v_px,
                     det.size_px,
                     1.0 if accepted else 0.0,
                     1.0 if det.is_outlier else 0.0,
+                    *det.cam_pos_w,
+                    *det.R_wc,
                 )
-                b.det_cam_pos[m] = det.cam_pos_w
-                b.det_cam_rot[m] = det.R_wc
-                g = back_project_to_plane(det, self.intrinsics, p[2] + dz)
-                if g is not None:
-                    b.det_ground[m] = (g[0], g[1], g[2] - dz)
                 b.m = m + 1
             self._est = ekf.estimate()
         else:
             self._est = est
+
+    def _finish_events(self) -> None:
+        """Back-project every logged detection onto the target's plane (the paper's raw
+        position measurement), after the run rather than in the loop."""
+        b = self.buf
+        dz = self._center_dz
+        for i in range(b.m):
+            row = b.event_rows[i]
+            t_cap = float(row[0])
+            det = Detection(
+                t_cap, float(row[1]), float(row[2]), float(row[3]),
+                tuple(row[6:9].tolist()), tuple(row[9:18].tolist()), bool(row[5]),
+            )  # fmt: skip
+            z = self.target.state(t_cap).position_w[2] + dz
+            g = back_project_to_plane(det, self.intrinsics, z)
+            if g is not None:
+                b.det_ground[i] = (g[0], g[1], g[2] - dz)
 
     def _task_guidance(self) -> None:
         st = self._tick_state()
@@ -196,9 +211,7 @@ class Rollout:
     def _task_inner(self) -> None:
         # Attitude and rate loops at the same rate: one state read, one task call.
         q, w = self.sim.attitude()
-        c = self.cascade
-        c.update_attitude(q)
-        self.sim.set_rotor_thrusts(c.update_rate(w))
+        self.sim.set_rotor_thrusts(self.cascade.update_inner(q, w))
 
     def _task_log(self) -> None:
         b = self.buf
@@ -303,6 +316,8 @@ class Rollout:
             self._task_log()  # final sample at t = duration
         if self._stop is not None:
             status, reason = self._stop
+        if self.use_ekf:
+            self._finish_events()
         log = self.buf.finish(self._meta())
         metrics = None
         if len(log) >= 2:

@@ -215,3 +215,20 @@ def test_attitude_inlined_error_matches_reference():
         qs /= np.linalg.norm(qs)
         r = c.update(tuple(q), AttitudeSetpoint(tuple(qs), 1.0))
         np.testing.assert_allclose(r.rate_b, attitude_error(tuple(q), tuple(qs)), atol=1e-12)
+
+
+def test_fused_inner_path_equals_separate_loops():
+    """Cascade.update_inner is update_attitude + update_rate to the last bit."""
+    rng = np.random.default_rng(4)
+    a = Cascade(ControlParams(), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
+    b = Cascade(ControlParams(), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        q = tuple(q / np.linalg.norm(q))
+        w = tuple(rng.normal(0, 0.5, 3))
+        sp = VelocitySetpoint(tuple(rng.normal(0, 5, 3)), yaw=float(rng.uniform(-3, 3)))
+        st = VehicleState(0.0, (0.0, 0.0, 10.0), (1.0, 0.0, 0.0), q, w)
+        a.update_velocity(st, sp)
+        b.update_velocity(st, sp)
+        a.update_attitude(q)
+        assert a.update_rate(w) == b.update_inner(q, w)

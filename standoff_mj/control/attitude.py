@@ -42,6 +42,33 @@ def attitude_error(q: Quat, q_sp: Quat) -> Vec3:
     return (s * ex, s * ey, s * ez)
 
 
+def rate_command(quat_wb: Quat, quat_sp: Quat, yaw_rate_ff: float, g: AttitudeGains) -> Vec3:
+    """Body-rate setpoint [rad/s, FLU]: P on the quaternion error, limited per axis.
+
+    ``quat_wb``, ``quat_sp``: current and desired attitude (wxyz); ``yaw_rate_ff``:
+    heading-rate feed-forward [rad/s]. Plain floats: this runs at the attitude rate.
+    """
+    # attitude_error() inlined.
+    w, x, y, z = quat_wb
+    sw, sx, sy, sz = quat_sp
+    ew = w * sw + x * sx + y * sy + z * sz
+    s = 2.0 if ew >= 0.0 else -2.0
+    ex = s * (w * sx - x * sw - y * sz + z * sy)
+    ey = s * (w * sy + x * sz - y * sw - z * sx)
+    ez = s * (w * sz - x * sy + y * sx - z * sw)
+    rm, ry = g.rate_max_rp, g.rate_max_yaw
+    wx = g.kp_rp * ex
+    wy = g.kp_rp * ey
+    # Heading-rate feed-forward is about world z; map it to the body z (cos tilt factor
+    # ignored: the orbit tilts are below 35 deg and the P term corrects the rest).
+    wz = g.kp_yaw * ez + yaw_rate_ff
+    # Clamps as conditional expressions: cheaper than min()/max() calls at 250 Hz.
+    wx = rm if wx > rm else (-rm if wx < -rm else wx)
+    wy = rm if wy > rm else (-rm if wy < -rm else wy)
+    wz = ry if wz > ry else (-ry if wz < -ry else wz)
+    return (wx, wy, wz)
+
+
 class AttitudeController:
     """``update(quat_wb, setpoint) -> RateSetpoint`` (body FLU rates, rad/s)."""
 
@@ -54,22 +81,6 @@ class AttitudeController:
 
     def update(self, quat_wb: Quat, sp: AttitudeSetpoint) -> RateSetpoint:
         """One attitude-loop step."""
-        g = self.gains
-        # attitude_error() inlined: this runs at the attitude-loop rate in plain floats.
-        w, x, y, z = quat_wb
-        sw, sx, sy, sz = sp.quat_wb
-        ew = w * sw + x * sx + y * sy + z * sz
-        s = 2.0 if ew >= 0.0 else -2.0
-        ex = s * (w * sx - x * sw - y * sz + z * sy)
-        ey = s * (w * sy + x * sz - y * sw - z * sx)
-        ez = s * (w * sz - x * sy + y * sx - z * sw)
-        rm, ry = g.rate_max_rp, g.rate_max_yaw
-        wx = g.kp_rp * ex
-        wy = g.kp_rp * ey
-        # Heading-rate feed-forward is about world z; map it to the body z (cos tilt factor
-        # ignored: the orbit tilts are below 35 deg and the P term corrects the rest).
-        wz = g.kp_yaw * ez + sp.yaw_rate_ff
-        wx = rm if wx > rm else (-rm if wx < -rm else wx)
-        wy = rm if wy > rm else (-rm if wy < -rm else wy)
-        wz = ry if wz > ry else (-ry if wz < -ry else wz)
-        return RateSetpoint((wx, wy, wz), sp.thrust)
+        return RateSetpoint(
+            rate_command(quat_wb, sp.quat_wb, sp.yaw_rate_ff, self.gains), sp.thrust
+        )

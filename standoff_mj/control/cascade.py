@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from standoff_mj.control.attitude import AttitudeController, AttitudeGains
+from standoff_mj.control.attitude import AttitudeController, AttitudeGains, rate_command
 from standoff_mj.control.mixer import Mixer
 from standoff_mj.control.rate import RateController, RateGains
 from standoff_mj.control.setpoints import (
@@ -75,6 +75,9 @@ class Cascade:
         self.attitude = AttitudeController(params.attitude)
         self.rate = RateController(params.rate, inertia_b, self.rate_steps * physics_dt)
         self.mixer = Mixer(allocation, rotor_thrust_max)
+        self._att_gains = params.attitude
+        self._torque = self.rate.torque
+        self._mix = self.mixer.mix
         self._hover = vehicle.mass * vehicle.gravity
         self.reset()
 
@@ -105,4 +108,15 @@ class Cascade:
     def update_rate(self, rate_b: Vec3) -> tuple[float, float, float, float]:
         """Rate loop and mixer (at ``rate_hz``): rotor thrusts [N]."""
         self.rotor_thrusts = self.mixer.update(self.rate.update(rate_b, self.rate_sp))
+        return self.rotor_thrusts
+
+    def update_inner(self, quat_wb: Quat, rate_b: Vec3) -> tuple[float, float, float, float]:
+        """Attitude loop, rate loop and mixer in one call (when they share a rate).
+
+        The same maths as :meth:`update_attitude` then :meth:`update_rate`, passed
+        as plain tuples: no intermediate signal objects at 250 Hz (~1 us a tick).
+        """
+        sp = self.attitude_sp
+        w_sp = rate_command(quat_wb, sp.quat_wb, sp.yaw_rate_ff, self._att_gains)
+        self.rotor_thrusts = self._mix(sp.thrust, self._torque(rate_b, w_sp))
         return self.rotor_thrusts

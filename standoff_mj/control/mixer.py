@@ -40,9 +40,14 @@ class Mixer:
 
     def update(self, sp: TorqueSetpoint) -> tuple[float, float, float, float]:
         """Rotor thrusts [N] for the wrench ``sp`` with the saturation priorities above."""
+        return self.mix(sp.thrust, sp.torque_b)
+
+    def mix(
+        self, t: float, torque_b: tuple[float, float, float]
+    ) -> tuple[float, float, float, float]:
+        """:meth:`update` on plain values: collective thrust [N], body torque [N m]."""
         c0, c1, c2, c3 = self._c
-        t = sp.thrust
-        tx, ty, tz = sp.torque_b
+        tx, ty, tz = torque_b
         umax = self.thrust_max
         # Unrolled over the 4 rotors: this runs at the rate-loop rate in plain floats.
         d0 = tx * c1[0] + ty * c2[0]

@@ -56,10 +56,14 @@ class RateController:
 
     def update(self, rate_b: Vec3, sp: RateSetpoint) -> TorqueSetpoint:
         """One rate-loop step; ``rate_b`` is the measured body rate [rad/s]."""
+        return TorqueSetpoint(self.torque(rate_b, sp.rate_b), sp.thrust)
+
+    def torque(self, rate_b: Vec3, rate_sp_b: Vec3) -> Vec3:
+        """One rate-loop step on plain tuples: body torque [N m, FLU] (updates the state)."""
         g = self.gains
         dt = self.dt
         p, q, r = rate_b
-        sx, sy, sz = sp.rate_b
+        sx, sy, sz = rate_sp_b
         ex, ey, ez = sx - p, sy - q, sz - r
         prev = self._prev if self._prev is not None else rate_b
         dp, dq, dr = (p - prev[0]) / dt, (q - prev[1]) / dt, (r - prev[2]) / dt
@@ -79,11 +83,8 @@ class RateController:
         ay = g.kp_rp * ey + iy - g.kd_rp * dq
         az = g.kp_yaw * ez + iz - g.kd_yaw * dr
         # Gyroscopic term omega x J omega cancels the coupling between axes.
-        return TorqueSetpoint(
-            (
-                jx * ax + (jz - jy) * q * r,
-                jy * ay + (jx - jz) * p * r,
-                jz * az + (jy - jx) * p * q,
-            ),
-            sp.thrust,
+        return (
+            jx * ax + (jz - jy) * q * r,
+            jy * ay + (jx - jz) * p * r,
+            jz * az + (jy - jx) * p * q,
         )
