@@ -102,17 +102,20 @@ def stage_profile(name: str, duration: float) -> dict:
             acc[stage] = acc.get(stage, 0.0) + pc() - t
 
         setattr(ro, f"_task_{stage}", timed)
-    step = ro.sim.step
+    raw_step = mujoco.mj_step
 
-    def timed_step(n, step=step):
+    def timed_step(m, d, n, raw_step=raw_step):
         t = pc()
-        step(n)
+        raw_step(m, d, n)
         acc["physics"] = acc.get("physics", 0.0) + pc() - t
 
-    ro.sim.step = timed_step
-    t = pc()
-    ro.run()
-    total = pc() - t
+    mujoco.mj_step = timed_step  # the rollout binds mujoco.mj_step when run() starts
+    try:
+        t = pc()
+        ro.run()
+        total = pc() - t
+    finally:
+        mujoco.mj_step = raw_step
     acc["loop overhead"] = total - sum(acc.values())
     n = ro.n_steps
     return {k: (v / total, v / n * 1e6) for k, v in acc.items() if v > 0}

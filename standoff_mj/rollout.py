@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from functools import reduce
 
+import mujoco
 import numpy as np
 
 from standoff_mj import kinematic
@@ -295,23 +296,32 @@ class Rollout:
         pattern = [
             (tuple(tasks[name] for name in order if name in due), n) for due, n in self.pattern
         ]
-        step = self.sim.step
-        done = 0
+        m, d = self.sim.model, self.sim.data
+        mj_step = mujoco.mj_step
+        cycle = sum(n for _, n in pattern)
         total = self.n_steps
-        next_progress = 1000
+        done = 0
         status, reason = None, ""
-        while done < total and self._stop is None:
+        # Whole hyper-periods (100 ms by default) without per-chunk bookkeeping; a stop
+        # (crash, divergence) raised by the log task takes effect at the cycle's end.
+        while done + cycle <= total and self._stop is None:
+            for fns, n in pattern:
+                for fn in fns:
+                    fn()
+                mj_step(m, d, n)
+            done += cycle
+            if progress is not None and done % 1000 < cycle:
+                progress(d.time)
+        # The last, partial hyper-period.
+        if self._stop is None and done < total:
             for fns, n in pattern:
                 for fn in fns:
                     fn()
                 n = min(n, total - done)
-                step(n)
+                mj_step(m, d, n)
                 done += n
                 if done >= total or self._stop is not None:
                     break
-            if progress is not None and done >= next_progress:
-                progress(self.sim.data.time)
-                next_progress = done + 1000
         if self._stop is None:
             self._task_log()  # final sample at t = duration
         if self._stop is not None:
