@@ -211,3 +211,25 @@ def test_run_with_real_video_and_plots(tmp_path):
     assert rec["status"] in ("ok", "not_converged")
     assert (out / cli.VIDEO_FILE).stat().st_size > 1000
     assert len(list(out.glob("*.png"))) >= 4
+
+
+def test_crash_ends_with_status_reason_and_saved_log(tmp_path, capsys):
+    """A run that flies into the ground stops, exits 1 with the reason, and keeps its log."""
+    import json
+
+    import numpy as np
+
+    from standoff_mj.cli import main
+
+    out = tmp_path / "crash"
+    # 2-D guidance holds the altitude it is given: 0.1 m is below the 0.3 m crash height.
+    code = main(["run", "paper-2d-static", "--set", "guidance.altitude=0.1", "--set",
+                 "duration=60.0", "--out", str(out)])  # fmt: skip
+    assert code == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "crashed" and "ground" in metrics["reason"]
+    with np.load(out / "log.npz") as z:
+        t = z["t"]
+        assert 1.0 < t[-1] < 60.0  # stopped early, log up to the crash
+        assert z["uav_pos"][-1, 2] < 1.0
+    assert "crashed" in capsys.readouterr().out
