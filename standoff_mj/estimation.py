@@ -354,15 +354,16 @@ class TargetEKF:
 
         Raises ``ValueError`` if ``t`` is more than 1 ns before the filter time.
         """
-        self._est = None
         if self._t is None:
+            self._est = None
             self._t = t
             return
         dt = t - self._t
         if dt < -1e-9:
             raise ValueError(f"TargetEKF.predict: t = {t!r} is before the filter time {self._t!r}")
         if dt <= 0.0:
-            return
+            return  # nothing moves: the cached estimate stays valid
+        self._est = None
         if self.status != SEARCHING:
             self._propagate(dt)
         self._t = t

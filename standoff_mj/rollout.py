@@ -54,6 +54,14 @@ class Result:
         return EXIT_CODES.get(self.status, 1)
 
 
+def _extrapolate(e, t: float) -> tuple[float, float, float]:
+    """Position [m] of estimate ``e`` carried to time ``t`` [s] at its velocity (the EKF's
+    constant-velocity mean); ``e.t`` is NaN before the filter has a time (the cue)."""
+    h = t - e.t if e.t == e.t else 0.0
+    p, v = e.position_w, e.velocity_w
+    return (p[0] + v[0] * h, p[1] + v[1] * h, p[2] + v[2] * h)
+
+
 def _hyperperiod_pattern(periods: dict[str, int]) -> list[tuple[tuple[str, ...], int]]:
     """Compress one hyper-period into ``[(due task names, steps to the next event), ...]``."""
     lcm = reduce(math.lcm, periods.values())
@@ -138,10 +146,12 @@ class Rollout:
         st = self._tick_state()
         r_wb = quat_to_mat(st.quat_wb)
         ekf = self.ekf
-        ekf.predict(t)
-        est = ekf.estimate()
+        # Aim at the last estimate extrapolated to now (the filter's own constant-velocity
+        # mean, as guidance uses): the gimbal is pointed before this frame's update.
         dz = self._center_dz
-        aim = (est.position_w[0], est.position_w[1], est.position_w[2] + dz)
+        ax, ay, az = _extrapolate(self._est, t)
+        aim = (ax, ay, az + dz)
+        ekf.predict(t)
         p = ts.position_w
         det = self.camera.capture(t, st.position_w, r_wb, aim, (p[0], p[1], p[2] + dz))
         if det is not None:
@@ -161,9 +171,7 @@ class Rollout:
                     *det.R_wc,
                 )
                 b.m = m + 1
-            self._est = ekf.estimate()
-        else:
-            self._est = est
+        self._est = ekf.estimate()
 
     def _finish_events(self) -> None:
         """Back-project every logged detection onto the target's plane (the paper's raw
@@ -189,10 +197,7 @@ class Rollout:
             # Between camera frames the estimate is extrapolated with the filter's own
             # constant-velocity model: the same mean as a predict(), without its matrices.
             e = self._est
-            tv = e.velocity_w
-            h = st.t - e.t
-            p = e.position_w
-            tp = (p[0] + tv[0] * h, p[1] + tv[1] * h, p[2] + tv[2] * h)
+            tp, tv = _extrapolate(e, st.t), e.velocity_w
         else:
             tp, tv = self._ts.position_w, self._ts.velocity_w
         sp = self.guidance.update(st.position_w, tp, tv)
@@ -224,9 +229,7 @@ class Rollout:
         if self.use_ekf:
             e = self._est
             # The estimate at the log time (constant-velocity extrapolation, as guidance uses).
-            h = st.t - e.t
-            p, v = e.position_w, e.velocity_w
-            est = (p[0] + v[0] * h, p[1] + v[1] * h, p[2] + v[2] * h, *v, *e.std)
+            est = (*_extrapolate(e, st.t), *e.velocity_w, *e.std)
             track = (STATUS_CODES[e.status], self.camera.gimbal.pan, self.camera.gimbal.tilt)
         else:
             est = (*ts.position_w, *ts.velocity_w) + (_NAN,) * 6
