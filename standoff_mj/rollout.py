@@ -93,12 +93,13 @@ class Rollout:
         self.guidance = GuidanceLaw(s.guidance)
         self.target = s.target.build()
         self.use_ekf = s.estimation.source == "ekf"
-        periods = {
-            "target": self.cascade.velocity_steps,
-            "log": steps_per_period("output.log_hz", s.output.log_hz, dt),
-        }
+        periods = {"log": steps_per_period("output.log_hz", s.output.log_hz, dt)}
         if self.use_ekf:
             periods["camera"] = steps_per_period("camera.rate_hz", s.camera.rate_hz, dt)
+        # The target's truth is read by the camera (EKF) or by guidance (truth-fed); the
+        # mocap body only matters to those readers (it has no contacts), so it moves at
+        # their rate rather than every physics step.
+        periods["target"] = periods["camera"] if self.use_ekf else self.cascade.velocity_steps
         periods["guidance"] = self.cascade.velocity_steps
         if self.cascade.attitude_steps == self.cascade.rate_steps:
             periods["inner"] = self.cascade.rate_steps
@@ -192,7 +193,6 @@ class Rollout:
 
     def _task_guidance(self) -> None:
         st = self._tick_state()
-        self._state = st
         if self.use_ekf:
             # Between camera frames the estimate is extrapolated with the filter's own
             # constant-velocity model: the same mean as a predict(), without its matrices.
