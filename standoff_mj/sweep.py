@@ -21,13 +21,14 @@ import json
 import math
 import os
 import socket
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
-from multiprocessing import get_context
+from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 
 import numpy as np
@@ -343,6 +344,19 @@ def _lock(out_dir: Path) -> Iterator[None]:
 
 
 # ----------------------------------------------------------------------------- backends
+def _pool_context():
+    """``fork`` where it is safe (POSIX, no other Python thread running), else ``spawn``.
+
+    A forked worker starts at once with standoff_mj, MuJoCo and filterpy already
+    imported; a spawned one spends ~1 s importing them (scipy, through filterpy),
+    which on a 2-core machine is a visible share of a sweep of short runs. No GL
+    context or thread exists in a sweep's parent, so forking it is safe.
+    """
+    if "fork" in get_all_start_methods() and threading.active_count() == 1:
+        return get_context("fork")
+    return get_context("spawn")
+
+
 def _run_local(tasks: list[Task], workers: int, emit: Callable[[Row], None]) -> int:
     """Run tasks in this process (1 worker) or a spawn process pool; return tasks lost."""
     if workers == 1:
@@ -350,7 +364,7 @@ def _run_local(tasks: list[Task], workers: int, emit: Callable[[Row], None]) -> 
             emit(run_task(t))
         return 0
     lost = 0
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context())
     try:
         pending = {pool.submit(run_task, t) for t in tasks}
         while pending:
