@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from standoff_mj.frames import wrap_angle
-from standoff_mj.guidance import GuidanceLaw, GuidanceParams, heading_rate_feedforward
+from standoff_mj.guidance import GuidanceLaw, GuidanceParams
 
 
 @dataclass(frozen=True)
@@ -50,14 +49,10 @@ def _check(duration: float, dt: float) -> int:
     return int(round(duration / dt)) + 1
 
 
-def _target_table(target, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    pos = np.empty((n, 3))
-    vel = np.empty((n, 3))
-    for i in range(n):
-        s = target.state(i * dt)
-        pos[i] = s.position_w
-        vel[i] = s.velocity_w
-    return pos, vel
+def _target_table(target, n: int, dt: float) -> tuple[list, list]:
+    """Target positions and velocities at every step, as lists of 3-tuples (cheap to index)."""
+    states = [target.state(i * dt) for i in range(n)]
+    return [s.position_w for s in states], [s.velocity_w for s in states]
 
 
 def simulate_unicycle(
@@ -80,43 +75,46 @@ def simulate_unicycle(
     if not (math.isfinite(k1) and k1 > 0):
         raise ValueError(f"k1 must be > 0 1/s, got {k1!r}")
     n = _check(duration, dt)
-    tpos, tvel = _target_table(target, n, dt)
+    tp, tv = _target_table(target, n, dt)
     p2 = GuidanceParams(**{**_fields(params), "dimension": 2})
     law = GuidanceLaw(p2)
     v0 = p2.speed
-    stationary = not np.any(tvel[:, :2])
-    tp, tv = tpos.tolist(), tvel.tolist()
-    xs = np.empty(n)
-    ys = np.empty(n)
-    hs = np.empty(n)
-    us = np.empty(n)
+    stationary = not any(v[0] or v[1] for v in tv)
+    big_r, direction = p2.radius, p2.direction
+    # Plain lists in the loop: a numpy element write costs ~0.1 us, an append ~0.03 us.
+    xs, ys, hs, us = [], [], [], []
     x, y = float(uav_position[0]), float(uav_position[1])
     phi = heading0
     phi_d_prev = None
     cmd = law.command
-    for i in range(n):
-        txp, typ = tp[i][0], tp[i][1]
-        vtx, vty = tv[i][0], tv[i][1]
+    atan2, cos, sin, pi, tau = math.atan2, math.cos, math.sin, math.pi, 2.0 * math.pi
+    for (txp, typ, _), (vtx, vty, _) in zip(tp, tv, strict=True):
         cx, cy, _ = cmd(x - txp, y - typ, 0.0, vtx, vty, 0.0)
-        phi_d = math.atan2(cy, cx)  # eq. (21)
+        phi_d = atan2(cy, cx)  # eq. (21)
         if stationary:
-            r = math.hypot(x - txp, y - typ)
-            ff = float(heading_rate_feedforward(r, p2.radius, v0, p2.direction))  # eq. (25)
+            r2 = (x - txp) ** 2 + (y - typ) ** 2
+            # eq. (25), heading_rate_feedforward() in floats
+            ff = direction * 4.0 * v0 * big_r**3 / (r2 + big_r * big_r) ** 2
         elif phi_d_prev is None:
             ff = 0.0
         else:
-            ff = wrap_angle(phi_d - phi_d_prev) / dt  # ERRATA #3: derivative of eq. (26)
+            # ERRATA #3: derivative of the eq. (26) heading; wrap_angle() inlined
+            ff = ((phi_d - phi_d_prev + pi) % tau - pi) / dt
         phi_d_prev = phi_d
-        u2 = ff - k1 * wrap_angle(phi - phi_d)  # eq. (24)
-        u2 = min(w_max, max(-w_max, u2))  # eq. (16)
-        xs[i], ys[i], hs[i], us[i] = x, y, phi, u2
-        x += v0 * math.cos(phi) * dt  # eqs. (11), (12), (14), zero wind
-        y += v0 * math.sin(phi) * dt
+        u2 = ff - k1 * ((phi - phi_d + pi) % tau - pi)  # eq. (24)
+        u2 = w_max if u2 > w_max else (-w_max if u2 < -w_max else u2)  # eq. (16)
+        xs.append(x)
+        ys.append(y)
+        hs.append(phi)
+        us.append(u2)
+        x += v0 * cos(phi) * dt  # eqs. (11), (12), (14), zero wind
+        y += v0 * sin(phi) * dt
         phi += u2 * dt
     t = np.arange(n) * dt
+    hs, us = np.array(hs), np.array(us)
     uav_pos = np.stack((xs, ys, np.full(n, p2.altitude)), axis=-1)
     uav_vel = np.stack((v0 * np.cos(hs), v0 * np.sin(hs), np.zeros(n)), axis=-1)
-    return KinematicLog(t, uav_pos, uav_vel, tpos, tvel, hs, us)
+    return KinematicLog(t, uav_pos, uav_vel, np.array(tp), np.array(tv), hs, us)
 
 
 def simulate_point_mass(
@@ -132,11 +130,9 @@ def simulate_point_mass(
     ``uav_position[2]``. 3-D: the full command of eq. (33).
     """
     n = _check(duration, dt)
-    tpos, tvel = _target_table(target, n, dt)
+    tp, tv = _target_table(target, n, dt)
     law = GuidanceLaw(params)
-    tp, tv = tpos.tolist(), tvel.tolist()
-    pos = np.empty((n, 3))
-    vel = np.empty((n, 3))
+    pos, vel = [], []
     x, y, z = (float(v) for v in uav_position)
     three_d = params.dimension == 3
     cmd = law.command
@@ -147,15 +143,16 @@ def simulate_point_mass(
         )
         if not three_d:
             cz = 0.0
-        pos[i] = (x, y, z)
-        vel[i] = (cx, cy, cz)
+        pos.append((x, y, z))
+        vel.append((cx, cy, cz))
         x += cx * dt
         y += cy * dt
         z += cz * dt
     t = np.arange(n) * dt
+    pos, vel = np.array(pos), np.array(vel)
     heading = np.arctan2(vel[:, 1], vel[:, 0])
     turn = np.gradient(np.unwrap(heading), dt)
-    return KinematicLog(t, pos, vel, tpos, tvel, heading, turn)
+    return KinematicLog(t, pos, vel, np.array(tp), np.array(tv), heading, turn)
 
 
 def _fields(p: GuidanceParams) -> dict:
