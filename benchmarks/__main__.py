@@ -151,7 +151,7 @@ def field_eval_time(reps: int) -> float:
     return median_time(lambda: lyapunov_field_3d(pts, 300.0, 100.0, 20.0), reps)
 
 
-def sweep_throughput(duration: float, n_runs: int, reps: int = 2) -> dict | None:
+def sweep_throughput(duration: float, n_runs: int, reps: int = 3) -> dict | None:
     """Runs per minute of the local sweep backend with 1 and 2 workers (same tasks).
 
     1- and 2-worker sweeps alternate ``reps`` times; the ratio is the median of the
