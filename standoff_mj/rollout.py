@@ -106,7 +106,6 @@ class Rollout:
         else:
             periods["attitude"] = self.cascade.attitude_steps
             periods["rate"] = self.cascade.rate_steps
-        self._rate_reads_state = True
         self.periods = periods
         self.pattern = _hyperperiod_pattern(periods)
         self.n_steps = int(round(s.duration / dt))
@@ -205,14 +204,11 @@ class Rollout:
         self.cascade.update_velocity(st, sp)
 
     def _task_attitude(self) -> None:
-        q, w = self.sim.attitude()
-        self._w = w
-        self.cascade.update_attitude(q)
+        self.cascade.update_attitude(self.sim.attitude()[0])
 
     def _task_rate(self) -> None:
-        if self._rate_reads_state:
-            self._w = self.sim.attitude()[1]
-        self.sim.set_rotor_thrusts(self.cascade.update_rate(self._w))
+        # Used when the rate loop runs faster than the attitude loop: fresh body rates.
+        self.sim.set_rotor_thrusts(self.cascade.update_rate(self.sim.attitude()[1]))
 
     def _task_inner(self) -> None:
         # Attitude and rate loops at the same rate: one state read, one task call.
@@ -280,7 +276,6 @@ class Rollout:
         self._stop = None
         self._data = self.sim.data
         self._state_t = -1.0
-        self._w = (0.0, 0.0, 0.0)
         self._vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=u.yaw)
         self._task_target()
         self._est = self.ekf.estimate()

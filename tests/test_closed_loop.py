@@ -142,3 +142,15 @@ def test_same_seed_same_log_bit_for_bit():
 def test_rates_that_do_not_fit_the_physics_step_are_named(override, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         Rollout(sc.apply_overrides(sc.load("paper-2d-moving"), [override]))
+
+
+def test_attitude_slower_than_rate_loop_still_flies():
+    """Separate attitude and rate tasks (velocity 25, attitude 125, rate 250 Hz) converge too."""
+    s = sc.apply_overrides(
+        sc.load("paper-2d-static"),
+        ["control.attitude_hz=125.0", "control.velocity_hz=25.0", "duration=120.0"],
+    )
+    r = Rollout(s)
+    assert "attitude" in r.periods and "rate" in r.periods and "inner" not in r.periods
+    res = r.run()
+    assert res.status == "ok" and res.metrics.standoff_rms <= 0.01 * 200
