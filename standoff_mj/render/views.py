@@ -1,103 +1,46 @@
-"""Render a run log: chase, onboard (gimbal camera) and overview views, composites and mp4 video.
-
-Rendering only *reads* a :class:`~standoff_mj.log.Log`: each frame replays one log sample into a
-private ``MjData`` of a private copy of the model (quadrotor free joint from ``uav_pos`` and
-``uav_quat``, target mocap from ``target_pos`` and ``target_yaw``, then ``mj_forward``), so it
-can never change a run, and any log (6-DOF, kinematic, loaded from ``log.npz``) renders.
-
-Views, each a function of the log sample index:
-
-* ``chase``: a free camera behind and above the UAV along its velocity heading, low-pass
-  filtered over the log samples (time constant ``ViewParams.chase_tau_s``), so a single frame
-  renders the same as the same frame of a video.
-* ``onboard``: the model's gimbal camera at its intrinsics (fovy, aspect), posed from the logged
-  UAV pose, the model's mount offset and the logged gimbal pan/tilt (sensing's
-  :class:`~standoff_mj.sensing.Gimbal` maths). On a sample where a capture happened the camera
-  pose stored with the detection is used, so the image is exactly what the detector saw. The
-  latest detection box (green accepted, red rejected by the EKF gate) and the EKF estimate (a
-  yellow cross) are drawn on it.
-* ``overview``: a high free camera fitted every frame around the UAV, the target and the
-  standoff circle, with the circle, a fading UAV trail and markers (the 0.5 m quadrotor and the
-  4 m car are sub-pixel from a kilometre) added as scene geoms.
-
-Backend. MuJoCo reads ``MUJOCO_GL`` once, when ``mujoco`` is first imported
-(:mod:`standoff_mj._gl` sets ``egl`` if unset), and a process cannot switch backend afterwards,
-so the robust fallback is to *explain*, not to retry in-process: when the import or the OpenGL
-context fails, :class:`RenderBackendError` names the MuJoCo error, which GL libraries are
-present, which other backend works (each probed in a short subprocess) and how to install the
-missing libraries. This module imports ``mujoco`` lazily, so even ``import mujoco`` failing on
-a bad ``MUJOCO_GL`` reaches the user as that error rather than an OpenGL traceback.
-
-Quality: ``fast`` (no shadows, reflections or multisampling), ``full`` (the model's settings),
-``auto`` (fast on a software rasteriser: llvmpipe, softpipe, swrast; full otherwise).
-"""
+"""The views of a run log (chase, onboard, overview) and composites: :class:`LogRenderer`."""
 
 from __future__ import annotations
 
 import copy
-import ctypes.util
-import functools
 import math
-import os
-import subprocess
-import sys
-import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from standoff_mj.frames import quat_array_to_mat
-from standoff_mj.log import STATUS_CODES, Log, LogBuffer
+from standoff_mj.log import STATUS_CODES, Log
+from standoff_mj.render.backend import (
+    _backend_error,
+    _import_mujoco,
+    _resolve_quality,
+    check_backend,
+)
+from standoff_mj.render.overlay import (
+    _GREEN,
+    _RED,
+    _YELLOW,
+    _draw_box,
+    _draw_cross,
+    _font,
+)
 from standoff_mj.sensing import CameraIntrinsics, Gimbal, mount_offset_from_model
 
-__all__ = [
-    "VIEWS",
-    "QUALITIES",
-    "RenderBackendError",
-    "ViewParams",
-    "LogRenderer",
-    "check_backend",
-    "frame_indices",
-    "render_frame",
-    "render_video",
-    "benchmark_render",
-    "synthetic_orbit_log",
-]
-
 VIEWS = ("chase", "onboard", "overview")
-QUALITIES = ("auto", "fast", "full")
-SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast")
-DEFAULT_VIDEO_DIR = Path("renders")
-
 VEHICLE_BODY = "quadrotor"
 TARGET_BODY = "target"
 TARGET_SITE = "target_center"
 GIMBAL_CAMERA = "gimbal"
 
 _STATUS_NAMES = {v: k for k, v in STATUS_CODES.items()}
-_INSTALL_HINT = (
-    "Install the libraries (Debian/Ubuntu): EGL: `sudo apt-get install libegl1 libgl1 libgles2 "
-    "libegl-mesa0 libgl1-mesa-dri`; OSMesa: `sudo apt-get install libosmesa6`. MuJoCo reads "
-    "MUJOCO_GL once, at import: set it before Python starts, e.g. `MUJOCO_GL=egl standoff-mj ...`."
-)
-
-# Colours (RGB uint8 for pixel drawing, RGBA float for scene geoms).
-_GREEN = np.array((40, 230, 60), np.uint8)
-_RED = np.array((240, 40, 40), np.uint8)
-_YELLOW = np.array((255, 230, 0), np.uint8)
-_WHITE = np.array((255, 255, 255), np.uint8)
+# Colours (RGBA float for scene geoms).
 _RING_RGBA = np.array((1.0, 1.0, 1.0, 0.9), np.float32)
 _TRAIL_RGB = (0.1, 0.85, 1.0)
 _UAV_RGBA = np.array((0.1, 0.85, 1.0, 1.0), np.float32)
 _TARGET_RGBA = np.array((1.0, 0.35, 0.0, 1.0), np.float32)
 _EST_RGBA = np.array((1.0, 0.9, 0.0, 0.8), np.float32)
-
-
-class RenderBackendError(RuntimeError):
-    """MuJoCo cannot render here: the message says why and how to fix it."""
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -156,196 +99,49 @@ class ViewParams:
                 raise ValueError(f"{own}.{name} must be an int >= 3, got {v!r}")
 
 
-# ----------------------------------------------------------------------------- backend
-def _import_mujoco() -> Any:
-    """``import mujoco``, turning a backend failure (bad ``MUJOCO_GL``) into RenderBackendError."""
-    if "mujoco" in sys.modules:
-        return sys.modules["mujoco"]
-    try:
-        import mujoco
-    except Exception as exc:  # noqa: BLE001 - any failure here is a backend problem to explain
-        raise _backend_error(exc) from None
-    return mujoco
+# ----------------------------------------------------------------------------- validation
+def _check_log(log: Log) -> None:
+    if not isinstance(log, Log):
+        raise ValueError(f"log must be a standoff_mj.log.Log, got {type(log).__name__}")
+    if len(log) < 1:
+        raise ValueError("log has no samples to render")
+    for k in ("t", "uav_pos", "uav_quat", "target_pos", "target_yaw", "gimbal", "detections"):
+        if k not in log.arrays:
+            raise ValueError(f"log has no {k!r} array (needed to render)")
 
 
-def _library_report() -> str:
-    found = []
-    for lib in ("EGL", "GL", "OSMesa"):
-        path = ctypes.util.find_library(lib)
-        found.append(f"lib{lib}: {path or 'MISSING'}")
-    return ", ".join(found)
+def _check_view(view: str) -> None:
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
 
 
-_PROBE = (
-    "import mujoco; c = mujoco.GLContext(8, 8); c.make_current(); "
-    "from OpenGL import GL; print(GL.glGetString(GL.GL_RENDERER).decode()); c.free()"
-)
+def _check_views(views: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(views, str):
+        views = (views,)
+    views = tuple(views)
+    if not views:
+        raise ValueError("views must name at least one view")
+    for v in views:
+        _check_view(v)
+    return views
 
 
-def probe_backend(backend: str, timeout_s: float = 60.0) -> tuple[bool, str]:
-    """Try ``MUJOCO_GL=backend`` in a subprocess: (works, GL renderer name or last error line)."""
-    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
-    if backend not in ("egl", "osmesa"):
-        env.pop("PYOPENGL_PLATFORM")
-    try:
-        p = subprocess.run(
-            [sys.executable, "-c", _PROBE],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=timeout_s,
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return False, f"probe failed: {exc}"
-    if p.returncode == 0:
-        return True, p.stdout.strip()
-    lines = [ln for ln in p.stderr.strip().splitlines() if ln.strip()]
-    return False, lines[-1] if lines else f"exit code {p.returncode}"
+def _check_size(width: int, height: int, even: bool) -> None:
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
+            raise ValueError(f"{name} must be a positive int [px], got {v!r}")
+        if even and v % 2:
+            raise ValueError(f"{name} must be even for H.264 video [px], got {v!r}")
 
 
-def _backend_error(exc: BaseException) -> RenderBackendError:
-    current = os.environ.get("MUJOCO_GL", "")
-    first = str(exc).strip().splitlines()
-    cause = f"{type(exc).__name__}: {first[0] if first else ''}"
-    needs = {"egl": "EGL", "osmesa": "OSMesa"}.get(current)
-    if needs and ctypes.util.find_library(needs) is None:
-        cause = f"lib{needs} is not installed; PyOpenGL/MuJoCo said {cause}"
-    parts = [
-        f"MuJoCo cannot render with MUJOCO_GL={current or '(unset: glfw, needs a display)'} "
-        f"({cause}).",
-        f"GL libraries found: {_library_report()}.",
-    ]
-    working = []
-    for alt in ("egl", "osmesa"):
-        if alt == current:
-            continue
-        lib = "EGL" if alt == "egl" else "OSMesa"
-        if ctypes.util.find_library(lib) is None:
-            continue  # no point probing a backend whose library is absent
-        ok, info = probe_backend(alt)
-        if ok:
-            working.append(f"MUJOCO_GL={alt} works here ({info})")
-    if working:
-        parts.append("; ".join(working) + ": set it before starting Python.")
-    else:
-        parts.append("No other backend (egl, osmesa) works here either.")
-    parts.append(_INSTALL_HINT)
-    return RenderBackendError(" ".join(parts))
-
-
-@functools.cache
-def check_backend() -> str:
-    """The OpenGL renderer string (e.g. ``llvmpipe (LLVM 15...)``); RenderBackendError if none.
-
-    Makes (and frees) a tiny context of the backend MuJoCo was imported with; cached.
-    """
-    mujoco = _import_mujoco()
-    try:
-        ctx = mujoco.GLContext(8, 8)
-        ctx.make_current()
-        from OpenGL import GL
-
-        name = GL.glGetString(GL.GL_RENDERER)
-        ctx.free()
-    except Exception as exc:  # noqa: BLE001 - GLFW/EGL/OSMesa each fail differently
-        raise _backend_error(exc) from None
-    return name.decode() if isinstance(name, bytes) else str(name)
-
-
-def _resolve_quality(quality: str) -> str:
-    if quality not in QUALITIES:
-        raise ValueError(f"quality must be one of {QUALITIES}, got {quality!r}")
-    if quality != "auto":
-        return quality
-    name = check_backend().lower()
-    return "fast" if any(s in name for s in SOFTWARE_RENDERERS) else "full"
-
-
-# ----------------------------------------------------------------------------- text & pixels
-class _Font:
-    """Printable ASCII in DejaVu Sans Mono, rasterised once by matplotlib's Agg; numpy blits."""
-
-    def __init__(self, px: int) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        chars = [chr(c) for c in range(32, 127)]
-        self.w = w = max(1, math.ceil(0.62 * px))
-        self.h = h = max(1, math.ceil(1.25 * px))
-        dpi = 72.0  # 1 pt = 1 px
-        fig = Figure(figsize=(w * len(chars) / dpi, h / dpi), dpi=dpi, facecolor="black")
-        canvas = FigureCanvasAgg(fig)
-        baseline = 0.28 * px / h
-        for k, c in enumerate(chars):
-            fig.text(
-                (k * w) / (w * len(chars)),
-                baseline,
-                c,
-                family="DejaVu Sans Mono",
-                size=px,
-                color="white",
-                va="baseline",
-                ha="left",
-            )
-        canvas.draw()
-        grey = np.asarray(canvas.buffer_rgba())[..., 0].astype(np.float32) / 255.0
-        self.masks = grey[:h, : w * len(chars)].reshape(h, len(chars), w).transpose(1, 0, 2).copy()
-
-    @functools.lru_cache(maxsize=256)  # noqa: B019 - fonts live as long as the process
-    def line_mask(self, text: str) -> np.ndarray:
-        codes = np.frombuffer(text.encode("ascii", "replace"), np.uint8).astype(np.intp) - 32
-        codes = np.clip(codes, 0, len(self.masks) - 1)
-        return self.masks[codes].transpose(1, 0, 2).reshape(self.h, -1)
-
-    def draw(self, img: np.ndarray, x: int, y: int, lines: Sequence[str], color=_WHITE) -> None:
-        """Draw ``lines`` with the top-left corner at pixel (x, y) on a darkened box."""
-        if not lines:
-            return
-        width = max(len(s) for s in lines) * self.w + 6
-        height = len(lines) * self.h + 4
-        y0, y1 = max(0, y), min(img.shape[0], y + height)
-        x0, x1 = max(0, x), min(img.shape[1], x + width)
-        if y1 <= y0 or x1 <= x0:
-            return
-        img[y0:y1, x0:x1] //= 2  # darken the background so text reads on sky and grass
-        for k, s in enumerate(lines):
-            mask = self.line_mask(s)
-            ty, tx = y + 2 + k * self.h, x + 3
-            ty0, ty1 = max(0, ty), min(img.shape[0], ty + mask.shape[0])
-            tx0, tx1 = max(0, tx), min(img.shape[1], tx + mask.shape[1])
-            if ty1 <= ty0 or tx1 <= tx0:
-                continue
-            a = mask[ty0 - ty : ty1 - ty, tx0 - tx : tx1 - tx, None]
-            region = img[ty0:ty1, tx0:tx1]
-            region[:] = (region * (1.0 - a) + color * a).astype(np.uint8)
-
-
-@functools.lru_cache(maxsize=4)
-def _font(px: int) -> _Font:
-    return _Font(px)
-
-
-def _fill(img: np.ndarray, y0: float, y1: float, x0: float, x1: float, color) -> None:
-    h, w = img.shape[:2]
-    a, b = max(0, int(round(y0))), min(h, int(round(y1)))
-    c, d = max(0, int(round(x0))), min(w, int(round(x1)))
-    if b > a and d > c:
-        img[a:b, c:d] = color
-
-
-def _draw_box(img: np.ndarray, u: float, v: float, half: float, color, t: int) -> None:
-    """Outline of the square of half-size ``half`` centred on (u, v) [px], ``t`` px thick."""
-    l, r, top, bot = u - half, u + half, v - half, v + half
-    _fill(img, top - t, top, l - t, r + t, color)
-    _fill(img, bot, bot + t, l - t, r + t, color)
-    _fill(img, top, bot, l - t, l, color)
-    _fill(img, top, bot, r, r + t, color)
-
-
-def _draw_cross(img: np.ndarray, u: float, v: float, r: float, color, t: int) -> None:
-    h = 0.5 * t
-    _fill(img, v - h, v + h, u - r, u + r, color)
-    _fill(img, v - r, v + r, u - h, u + h, color)
+def _camera_period(meta: dict, t_capture: np.ndarray) -> float:
+    hz = meta.get("camera_hz")
+    if hz is not None and math.isfinite(float(hz)) and float(hz) > 0:
+        return 1.0 / float(hz)
+    dt = np.diff(t_capture)
+    dt = dt[dt > 1e-9]
+    # Misses leave gaps of whole periods; the shortest common gap is the period.
+    return float(np.median(dt)) if dt.size else 0.05
 
 
 # ----------------------------------------------------------------------------- the renderer
@@ -869,294 +665,3 @@ class LogRenderer:
         if b is None:
             b = self._panels[(width, height)] = np.empty((height, width, 3), np.uint8)
         return b
-
-
-# ----------------------------------------------------------------------------- validation
-def _check_log(log: Log) -> None:
-    if not isinstance(log, Log):
-        raise ValueError(f"log must be a standoff_mj.log.Log, got {type(log).__name__}")
-    if len(log) < 1:
-        raise ValueError("log has no samples to render")
-    for k in ("t", "uav_pos", "uav_quat", "target_pos", "target_yaw", "gimbal", "detections"):
-        if k not in log.arrays:
-            raise ValueError(f"log has no {k!r} array (needed to render)")
-
-
-def _check_view(view: str) -> None:
-    if view not in VIEWS:
-        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
-
-
-def _check_views(views: Sequence[str]) -> tuple[str, ...]:
-    if isinstance(views, str):
-        views = (views,)
-    views = tuple(views)
-    if not views:
-        raise ValueError("views must name at least one view")
-    for v in views:
-        _check_view(v)
-    return views
-
-
-def _check_size(width: int, height: int, even: bool) -> None:
-    for name, v in (("width", width), ("height", height)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
-            raise ValueError(f"{name} must be a positive int [px], got {v!r}")
-        if even and v % 2:
-            raise ValueError(f"{name} must be even for H.264 video [px], got {v!r}")
-
-
-def _camera_period(meta: dict, t_capture: np.ndarray) -> float:
-    hz = meta.get("camera_hz")
-    if hz is not None and math.isfinite(float(hz)) and float(hz) > 0:
-        return 1.0 / float(hz)
-    dt = np.diff(t_capture)
-    dt = dt[dt > 1e-9]
-    # Misses leave gaps of whole periods; the shortest common gap is the period.
-    return float(np.median(dt)) if dt.size else 0.05
-
-
-def frame_indices(t: np.ndarray, fps: float, time_lapse: float) -> np.ndarray:
-    """Log sample indices of video frames: one every ``time_lapse / fps`` sim seconds (nearest)."""
-    for name, v in (("fps", fps), ("time_lapse", time_lapse)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    t = np.asarray(t, float)
-    if t.ndim != 1 or t.size == 0:
-        raise ValueError(f"t must be a non-empty 1-D array, got shape {t.shape}")
-    step = time_lapse / fps
-    n = int(math.floor((t[-1] - t[0]) / step + 1e-9)) + 1
-    times = t[0] + step * np.arange(n)
-    hi = np.clip(np.searchsorted(t, times), 1, max(1, t.size - 1))
-    lo = hi - 1
-    pick = np.where(np.abs(t[np.minimum(hi, t.size - 1)] - times) < np.abs(times - t[lo]), hi, lo)
-    return np.clip(pick, 0, t.size - 1)
-
-
-# ----------------------------------------------------------------------------- public API
-def render_frame(
-    log: Log,
-    index: int,
-    view: str = "chase",
-    width: int = 640,
-    height: int = 480,
-    *,
-    quality: str = "auto",
-    model: Any = None,
-    params: ViewParams | None = None,
-) -> np.ndarray:
-    """One view (or ``"composite"``) of log sample ``index``: (height, width, 3) uint8 RGB."""
-    with LogRenderer(log, model=model, quality=quality, params=params) as lr:
-        if view == "composite":
-            return lr.render_composite(index, width, height)
-        return lr.render_view(index, view, width, height)
-
-
-def render_video(
-    log: Log,
-    path: str | os.PathLike | None = None,
-    *,
-    fps: float = 20.0,
-    time_lapse: float = 8.0,
-    width: int = 960,
-    height: int = 360,
-    views: Sequence[str] = VIEWS,
-    quality: str = "auto",
-    progress: bool = True,
-    model: Any = None,
-    params: ViewParams | None = None,
-) -> Path:
-    """Write an H.264 mp4 of the composite, one frame per ``time_lapse / fps`` sim seconds.
-
-    path: output file (default ``renders/<scenario_name>.mp4``); written to ``*.part.mp4`` and
-    renamed, so a failed render leaves no broken video. fps [frames/s] > 0; time_lapse [sim s
-    per video s] > 0; width, height [px]: even, positive. Returns the path.
-    """
-    import imageio_ffmpeg
-    import mediapy
-
-    _check_log(log)
-    _check_size(width, height, even=True)
-    views = _check_views(views)
-    idx = frame_indices(log.t, fps, time_lapse)
-    if path is None:
-        path = DEFAULT_VIDEO_DIR / f"{log.meta.get('scenario_name', 'run')}.mp4"
-    path = Path(path)
-    if path.suffix.lower() != ".mp4":
-        raise ValueError(f"path must end in .mp4, got {str(path)!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".part.mp4")
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    with LogRenderer(log, model=model, quality=quality, params=params) as lr:
-        frame = np.empty((height, width, 3), np.uint8)
-
-        def frames() -> Iterator[np.ndarray]:
-            # One buffer for all frames: the writer pipes each to ffmpeg before the next.
-            for i in idx:
-                yield lr.render_composite(int(i), width, height, views, out=frame)
-
-        it: Any = frames()
-        if progress:
-            from tqdm import tqdm
-
-            it = tqdm(it, total=len(idx), desc=f"render {path.name}", unit="frame")
-        try:
-            mediapy.write_video(tmp, it, fps=fps, codec="h264")
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
-    os.replace(tmp, path)
-    return path
-
-
-def benchmark_render(
-    width: int = 640,
-    height: int = 480,
-    n: int = 20,
-    *,
-    quality: str = "auto",
-    log: Log | None = None,
-) -> dict:
-    """Median ms per frame of each view and of the 3-view composite, and of bare ``render()``.
-
-    For each of ``n`` log samples the pipeline frame is timed, then bare
-    ``mujoco.Renderer.render()`` on exactly the scene(s) that frame built (same size and
-    quality), interleaved so machine load affects both alike. ``overhead_pct`` is what replay,
-    cameras, extra geoms, overlays, text and copies add on top. The composite is ``width`` x
-    ``height`` in total; its bare time is the sum over its three panels.
-    """
-    if not isinstance(n, int) or n < 1:
-        raise ValueError(f"n must be an int >= 1, got {n!r}")
-    _check_size(width, height, even=False)
-    log = log if log is not None else synthetic_orbit_log()
-    out: dict[str, Any] = {"width": width, "height": height, "n": n}
-    clock = time.perf_counter
-    with LogRenderer(log, quality=quality) as lr:
-        out["quality"], out["gl_renderer"] = lr.quality, lr.gl_renderer
-        idx = [int(k) for k in np.linspace(len(log) // 4, len(log) - 1, n + 1)]
-        view_ms, bare_ms = {}, {}
-        buf = np.empty((height, width, 3), np.uint8)
-        for view in VIEWS:
-            w, h, _, _ = lr._view_size(view, width, height)
-            r = lr.renderer(w, h)
-            bb = np.empty((h, w, 3), np.uint8)
-            ts, tb = [], []
-            for j, k in enumerate(idx):
-                t0 = clock()
-                lr.render_view(k, view, width, height, out=buf)
-                t1 = clock()
-                r.render(out=bb)  # the scene render_view just built
-                t2 = clock()
-                if j:  # the first sample warms up (context, texture upload)
-                    ts.append(t1 - t0)
-                    tb.append(t2 - t1)
-            view_ms[view], bare_ms[view] = 1e3 * np.median(ts), 1e3 * np.median(tb)
-        comp = np.empty((height, width, 3), np.uint8)
-        bounds = [round(k * width / 3) for k in range(4)]
-        panels = []
-        for k, view in enumerate(VIEWS):
-            w, h, _, _ = lr._view_size(view, bounds[k + 1] - bounds[k], height)
-            panels.append((view, w, h, lr.renderer(w, h), np.empty((h, w, 3), np.uint8)))
-        ts, tb = [], []
-        for j, k in enumerate(idx):
-            t0 = clock()
-            lr.render_composite(k, width, height, out=comp)
-            dt = clock() - t0
-            bare = 0.0
-            for view, w, h, r, bb in panels:
-                lr._update(r, k, view, w, h)  # rebuild the panel's scene, untimed
-                t1 = clock()
-                r.render(out=bb)
-                bare += clock() - t1
-            if j:
-                ts.append(dt)
-                tb.append(bare)
-        view_ms["composite"], bare_ms["composite"] = 1e3 * np.median(ts), 1e3 * np.median(tb)
-    out["ms"] = {k: float(v) for k, v in view_ms.items()}
-    out["bare_ms"] = {k: float(v) for k, v in bare_ms.items()}
-    out["overhead_pct"] = {k: 100.0 * (view_ms[k] / bare_ms[k] - 1.0) for k in view_ms}
-    return out
-
-
-# ----------------------------------------------------------------------------- synthetic log
-def synthetic_orbit_log(
-    *,
-    radius: float = 300.0,
-    altitude: float = 100.0,
-    speed: float = 20.0,
-    duration: float = 30.0,
-    log_hz: float = 20.0,
-    target_velocity: tuple[float, float] = (0.0, 0.0),
-    model: Any = None,
-) -> Log:
-    """A converged-orbit log without physics: for render tests and benchmarks.
-
-    UAV at ``target + radius (cos wt, sin wt)`` at ``altitude`` [m], level, nose along its
-    velocity; target at the origin moving at ``target_velocity`` [m/s]; gimbal aimed at the
-    target centre; one noise-free detection per sample, projected with sensing's pinhole
-    model (box size = bounding-sphere diameter), all accepted. 2-D meta (radius, height =
-    altitude).
-    """
-    for name, v in (("radius", radius), ("altitude", altitude), ("speed", speed),
-                    ("duration", duration), ("log_hz", log_hz)):  # fmt: skip
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be > 0, got {v!r}")
-    if model is None:
-        from standoff_mj.physics import load_model
-
-        model = load_model()
-    intr = CameraIntrinsics.from_model(model, GIMBAL_CAMERA)
-    mount = np.array(mount_offset_from_model(model, GIMBAL_CAMERA))
-    site = model.site(TARGET_SITE)
-    centre_dz, r_b = float(site.pos[2]), float(site.size[0])
-    n = int(round(duration * log_hz)) + 1
-    buf = LogBuffer(n, n)
-    t = np.arange(n) / log_hz
-    w = speed / radius
-    vt = np.array((*target_velocity, 0.0))
-    tp = t[:, None] * vt
-    ang = w * t
-    pos = tp + np.stack((radius * np.cos(ang), radius * np.sin(ang), np.full(n, altitude)), 1)
-    vel = vt + np.stack((-speed * np.sin(ang), speed * np.cos(ang), np.zeros(n)), 1)
-    heading = np.arctan2(vel[:, 1], vel[:, 0])
-    quat = np.stack((np.cos(heading / 2), 0 * t, 0 * t, np.sin(heading / 2)), 1)
-    buf.t[:] = t
-    buf.uav_pos[:] = pos
-    buf.uav_vel[:] = vel
-    buf.uav_quat[:] = quat
-    buf.uav_rate[:] = 0.0
-    buf.rotor_cmd[:] = 0.25 * 9.81 * float(model.body("quadrotor").subtreemass[0])
-    buf.vel_cmd[:] = vel
-    buf.target_pos[:] = tp
-    buf.target_vel[:] = vt
-    buf.target_yaw[:] = math.atan2(vt[1], vt[0]) if np.any(vt) else 0.0
-    buf.target_est_pos[:] = tp + (1.0, -1.0, 0.0)
-    buf.target_est_vel[:] = vt
-    buf.target_est_std[:] = 1.0
-    buf.track_status[:] = STATUS_CODES["tracking"]
-    gim = Gimbal(-0.5 * math.pi, 0.5 * math.pi)
-    r_wb = quat_array_to_mat(quat)
-    for k in range(n):
-        cam = pos[k] + r_wb[k] @ mount
-        aim = tp[k] + (0.0, 0.0, centre_dz)
-        gim.point(tuple(cam.tolist()), tuple(aim.tolist()))
-        rot = gim.rotation_wc()
-        buf.gimbal[k] = gim.pan, gim.tilt
-        u, v, _ = intr.project(tuple(aim.tolist()), tuple(cam.tolist()), rot)
-        rho = float(np.linalg.norm(aim - cam))
-        buf.detections[k] = (t[k], u, v, 2.0 * intr.f_px * r_b / rho, 1.0, 0.0)
-        buf.det_cam_pos[k] = cam
-        buf.det_cam_rot[k] = rot
-        buf.det_ground[k] = tp[k]
-    buf.n = buf.m = n
-    meta = {
-        "log_hz": float(log_hz),
-        "physics_dt": 0.001,
-        "radius": float(radius),
-        "height": float(altitude),
-        "dimension": 2,
-        "scenario_name": "synthetic-orbit",
-        "model": "synthetic",
-        "camera_hz": float(log_hz),
-    }
-    return buf.finish(meta)
