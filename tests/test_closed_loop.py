@@ -154,3 +154,29 @@ def test_attitude_slower_than_rate_loop_still_flies():
     assert "attitude" in r.periods and "rate" in r.periods and "inner" not in r.periods
     res = r.run()
     assert res.status == "ok" and res.metrics.standoff_rms <= 0.01 * 200
+
+
+def test_user_guidance_law_replaces_ours():
+    """The extension point the README shows: any object with reset() and
+    update(uav_pos_w, target_pos_w, target_vel_w) -> VelocitySetpoint flies the vehicle."""
+    from standoff_mj.control.setpoints import VelocitySetpoint
+
+    class HoverAbove:
+        def reset(self):
+            pass
+
+        def update(self, uav_pos_w, target_pos_w, target_vel_w):
+            e = [t + o - u for t, o, u in zip(target_pos_w, (0.0, 0.0, 50.0), uav_pos_w)]
+            return VelocitySetpoint(tuple(max(-5.0, min(5.0, 0.5 * c)) for c in e))
+
+    # Truth-fed: at 50 m the 12 deg camera sees +/-5 m, too narrow to track while hovering.
+    s = sc.apply_overrides(
+        sc.load("paper-2d-static"),
+        ["uav.position=[30.0, 0.0, 60.0]", 'estimation.source="truth"', "duration=40.0"],
+    )
+    ro = Rollout(s)
+    ro.guidance = HoverAbove()
+    log = ro.run().log
+    # First-order approach, gain 0.5 1/s from 31.6 m (5 m/s cap for the first ~6 s): under
+    # 1 cm is left after 40 s (exp(-0.5 * 34) * 30 m).
+    assert np.linalg.norm(log.uav_pos[-1] - (log.target_pos[-1] + (0.0, 0.0, 50.0))) < 0.01
