@@ -124,7 +124,15 @@ class Rollout:
             0.0 if s.guidance.dimension == 2 else 1.0,
         )
         self.cue = tuple(float(c) for c in cue)
-        self.ekf = TargetEKF(s.ekf, self.intrinsics, self._center_dz, self.cue)
+        # The size model needs the same bounding radius the camera uses (read from the model).
+        self.ekf = TargetEKF(
+            s.ekf,
+            self.intrinsics,
+            self._center_dz,
+            self.cue,
+            target_radius_m=self.sim.target_radius,
+        )
+        self._ran = False
 
     # --------------------------------------------------------------- loop tasks
     def _tick_state(self):
@@ -264,6 +272,11 @@ class Rollout:
     # --------------------------------------------------------------- run
     def run(self, progress=None) -> Result:
         """Fly the scenario; ``progress(t_sim)`` is called about once per simulated second."""
+        if self._ran:
+            raise RuntimeError(
+                "a Rollout runs once (its buffers and random streams are spent): build a new one"
+            )
+        self._ran = True
         s = self.scenario
         t_wall = time.perf_counter()
         u = s.uav

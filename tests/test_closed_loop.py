@@ -180,3 +180,10 @@ def test_user_guidance_law_replaces_ours():
     # First-order approach, gain 0.5 1/s from 31.6 m (5 m/s cap for the first ~6 s): under
     # 1 cm is left after 40 s (exp(-0.5 * 34) * 30 m).
     assert np.linalg.norm(log.uav_pos[-1] - (log.target_pos[-1] + (0.0, 0.0, 50.0))) < 0.01
+
+
+def test_a_rollout_runs_once():
+    ro = Rollout(sc.apply_overrides(sc.load("paper-2d-static"), ["duration=1.0"]))
+    ro.run()
+    with pytest.raises(RuntimeError, match="runs once"):
+        ro.run()
