@@ -296,7 +296,10 @@ def from_dict(cls, data: dict, path: str = ""):
     except ScenarioError:
         raise
     except (ValueError, TypeError) as exc:
-        _fail(path or cls.__name__, str(exc))
+        msg = str(exc)
+        if path and msg.startswith(f"{path}."):  # already names the key path
+            raise ScenarioError(msg) from None
+        _fail(path or cls.__name__, msg)
 
 
 def to_dict(obj) -> dict:
