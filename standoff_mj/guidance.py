@@ -33,8 +33,6 @@ import numpy as np
 
 from standoff_mj.control.setpoints import VelocitySetpoint
 
-_TINY = 1e-9  # [m] horizontal distance below which the radial direction is taken as +x
-
 
 # --------------------------------------------------------------------------- checks
 def _check_positive(name: str, value: float) -> None:
@@ -62,7 +60,8 @@ def _points(rel: np.ndarray, dim: int, name: str) -> np.ndarray:
 
 def _unit_radial(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r = np.hypot(x, y)
-    safe = r > _TINY
+    # x / r is exact for any r > 0 (hypot does not underflow): only r == 0 needs the convention.
+    safe = r > 0.0
     rs = np.where(safe, r, 1.0)
     ux = np.where(safe, x / rs, 1.0)
     uy = np.where(safe, y / rs, 0.0)
@@ -281,7 +280,7 @@ class GuidanceLaw:
         v0 = p.speed
         r2 = rx * rx + ry * ry
         r = math.sqrt(r2)
-        if r > _TINY:
+        if r > 0.0:
             ux, uy = rx / r, ry / r
         else:
             ux, uy = 1.0, 0.0

@@ -166,7 +166,9 @@ def test_user_guidance_law_replaces_ours():
             pass
 
         def update(self, uav_pos_w, target_pos_w, target_vel_w):
-            e = [t + o - u for t, o, u in zip(target_pos_w, (0.0, 0.0, 50.0), uav_pos_w)]
+            e = [
+                t + o - u for t, o, u in zip(target_pos_w, (0.0, 0.0, 50.0), uav_pos_w, strict=True)
+            ]
             return VelocitySetpoint(tuple(max(-5.0, min(5.0, 0.5 * c)) for c in e))
 
     # Truth-fed: at 50 m the 12 deg camera sees +/-5 m, too narrow to track while hovering.

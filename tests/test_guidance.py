@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from standoff_mj.guidance import (
@@ -49,6 +49,7 @@ def test_field_2d_norm_radial_rate_and_direction(x, y, R, v, d):
 
 @settings(max_examples=300, deadline=None)
 @given(x=coord, y=coord, R=radius, v=speed, d=direction)
+@example(x=-1.0530246459644458e-15, y=0.0, R=72.0, v=46.0, d=1)  # once used the r=0 convention
 def test_lyapunov_2d_never_increases(x, y, R, v, d):
     g = lyapunov_field_2d([x, y], R, v, d)
     r2 = x * x + y * y
