@@ -60,8 +60,8 @@ def closed_loop_comparison(name: str, duration: float, reps: int) -> dict:
     base = sc.apply_overrides(sc.load(name), [f"duration={duration}"])
     ekf = sc.apply_overrides(base, ['estimation.source="ekf"'])
     truth = sc.apply_overrides(base, ['estimation.source="truth"'])
-    steps = int(round(duration / Rollout(base).sim.dt))
     m = load_model()
+    steps = int(round(duration / m.opt.timestep))
     d = mujoco.MjData(m)
     key = m.key("hover").id
     out: dict[str, list[float]] = {"bare": [], "ekf": [], "truth": []}

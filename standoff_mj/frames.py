@@ -141,13 +141,6 @@ def quat_array_to_mat(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def tilt_angle_array(q: np.ndarray) -> np.ndarray:
-    """Vectorised :func:`tilt_angle` over ``(..., 4)`` wxyz quaternions [rad]."""
-    q = np.asarray(q, dtype=float)
-    cz = 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2)
-    return np.arccos(np.clip(cz, -1.0, 1.0))
-
-
 _NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 

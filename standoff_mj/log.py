@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import io
 import os
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -142,9 +141,3 @@ class LogBuffer:
             arrays[k] = block.reshape(n, *shape).copy() if shape else block[:, 0].copy()
         arrays.update({k: v[: self.m].copy() for k, v in self.events.items()})
         return Log(arrays, meta)
-
-
-def npz_member_names(path: str | os.PathLike) -> list[str]:
-    """Array names stored in an ``.npz`` (without loading them)."""
-    with zipfile.ZipFile(path) as z:
-        return [n[:-4] for n in z.namelist()]

@@ -56,8 +56,8 @@ class Result:
 
 def _extrapolate(e, t: float) -> tuple[float, float, float]:
     """Position [m] of estimate ``e`` carried to time ``t`` [s] at its velocity (the EKF's
-    constant-velocity mean); ``e.t`` is NaN before the filter has a time (the cue)."""
-    h = t - e.t if e.t == e.t else 0.0
+    constant-velocity mean)."""
+    h = t - e.t
     p, v = e.position_w, e.velocity_w
     return (p[0] + v[0] * h, p[1] + v[1] * h, p[2] + v[2] * h)
 
@@ -229,7 +229,7 @@ class Rollout:
         if i >= b.capacity:
             return
         st = self._tick_state()
-        ts = self.target.state(st.t)
+        ts = self._ts if self._ts.t == st.t else self.target.state(st.t)
         if self.use_ekf:
             e = self._est
             # The estimate at the log time (constant-velocity extrapolation, as guidance uses).
@@ -291,6 +291,8 @@ class Rollout:
         self._state_t = -1.0
         self._vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=u.yaw)
         self._task_target()
+        # Give the filter its start time, so every estimate carries a time (the cue's too).
+        self.ekf.predict(self.sim.data.time)
         self._est = self.ekf.estimate()
         tasks = {
             "target": self._task_target,

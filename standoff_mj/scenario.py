@@ -214,6 +214,12 @@ def _check(s: Scenario) -> None:
             f"target speed {vt:.6g} m/s must be below guidance.speed {s.guidance.speed:.6g} m/s "
             "(eq. 29 has no positive root otherwise)",
         )
+    if s.ekf.dim != s.guidance.dimension:
+        _fail(
+            "ekf.dim",
+            f"must equal guidance.dimension ({s.guidance.dimension}): a {s.ekf.dim}-D filter "
+            f"cannot serve {s.guidance.dimension}-D guidance, got {s.ekf.dim}",
+        )
     if s.estimation.source not in ("ekf", "truth"):
         _fail("estimation.source", f"must be 'ekf' or 'truth', got {s.estimation.source!r}")
     if s.kinematic.model not in ("point_mass", "unicycle"):
@@ -401,8 +407,3 @@ def apply_overrides(s: Scenario, overrides: typing.Iterable[str]) -> Scenario:
             raise ScenarioError(f"{key}: unknown key in --set (allowed here: {', '.join(node)})")
         node[parts[-1]] = value
     return from_dict(Scenario, data)
-
-
-def replace(s: Scenario, **sections) -> Scenario:
-    """``dataclasses.replace`` that re-runs validation (for Python callers)."""
-    return dataclasses.replace(s, **sections)

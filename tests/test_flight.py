@@ -84,10 +84,14 @@ def test_velocity_step(sim, v_sp):
 def test_yaw_step_holds_position_and_altitude(sim):
     r = fly(sim, VelocitySetpoint((0.0, 0.0, 0.0), yaw=math.pi / 2), 10.0)
     err = np.abs([wrap_angle(y - math.pi / 2) for y in r["yaw"]])
+    # 2 deg band; at the 1.5 rad/s yaw-rate limit 90 deg takes ~1 s, the kp_yaw = 2.5 1/s
+    # tail ~1.5 s more: 5 s bounds it with margin but fails a sluggish or unstable yaw.
     settled = np.flatnonzero(err < math.radians(2))
     assert settled.size and np.all(err[settled[0] :] < math.radians(2))
     assert r["t"][settled[0]] < 5.0
-    assert 50.0 - r["pos"][:, 2].min() < 0.3  # the X2 yaw-sign bug loses height here
+    assert 50.0 - r["pos"][:, 2].min() < 0.3  # issue's bound; the X2 yaw-sign bug loses height
+    # The mixer decouples yaw torque from thrust and roll/pitch, so the position barely
+    # moves; 0.3 m, the altitude's bound, catches a coupled allocation.
     assert np.max(np.hypot(r["pos"][:, 0], r["pos"][:, 1])) < 0.3
 
 

@@ -77,3 +77,13 @@ def test_bad_files_name_the_key(text, key):
 def test_missing_file_is_a_scenario_error(tmp_path):
     with pytest.raises(sc.ScenarioError, match="no such file"):
         sc.load(tmp_path / "nope.toml")
+
+
+def test_ekf_dimension_must_match_guidance():
+    """A 2-D filter assumes a ground target of known height: it cannot feed 3-D guidance."""
+    from standoff_mj import scenario as sc
+
+    with pytest.raises(sc.ScenarioError, match=r"ekf\.dim.*guidance\.dimension \(3\)"):
+        sc.apply_overrides(sc.load("paper-2d-moving"), ["guidance.dimension=3"])
+    s = sc.apply_overrides(sc.load("paper-2d-moving"), ["guidance.dimension=3", "ekf.dim=3"])
+    assert s.ekf.dim == 3

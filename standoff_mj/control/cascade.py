@@ -8,6 +8,7 @@ calls :meth:`Cascade.update_velocity` and :meth:`Cascade.update_inner` when due.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,8 +84,6 @@ class Cascade:
 
     def reset(self, yaw: float = 0.0) -> None:
         """Reset every loop; setpoints start at level hover facing ``yaw`` [rad]."""
-        import math
-
         self.velocity.reset()
         self.attitude.reset()
         self.rate.reset()
