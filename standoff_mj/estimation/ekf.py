@@ -202,37 +202,55 @@ _inv = _umath_linalg.inv  # the gufunc numpy.linalg.inv calls (the same LAPACK r
 
 
 class _EKF(ExtendedKalmanFilter):
-    """filterpy's ``ExtendedKalmanFilter`` with a cheaper matrix inverse in ``update``.
+    """filterpy's ``ExtendedKalmanFilter`` with its predict and update done the cheap way.
 
-    The update is filterpy's own (same equations, Joseph-form covariance, same
-    attributes ``y``, ``S``, ``SI``, ``K``, ``z``, ``x_post``, ``P_post``); only the
-    inverse of the 3x3 innovation covariance uses numpy's LAPACK kernel (the gufunc
-    behind ``numpy.linalg.inv``, called directly) instead of ``scipy.linalg.inv``, whose
-    per-call overhead (~35 us with scipy 1.17's batched linalg, measured) was half the
-    cost of a camera frame, and ``z`` is copied instead of deep-copied.
+    The equations are filterpy's own (``x = F x``, ``P = F P F^T + Q``; Joseph-form
+    update), with the same attributes (``y``, ``S``, ``SI``, ``K``); what is left
+    out is work nobody reads on the camera's hot path (25 Hz):
+
+    * ``predict``: no ``B u`` (there is no control input) and no ``x_prior`` / ``P_prior``
+      copies;
+    * :meth:`gated_update`: the innovation and its NIS first, and the state touched only if
+      the NIS passes the gate (filterpy's ``update`` then a restore on rejection did the
+      whole update twice over for a rejected frame and copied x and P for every frame);
+      no ``x_post`` / ``P_post`` copies;
+    * the 3 x 3 inverse is numpy's LAPACK kernel (the gufunc behind
+      ``numpy.linalg.inv``, called directly) instead of ``scipy.linalg.inv``, whose
+      per-call overhead (~35 us with scipy 1.17's batched linalg, measured) was half the
+      cost of a camera frame.
     """
 
-    def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
-        if R is None:
-            R = self.R
-        H = HJacobian(self.x, *args)
+    def predict(self, u=0):
+        self.x = self.F @ self.x
+        self.P = self.F @ self.P @ self.F.T + self.Q
+
+    def gated_update(self, z, H, hx, R, gate: float) -> float:
+        """Innovation ``z - hx`` through ``H`` with noise ``R``; the state is updated only if
+        its NIS is <= ``gate``. Returns the NIS."""
         PHT = self.P @ H.T
         self.S = H @ PHT + R
         # numpy.linalg.inv's own kernel without its wrapper's checks (~5 us of ~8): S is
         # H P H^T + R with R positive definite, so square, float64 and invertible.
         self.SI = _inv(self.S, signature="d->d")
+        self.y = z - hx
+        y = self.y.ravel()
+        nis = float(y @ self.SI @ y)
+        if nis > gate:
+            return nis
         self.K = PHT @ self.SI
-        hx = Hx(self.x, *hx_args)
-        self.y = residual(z, hx)
         self.x = self.x + self.K @ self.y
         I_KH = self._I - self.K @ H
         self.P = I_KH @ self.P @ I_KH.T + self.K @ R @ self.K.T
-        self._log_likelihood = None
-        self._likelihood = None
-        self._mahalanobis = None
+        return nis
+
+    def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
+        """filterpy's signature, on :meth:`gated_update` with no gate."""
+        if R is None:
+            R = self.R
+        H = HJacobian(self.x, *args)
+        self.gated_update(np.asarray(z, dtype=float), H, Hx(self.x, *hx_args), R, math.inf)
         self.z = np.array(z, copy=True)
-        self.x_post = self.x.copy()
-        self.P_post = self.P.copy()
+        self._log_likelihood = self._likelihood = self._mahalanobis = None
 
 
 class TargetEKF:
@@ -300,12 +318,8 @@ class TargetEKF:
         if params.measurement == "camera":
             self._R[0, 0] = self._R[1, 1] = params.pixel_noise_px**2
             self._R[2, 2] = params.size_noise_px**2
-        self._x_bak = np.zeros((n, 1))
-        self._P_bak = np.zeros((n, n))
         self._gate = chi2_ppf(params.gate_probability, m)
         self._H_age = math.nan
-        self._Hj = lambda _x: self._H
-        self._Hx = lambda _x: self._hx
         self._Hr = np.zeros((1, n))
         self._Ht_arr = np.zeros((m, 2 * d))
         self._Ht = self._Ht_arr.reshape(-1)
@@ -496,16 +510,9 @@ class TargetEKF:
         if not ok:
             self.n_rejected += 1
             return False
-        kf = self._kf
-        np.copyto(self._x_bak, kf.x)
-        np.copyto(self._P_bak, kf.P)
-        kf.update(self._z, self._Hj, self._Hx, R=self._R)
-        y = kf.y.ravel()
-        nis = float(y @ kf.SI @ y)
+        nis = self._kf.gated_update(self._z, self._H, self._hx, self._R, self._gate)
         self.last_nis = nis
         if nis > self._gate:
-            np.copyto(kf.x, self._x_bak)
-            np.copyto(kf.P, self._P_bak)
             self.n_rejected += 1
             return False
         self.n_accepted += 1
