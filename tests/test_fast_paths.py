@@ -35,6 +35,39 @@ def test_ekf_update_equals_filterpys():
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
 
 
+def test_ekf_gated_update_equals_update_then_restore():
+    """The gate-first update against filterpy's order (update, then NIS, then restore x and P
+    if rejected): an accepted frame gives the same x and P bit for bit (the same operations
+    in the same order), a rejected one leaves them untouched, and the NIS is the same."""
+    rng = np.random.default_rng(1)
+    n_rejected = 0
+    for _ in range(100):
+        P, R = _spd(rng, 4), _spd(rng, 3)
+        H = rng.normal(size=(3, 4))
+        x = rng.normal(size=(4, 1))
+        z = rng.normal(size=(3, 1))
+        hx = H @ x + rng.normal(size=(3, 1)) * rng.choice([0.1, 10.0])
+        gate = 7.81  # chi-square 95 % for 3 dof
+        ref = ExtendedKalmanFilter(dim_x=4, dim_z=3)
+        ref.x, ref.P = x.copy(), P.copy()
+        ref.update(z, lambda _x, H=H: H, lambda _x, hx=hx: hx, R=R)
+        y = ref.y.ravel()
+        nis_ref = float(y @ ref.SI @ y)
+        kf = _EKF(dim_x=4, dim_z=3)
+        kf.x, kf.P = x.copy(), P.copy()
+        nis = kf.gated_update(z, H, hx, R, gate)
+        np.testing.assert_allclose(nis, nis_ref, rtol=1e-12)  # inverse: LAPACK vs scipy
+        if nis > gate:
+            n_rejected += 1
+            assert np.array_equal(kf.x, x) and np.array_equal(kf.P, P)
+        else:
+            plain = _EKF(dim_x=4, dim_z=3)
+            plain.x, plain.P = x.copy(), P.copy()
+            plain.update(z, lambda _x, H=H: H, lambda _x, hx=hx: hx, R=R)
+            assert np.array_equal(kf.x, plain.x) and np.array_equal(kf.P, plain.P)
+    assert 10 < n_rejected < 90  # both branches exercised
+
+
 def _mix_loop(mx: Mixer, t, torque):
     """Mixer.mix with its yaw-headroom search written as the loop it was before unrolling."""
     c0, c1, c2, c3 = mx._c
