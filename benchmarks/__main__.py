@@ -136,6 +136,44 @@ def feature_ratios(duration: float, reps: int) -> dict[str, dict]:
     }
 
 
+def rendered_cost(duration: float, reps: int) -> dict:
+    """paper-2d-moving on the rendered detector (320x240, llvmpipe here) against the model
+    detector, interleaved rep by rep: the ratio of wall times (median of per-rep ratios)
+    and the rendered loop's real-time factor. Short runs: a rendered 400 s run takes
+    minutes. Each run must fly its whole duration."""
+    base = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
+    rend = sc.apply_overrides(base, ['camera.detector="rendered"'])
+    tm, tr = [], []
+    for _ in range(reps):
+        for s, out in ((base, tm), (rend, tr)):
+            ro = build_rollout(s)
+            t = time.perf_counter()
+            ro.run()
+            out.append(time.perf_counter() - t)
+            if ro.stopped is not None or abs(ro.sim.data.time - duration) > 1e-6:
+                raise RuntimeError(f"rendered_cost: a run stopped early ({ro.stopped})")
+            close = getattr(ro.chains[0].sensor, "close", None)
+            if close is not None:
+                close()  # the rendered camera's GL context
+    return {
+        "ratio": statistics.median(a / b for a, b in zip(tm, tr, strict=True)),
+        "rtf": duration / statistics.median(tr),
+    }
+
+
+def tracking_error(duration: float = 60.0) -> dict:
+    """Our tracking errors next to RotorPy's trajectory RMSE: the cascade's command following
+    on the comparison's 60 s flight (paper-2d-moving, camera + EKF; RMS of |v - v_cmd| [m/s]
+    after the first 10 s) and the orbit's standoff RMS [m] over the final 60 s of the 400 s
+    preset (at 60 s the vehicle is still flying to the circle)."""
+    s = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
+    a = build_rollout(s).run().log.arrays
+    k = a["t"] >= 10.0
+    dv = np.linalg.norm(a["uav_vel"][k] - a["vel_cmd"][k], axis=1)
+    full = build_rollout(sc.load("paper-2d-moving")).run()
+    return {"vel_rms": float(np.sqrt(np.mean(dv**2))), "standoff_rms": full.metrics.standoff_rms}
+
+
 def realistic_comparison(duration: float, reps: int) -> dict:
     """paper-2d-moving with ideal and with realistic sensors, interleaved rep by rep."""
     ideal = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
@@ -380,8 +418,8 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list: closed,features,realistic,profile,fleet,kinematic,rss,field,envs,sweep,"
-        "render,vision,rotorpy",
+        help="comma list: closed,features,rendered,realistic,profile,fleet,kinematic,rss,field,"
+        "envs,sweep,render,vision,rotorpy",
     )
     a = ap.parse_args(argv)
     skip = set(filter(None, a.skip.split(",")))
@@ -418,6 +456,10 @@ def main(argv=None) -> int:
                 f"closed loop / bare mj_step on its model, camera+EKF, {label}, {dur:.0f} s",
                 f"{f['ratio']:.3f} (RTF {f['rtf']:.0f}; bare {f['bare_us']:.2f} us/step)",
             )
+    if "rendered" not in skip:
+        rc = rendered_cost(20.0, 2 if a.quick else 3)
+        add("closed loop, rendered detector 320x240 / model detector, paper-2d-moving, 20 s",
+            f"{rc['ratio']:.3f} (RTF {rc['rtf']:.1f})")  # fmt: skip
     if "realistic" not in skip:
         r = realistic_comparison(dur / 4, reps)
         add(
@@ -495,6 +537,10 @@ def main(argv=None) -> int:
             add("  RotorPy position tracking RMSE over the circle [m]", f"{rp['pos_rmse_m']:.3f}")
             add("standoff_mj 6-DOF + camera + EKF, 60 s flight, real-time factor", f"{ours:.1f}")
             add("  ours / RotorPy", f"{ours / rp['rtf']:.2f}")
+            te = tracking_error(60.0)
+            add("  ours: |v - v_cmd| RMS over t = 10-60 s [m/s]", f"{te['vel_rms']:.3f}")
+            add("  ours: standoff RMS, final 60 s of the 400 s preset [m]",
+                f"{te['standoff_rms']:.3f}")  # fmt: skip
     if not a.no_write:
         path = ROOT / "BENCHMARKS.md"
         head = "" if path.exists() else "# Benchmarks\n\nAppended by `python -m benchmarks`.\n"
