@@ -589,7 +589,28 @@ class TargetEKF:
         z = self.params.ground_height_m + self.target_center_height_m
         self._scalar_update(H, z - float(self._kf.x[2, 0]), self.params.ground_height_std_m**2)
 
-    def _initialise(self, det: Detection, age: float) -> bool:
+    def initialise(self, detection: Detection, velocity_w, velocity_cov) -> bool:
+        """Start a track (status "searching" or "lost" only) from ``detection`` with a
+        measured velocity prior instead of 0 +- init_velocity_std: ``velocity_w`` [m/s,
+        world ENU, dim components] and its (dim, dim) covariance [m^2/s^2] (e.g. the
+        straight-line fit of a confirmed candidate chain, fused with the 0 +- std prior).
+        Returns True if the track started (False: a ray that misses, or a track exists)."""
+        if self.status != SEARCHING and self.status != LOST:
+            return False
+        self._est = None
+        if self._t is None:
+            self._t = detection.t_capture
+        elif detection.t_capture > self._t:
+            self.predict(detection.t_capture)
+        age = self._t - detection.t_capture
+        if self._pose and detection.pose_cov is not None:
+            self._follow_pose_cov(np.reshape(detection.pose_cov, (6, 6)))
+        d = self.params.dim
+        v = np.asarray(velocity_w, float).reshape(d)
+        Pv = np.asarray(velocity_cov, float).reshape(d, d)
+        return self._initialise(detection, age, (v, Pv))
+
+    def _initialise(self, det: Detection, age: float, velocity=None) -> bool:
         meas = self._pseudo_position(det)
         if meas is None:
             return False
@@ -599,7 +620,11 @@ class TargetEKF:
         x[:d, 0] = pos
         p = np.zeros((self._n, self._n))
         p[:d, :d] = np.reshape(r_pos, (d, d))
-        p[d : 2 * d, d : 2 * d] = np.eye(d) * self.params.init_velocity_std**2
+        if velocity is None:
+            p[d : 2 * d, d : 2 * d] = np.eye(d) * self.params.init_velocity_std**2
+        else:
+            x[d : 2 * d, 0] = velocity[0]
+            p[d : 2 * d, d : 2 * d] = velocity[1]
         if self._pose:
             # The back-projection inherits the pose error b: p_true = p_init + J b.
             b = self._nt

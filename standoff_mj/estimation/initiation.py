@@ -25,7 +25,9 @@ goes to it unchanged (its own chi-square gate). While it has no track ("searchin
    inside the reach set is not the target that drove under cover (it goes on the clutter
    map); a target that parks in the open beyond the prediction is reacquired when it moves
    again. Inside the prediction gate the M-of-N consistency is the only speed check.
-   The newest detection then initialises the EKF (``TargetEKF.update``).
+   The newest detection then initialises the EKF (``TargetEKF.initialise``) with the
+   chain's measured velocity (its straight-line fit fused with the 0 +- init_velocity_std
+   prior), not at rest.
 
 Counts: ``n_confirmed`` (initialisations), ``n_gate_rejected`` (candidates outside the gate),
 ``n_clutter_rejected`` (candidates on the clutter map), ``n_tentative`` (gated candidates
@@ -251,7 +253,7 @@ class GatedInitiation:
                     self.n_clutter_rejected += 1
                     cands.clear()
                 return False
-        if not ekf.update(detection):
+        if not ekf.initialise(detection, *self._chain_velocity(consistent, z, t)):
             return False
         self.n_confirmed += 1
         self._fix()
@@ -403,10 +405,16 @@ class GatedInitiation:
 
     @property
     def tentative(self) -> tuple[float, float] | None:
-        """Newest gated candidate awaiting confirmation [m, world ENU, horizontal], or None."""
+        """Newest gated candidate awaiting confirmation [m, world ENU, horizontal], or None
+        (no track candidate seen in the last ``confirm_n`` camera frames)."""
         if self.ekf.status not in _NO_TRACK or not self._cands:
             return None
         c = self._cands[-1]
+        if c[0] <= self._frame - self.params.confirm_n:
+            # Not seen for confirm_n frames: it can no longer be confirmed (M-of-N), so it
+            # awaits nothing. Kept, the search camera would stare at the empty spot where a
+            # passing look-alike was last seen and never scan again.
+            return None
         return (c[2], c[3])
 
     @property
@@ -473,12 +481,7 @@ class GatedInitiation:
         if fix is None:
             return True
         n = len(pts)
-        tm = sum(q[0] for q in pts) / n
-        stt = sum((q[0] - tm) ** 2 for q in pts)
-        xm = sum(q[1] for q in pts) / n
-        ym = sum(q[2] for q in pts) / n
-        vx = sum((q[0] - tm) * (q[1] - xm) for q in pts) / stt
-        vy = sum((q[0] - tm) * (q[2] - ym) for q in pts) / stt
+        tm, stt, xm, ym, vx, vy = _line_fit(pts)
         tf = fix[3]
         dx = fix[0] - (xm + vx * (tf - tm))
         dy = fix[1] - (ym + vy * (tf - tm))
@@ -493,6 +496,29 @@ class GatedInitiation:
         o.x[2:] = (vx, vy)
         o.P[2, 2] = o.P[3, 3] = r2 / stt
         return o
+
+    def _chain_velocity(self, chain, z: tuple[float, float], t: float):
+        """Velocity prior [m/s, world ENU] and its covariance for a track started from a
+        confirmed chain (``chain`` + the newest ``z`` at ``t``): the chain's straight-line
+        fit (each point 1-sigma ``consistency_m`` per axis: var = s_m^2 / sum (t - t_mean)^2)
+        fused with the EKF's 0 +- ``init_velocity_std`` prior. A chain of 3 s at the camera's
+        rate measures the velocity to ~0.5 m/s; started at 0 +- 5 m/s instead, a track
+        confirmed just before the target drives behind a building coasts at the speed it
+        learned in the few frames left and is lost far behind it. Vertical (3-D): the prior."""
+        prm = self.ekf.params
+        d = prm.dim
+        v0 = prm.init_velocity_std**2
+        v = np.zeros(d)
+        P = np.eye(d) * v0
+        pts = [(c[1], c[2], c[3]) for c in chain] + [(t, z[0], z[1])]
+        if len(pts) >= 2:
+            _, stt, _, _, vx, vy = _line_fit(pts)
+            if stt > 0.0:
+                vf = self.params.consistency_m**2 / stt
+                k = v0 / (v0 + vf)
+                v[0], v[1] = k * vx, k * vy
+                P[0, 0] = P[1, 1] = k * vf
+        return v, P
 
     def _near_prediction(self, z: tuple[float, float], t: float) -> bool:
         """Inside the chi-square gate of the EKF's prediction (1-sigma capped at
@@ -544,6 +570,21 @@ class GatedInitiation:
         if math.hypot(z[0] - e.position_w[0], z[1] - e.position_w[1]) <= r:
             return  # probably the target with a large innovation, not a look-alike
         self._add_clutter(z, det.t_capture)
+
+
+def _line_fit(pts) -> tuple[float, float, float, float, float, float]:
+    """Least-squares straight line through ``(t, x, y)`` points: (t_mean [s], sum (t -
+    t_mean)^2 [s^2], x_mean, y_mean [m], vx, vy [m/s]); velocities 0 if all t are equal."""
+    n = len(pts)
+    tm = sum(q[0] for q in pts) / n
+    stt = sum((q[0] - tm) ** 2 for q in pts)
+    xm = sum(q[1] for q in pts) / n
+    ym = sum(q[2] for q in pts) / n
+    if stt <= 0.0:
+        return tm, stt, xm, ym, 0.0, 0.0
+    vx = sum((q[0] - tm) * (q[1] - xm) for q in pts) / stt
+    vy = sum((q[0] - tm) * (q[2] - ym) for q in pts) / stt
+    return tm, stt, xm, ym, vx, vy
 
 
 def _cost(y: np.ndarray, S: np.ndarray) -> tuple[float, float]:
