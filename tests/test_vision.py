@@ -196,3 +196,32 @@ def test_occluded_street_model_detector_converges_through_the_occlusions():
     coasting = float(np.mean(log.track_status == 2))
     assert 0.1 < coasting < 0.8, coasting
     assert estimate_errors(log).position_rmse < 10.0
+
+
+def test_videos_of_a_street_run_render_the_street_with_its_look_alikes_moving():
+    """The log names its scene (meta "scene"); LogRenderer loads it (not models/scene.xml)
+    and moves the look-alikes on their profiles at each sample's time."""
+    import dataclasses
+
+    import standoff_mj
+    from standoff_mj.viz import render
+    from standoff_mj.world.scenes import distractors, load_scene
+
+    s = standoff_mj.load_scenario("occluded-street", [])
+    r = standoff_mj.run(dataclasses.replace(s, duration=4.0))
+    assert r.log.meta["scene"] == "street"
+    street = load_scene("street")
+    with render.LogRenderer(r.log, quality="fast") as lr:
+        assert lr.model.ngeom == street.ngeom  # buildings, street, carport, look-alikes
+        i = len(r.log) - 1
+        lr.prepare(i, "overview", 160, 120)
+        for name, motion in distractors("street").items():
+            mid = lr.model.body_mocapid[lr.model.body(name).id]
+            want = motion.state(float(r.log.t[i])).position_w
+            # Set from the same profile at the same time: equal to float precision.
+            np.testing.assert_allclose(lr.data.mocap_pos[mid], want, atol=1e-9)
+    # A default-scene log still renders the default scene.
+    d = standoff_mj.run(dataclasses.replace(standoff_mj.load_scenario("paper-2d-static", []),
+                                            duration=1.0))  # fmt: skip
+    with render.LogRenderer(d.log, quality="fast") as lr:
+        assert lr.model.ngeom == load_scene("default").ngeom < street.ngeom

@@ -66,6 +66,8 @@ def run_meta(scenario: Scenario, *, log_hz: float, physics_dt: float, model: str
         "dimension": g.dimension,
         "scenario_name": scenario.name,
         "model": model,
+        # The world flown in (world.scene): a video or replay renders the same scene.
+        "scene": scenario.world.scene,
     }
 
 

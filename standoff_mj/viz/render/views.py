@@ -45,7 +45,9 @@ __all__ = ["LogRenderer"]
 class LogRenderer:
     """Renders a log's views and composites; owns the GL contexts (use ``with`` or close()).
 
-    model: the scene the log was made with (default ``models/scene.xml``); it is copied, so
+    model: the scene the log was made with (default: the log's ``scene`` meta, ``world.scene``,
+    e.g. ``models/street.xml`` with its look-alikes moved on their profiles; logs without it:
+    ``models/scene.xml``); it is copied, so
     its settings changed here (offscreen size, multisampling, the ground's extent) never
     reach the caller. quality: ``auto``, ``fast`` or ``full``.
     """
@@ -65,10 +67,12 @@ class LogRenderer:
         self.params = p = params if params is not None else ViewParams()
         self.quality = _resolve_quality(quality)
         self.gl_renderer = check_backend()
+        # The scene the log was flown in (meta "scene", world.scene; older logs: default).
+        scene = str(log.meta.get("scene", "default"))
         if model is None:
-            from standoff_mj.world.physics import load_model
+            from standoff_mj.world.scenes import load_scene
 
-            model = load_model()
+            model = load_scene(scene)
         else:
             model = copy.copy(model)  # a deep copy: the caller's model is never touched
         self.model = m = model
@@ -121,6 +125,15 @@ class LogRenderer:
         )  # fmt: skip
         self.camera_period = self.onboard.period
         self._state_index = -1
+        # The scene's look-alike cars move on fixed profiles (world.scenes.DISTRACTORS): the
+        # log does not record them, their motion is replayed from the same profiles.
+        from standoff_mj.world.scenes import distractors
+
+        self._movers = []
+        for name, motion in distractors(scene).items():
+            b = mujoco.mj_name2id(m, obj.mjOBJ_BODY, name)
+            if b >= 0 and m.body_mocapid[b] >= 0:
+                self._movers.append((int(m.body_mocapid[b]), motion))
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> LogRenderer:
@@ -150,6 +163,10 @@ class LogRenderer:
         d.mocap_pos[self._mocap] = tp if finite(tp) else 0.0
         yaw = float(log.target_yaw[i]) if math.isfinite(log.target_yaw[i]) else 0.0
         d.mocap_quat[self._mocap] = quat_from_yaw(yaw)
+        for mid, motion in self._movers:
+            st = motion.state(float(log.t[i]))
+            d.mocap_pos[mid] = st.position_w
+            d.mocap_quat[mid] = quat_from_yaw(st.yaw)
         self._mj.mj_forward(self.model, d)
         self._state_index = i
 
