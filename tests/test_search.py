@@ -249,3 +249,45 @@ def test_search_keys_round_trip_and_bad_values_name_the_key():
         standoff_mj.load_scenario("lost-and-found", ["initiation.confirm_n=0"])
     with pytest.raises(sc.ScenarioError, match="target.stop_distance|braking"):
         standoff_mj.load_scenario("lost-and-found", ["target.stop_distance=2.0"])
+
+
+def test_a_track_restarted_from_a_moving_chain_coasts_at_the_chain_velocity():
+    """The confirmed chain's velocity starts the track (not 0 +- 5 m/s): confirmed just before
+    the target drives behind a building, the coast follows it."""
+    g = _gated()
+    _feed(g, 0.0, 2.0, lambda t: (0.0, 0.0))
+    g.predict(4.0)
+    assert g.status == TrackStatus.LOST
+
+    def where(t):
+        return (-40.0 - 4.0 * (t - 12.0), 0.0)
+
+    t = 12.0
+    while not g.update(_det(t, where(t))):
+        t += 0.04
+        g.predict(t)
+        assert t < 17.0
+    e = g.estimate()
+    # Noise-free chain over the 3 s motion window at 25 Hz: the fit is exact; the fusion with
+    # the 0 +- 5 m/s prior shrinks it by s_m^2 / sum (t - tm)^2 / 25 ~ 0.3 %: 0.012 m/s.
+    assert abs(e.velocity_w[0] + 4.0) < 0.05 and abs(e.velocity_w[1]) < 0.05, e.velocity_w
+    assert e.std[3] < 0.5  # measured, not the 5 m/s prior
+    # Hidden for 5 s: the coast stays on the target (started at rest it would be 20 m behind).
+    g.predict(t + 5.0)
+    e = g.estimate()
+    assert math.dist(e.position_w[:2], where(t + 5.0)) < 0.5  # 5 s x 0.05 m/s + 1 frame
+
+
+def test_a_tentative_candidate_unseen_for_confirm_n_frames_expires():
+    """The search camera looks at ``tentative``: a look-alike that passed (never confirmable,
+    faster than the target) must not hold the camera on its last spot."""
+    g = _gated()
+    _feed(g, 0.0, 2.0, lambda t: (0.0, 0.0))
+    g.predict(4.0)
+    # Inside the reach set from t ~ 5 s; 2 s of it: shorter than the motion window.
+    _feed(g, 4.0, 6.0, lambda t: (-20.0 + 8.0 * (t - 4.0), 20.0))
+    assert g.tentative is not None and g.status == TrackStatus.LOST
+    n = g.params.confirm_n
+    for k in range(1, n + 1):  # camera frames with no candidate
+        g.predict(6.0 + k / 25.0)
+        assert (g.tentative is None) == (k >= n), k
