@@ -33,6 +33,12 @@ set per variant:
 - ``envelope fit``: one pair for the flight, least squares of RotorPy's thrust against ours
   over every rotor and command interval of the recorded flight.
 - ``no k_z, k_h``.
+- ``same thrust (BEMT)``: RotorPy's rotor thrust replaced by ours, ``thrust_ratio`` loaded
+  from standoff_mj/world/blade_element.py (``_bemt_multirotor`` says exactly what is
+  replaced). The two simulators then differ only by the items BUDGET lists, and this
+  variant must be within BUDGET alone in every segment (the script's last-but-one line).
+- ``same thrust and lag`` (diagnostic): also our asymmetric motor lag (12.5 ms up, 25 ms
+  down) in place of RotorPy's one ``tau_m``: what is left is the rest of BUDGET's list.
 
 Tolerance (fixed before the comparison was run, ``check``): a window passes when its end
 differences are within BUDGET + the linearisation residual of the window. BUDGET covers the
@@ -44,7 +50,10 @@ linearisation is exact to first order) rounded up. The residual is RotorPy's thr
 ours, per rotor, along our recorded trajectory, integrated over the window: dv = int |sum
 dT_i| / m dt, dx = int dv dt, and for attitude the moment of the dT_i through the inertia
 integrated twice, and the velocity also gets our thrust turned by that attitude difference
-(first order: it ignores the open-loop growth of the difference).
+(first order: it ignores the open-loop growth of the difference). The script names each
+failing (variant, segment, component): how many windows fail and the worst one.
+
+``--only VARIANT[,VARIANT]`` runs a subset (an unknown name: exit 2 naming it).
 """
 
 from __future__ import annotations
@@ -62,6 +71,12 @@ WINDOW = 0.5  # [s]: a maneuvering quadrotor open loop diverges within ~1 s
 # Non-inflow differences at the end of a window: position [m], velocity [m/s], attitude [deg].
 BUDGET = (0.05, 0.2, 4.0)
 TRIM_S = 1.0  # [s]: the trim state of a segment is the mean over its last second
+# The variant in which RotorPy's rotor thrust is replaced by ours (``_bemt_multirotor``), and
+# a diagnostic one that also gives RotorPy our asymmetric motor lag (``asymmetric_lag``).
+SAME = "same thrust (BEMT)"
+SAME_LAG = "same thrust and lag"
+VARIANTS = ("hover slopes", "trim", "trim slopes", "trim speed gain", "envelope fit",
+            "no k_z, k_h", SAME, SAME_LAG)  # fmt: skip
 SEGMENTS = (("hover", 0.0, 2.0), ("5 m/s step", 2.0, 8.0), ("20 m/s step", 8.0, 18.0),
             ("turn at 20 m/s", 18.0, 28.0))  # fmt: skip
 
@@ -141,6 +156,9 @@ def fly_ours(duration: float = 28.0) -> tuple[dict, dict]:
         "rotor_speed_min": c.speed_idle, "rotor_speed_max": c.speed_max,
         "motor_noise_std": 0.0, "k_w": 1, "k_v": 10, "kp_att": 544, "kd_att": 46.64,
         "dt": 1.0 / casc.inner_rate_hz, "gravity": sim.gravity,
+        # Our thrust model for the "same thrust (BEMT)" variant: thrust_ratio's arguments, and
+        # the axial airspeed below which ours holds the thrust of 0.5 v_h of descent.
+        "bemt": {"s": s, "theta": th, "ct0": ct0, "va_min": -0.5 * rm.v_h},
     }  # fmt: skip
     rec.update(_rotor_airflow(rec, c))
     params["variants"] = _inflow_variants(rec, c, params)
@@ -199,7 +217,8 @@ def _inflow_variants(rec: dict, c, params: dict) -> dict:
     every = lambda kk: {seg: tuple(map(float, kk)) for seg, _, _ in SEGMENTS}  # noqa: E731
     return {
         "hover slopes": every(hover), "trim": trim, "trim slopes": slopes, "trim speed gain": gain,
-        "envelope fit": every(fit), "no k_z, k_h": every((0.0, 0.0)), "_trim_state": trim_state,
+        "envelope fit": every(fit), "no k_z, k_h": every((0.0, 0.0)),
+        SAME: every((0.0, 0.0)), SAME_LAG: every((0.0, 0.0)), "_trim_state": trim_state,
     }  # fmt: skip
 
 
@@ -210,6 +229,8 @@ def _segment(t: float) -> str:
 def _residual(rec: dict, params: dict, kz_kh: dict, k0: int, n: int) -> tuple[float, ...]:
     """First-order end-of-window difference from RotorPy's thrust minus ours along our
     trajectory over [k0, k0 + n): position [m], velocity [m/s], attitude [deg]."""
+    if kz_kh is None:  # the same thrust model on both sides: no thrust residual
+        return 0.0, 0.0, 0.0
     kz, kh = kz_kh
     sl = slice(k0, k0 + n)
     w = rec["rotor_speeds"][sl]
@@ -226,6 +247,59 @@ def _residual(rec: dict, params: dict, kz_kh: dict, k0: int, n: int) -> tuple[fl
     return float(dv.sum() * dt), float(dv[-1]), float(np.degrees(datt[-1]))
 
 
+def _bemt_multirotor(multirotor: type, bemt: dict, asymmetric_lag: bool = False) -> type:
+    """RotorPy's ``Multirotor`` with our rotor thrust (the "same thrust (BEMT)" variant).
+
+    What is replaced, and only that: with k_z = k_h = 0 RotorPy's rotor thrust is
+    k_eta w_i^2 along body z at rotor i (its ``rotor_drag_matrix`` z entry, the k_z term, and
+    its translational lift k_h are then zero). ``compute_body_wrench`` adds
+    k_eta w_i^2 (f_i - 1) along body z at rotor i and its moment r_i x (0, 0, dT_i), with
+    f_i = ``thrust_ratio`` (standoff_mj/world/blade_element.py, loaded by path: the same
+    code ours runs) at mu = |v_xy| / (w_i R) (the centre of mass's in-plane airspeed, as
+    ours) and lambda_c = v_z,i / (w_i R) (rotor i's own axial airspeed, with w x r_i, as
+    ours), held at ``va_min`` below 0.5 v_h of descent (as ours). Everything else is
+    RotorPy's: rotor drag H (k_d), body drag, yaw moments, rotor dynamics, RK45. The
+    difference from ours: ours solves f at the mean speed and carries it to each rotor to
+    first order (test_per_rotor_expansion_against_the_exact_thrust) and holds it per 4 ms.
+
+    asymmetric_lag (diagnostic): also replace RotorPy's one motor time constant ``tau_m`` by
+    ours, ``tau_up`` while a rotor speeds up and ``tau_down`` while it slows down, in the
+    rotor-speed derivative of ``_s_dot_fn`` (only used there: RotorPy has no reaction torque).
+    """
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "standoff_mj" / "world" / "blade_element.py"
+    spec = importlib.util.spec_from_file_location("_blade_element", path)
+    be = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(be)
+    s, th, ct0, va_min = bemt["s"], bemt["theta"], bemt["ct0"], bemt["va_min"]
+
+    class BemtMultirotor(multirotor):
+        def compute_body_wrench(self, body_rates, rotor_speeds, body_airspeed_vector):
+            f_b, m_b = super().compute_body_wrench(body_rates, rotor_speeds, body_airspeed_vector)
+            vh = math.hypot(body_airspeed_vector[0], body_airspeed_vector[1])
+            va = body_airspeed_vector[2] + np.cross(body_rates, self.rotor_geometry)[:, 2]
+            f_b, m_b = f_b.copy(), m_b.copy()
+            for (px, py, _pz), w, v in zip(self.rotor_geometry, rotor_speeds, va, strict=True):
+                tip = w * self.rotor_radius
+                f = be.thrust_ratio(s, th, ct0, vh / tip, max(v, va_min) / tip)[0]
+                d_t = self.k_eta * w * w * (f - 1.0)
+                f_b[2] += d_t
+                m_b[0] += py * d_t
+                m_b[1] -= px * d_t
+            return f_b, m_b
+
+        if asymmetric_lag:
+
+            def _s_dot_fn(self, t, s, cmd_rotor_speeds):
+                s_dot = super()._s_dot_fn(t, s, cmd_rotor_speeds)
+                e = cmd_rotor_speeds - s[16:]
+                s_dot[16:] = e / np.where(e > 0.0, self.tau_up, self.tau_down)
+                return s_dot
+
+    return BemtMultirotor
+
+
 def replay_rotorpy() -> None:
     """RotorPy side (run with RotorPy's interpreter): argv = [npz, params json, out json]."""
     from rotorpy.vehicles.multirotor import Multirotor
@@ -234,6 +308,9 @@ def replay_rotorpy() -> None:
     rec = dict(np.load(sys.argv[2]))
     params = json.loads(Path(sys.argv[3]).read_text())
     variants = {k: v for k, v in params.pop("variants").items() if not k.startswith("_")}
+    bemt = params.pop("bemt")
+    classes = {SAME: _bemt_multirotor(Multirotor, bemt),
+               SAME_LAG: _bemt_multirotor(Multirotor, bemt, asymmetric_lag=True)}  # fmt: skip
     params["rotor_pos"] = {k: np.array(v) for k, v in params["rotor_pos"].items()}
     params["rotor_directions"] = np.array(params["rotor_directions"])
     params["rI"] = np.zeros(3)
@@ -242,8 +319,11 @@ def replay_rotorpy() -> None:
     for name, per_seg in variants.items():
         vehs = {}
         for seg, (kz, kh) in per_seg.items():
-            vehs[seg] = Multirotor({**params, "k_z": kz, "k_h": kh},
-                                   control_abstraction="cmd_motor_speeds")  # fmt: skip
+            cls = classes.get(name, Multirotor)
+            vehs[seg] = cls({**params, "k_z": kz, "k_h": kh},
+                            control_abstraction="cmd_motor_speeds")  # fmt: skip
+            vehs[seg].rotor_radius = params["rotor_radius"]
+            vehs[seg].tau_up, vehs[seg].tau_down = params["tau_up"], params["tau_down"]
             vehs[seg].g = params["gravity"]
             vehs[seg].weight = np.array([0.0, 0.0, -vehs[seg].mass * vehs[seg].g])
         rows = []
@@ -270,9 +350,44 @@ def replay_rotorpy() -> None:
     Path(sys.argv[4]).write_text(json.dumps(out))
 
 
-def main() -> None:
-    py = sys.argv[1] if len(sys.argv) > 1 else "/work/tmp/rotorpy-venv/bin/python"
+COMPONENTS = ("position", "velocity", "attitude")
+
+
+def _failures(name: str, seg: str, rs: list, diff: list, res: list, with_res: bool) -> list:
+    """One line per failing component of a (variant, segment): how many windows fail it and
+    the worst window (its start, difference, budget, residual)."""
+    lines = []
+    for j, comp in enumerate(COMPONENTS):
+        lim = [BUDGET[j] + (e[j] if with_res else 0.0) for e in res]
+        bad = [i for i, (dd, li) in enumerate(zip(diff, lim, strict=True)) if dd[j] > li]
+        if not bad:
+            continue
+        i = max(bad, key=lambda i: diff[i][j] - lim[i])
+        lines.append(f"  {name}, {seg}: {comp} fails in {len(bad)} of {len(rs)} windows; worst "
+                     f"t0 = {rs[i]['t0']:.2f} s: {diff[i][j]:.3f} > {BUDGET[j]}"
+                     + (f" + residual {res[i][j]:.3f}" if with_res else ""))  # fmt: skip
+    return lines
+
+
+def main(argv: list[str]) -> None:
+    """argv: ``[ROTORPY_PYTHON] [--only VARIANT[,VARIANT...]]``."""
+    only = None
+    if "--only" in argv:
+        i = argv.index("--only")
+        only = argv[i + 1].split(",") if i + 1 < len(argv) else []
+        argv = argv[:i] + argv[i + 2 :]
+    py = argv[0] if argv else "/work/tmp/rotorpy-venv/bin/python"
+    if only is not None:
+        unknown = [o for o in only if o not in VARIANTS]
+        if unknown or not only:
+            print(f"--only: unknown variant {unknown or only!r}; one of {list(VARIANTS)}",
+                  file=sys.stderr)  # fmt: skip
+            raise SystemExit(2)
     rec, params = fly_ours()
+    assert tuple(k for k in params["variants"] if not k.startswith("_")) == VARIANTS
+    if only is not None:
+        params["variants"] = {k: v for k, v in params["variants"].items()
+                              if k in only or k.startswith("_")}  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         npz, pj, oj = (Path(tmp) / n for n in ("rec.npz", "params.json", "out.json"))
         np.savez(npz, **rec)
@@ -287,29 +402,39 @@ def main() -> None:
         print(f"  {seg}: " + ", ".join(f"{k} {v:.4g}" for k, v in ts.items()))
     print("\nk_z [N/(rad/s)/(m/s)], k_h [N/(m/s)^2] per variant and segment:")
     for name, per_seg in variants.items():
+        if name in (SAME, SAME_LAG):
+            print(f"  {name}: 0, 0 with RotorPy's thrust replaced by ours (_bemt_multirotor)")
+            continue
         print(f"  {name}: " + "; ".join(f"{seg} {kz:.3e}, {kh:.3e}"
                                          for seg, (kz, kh) in per_seg.items()))  # fmt: skip
     print(f"\nEnd-of-window differences, {WINDOW:.1f} s open-loop windows every {WINDOW / 2} s "
           "(max over the segment's windows): position [m], velocity [m/s], attitude [deg]; "
           f"PASS: every window within BUDGET {BUDGET} + its linearisation residual; "
-          "(B): also within BUDGET alone\n")  # fmt: skip
+          f"(B): also within BUDGET alone ({SAME}: no residual, so PASS = (B))\n")  # fmt: skip
     print("| segment | speed [m/s] | " + " | ".join(out) + " |")
     print("|---|---|" + "---|" * len(out))
     n = int(round(WINDOW / params["dt"]))
-    ok = True
-    res_rows = []
+    ok = same_ok = True
+    res_rows, why_not, why_not_b = [], [], []
     for seg, a, b in SEGMENTS:
         sel = (rec["t"] >= a) & (rec["t"] < b)
         vmax = float(np.max(np.linalg.norm(rec["v"][sel], axis=1)))
         cells, res_cells = [], []
         for name, rows in out.items():
             rs = [r for r in rows if a <= r["t0"] < b]
-            res = [_residual(rec, params, variants[name][seg], r["k0"], n) for r in rs]
+            kk = None if name in (SAME, SAME_LAG) else variants[name][seg]
+            res = [_residual(rec, params, kk, r["k0"], n) for r in rs]
             diff = [(r["dx"], r["dv"], r["datt_deg"]) for r in rs]
-            passed = all(d <= bu + e for dd, ee in zip(diff, res, strict=True)
-                         for d, bu, e in zip(dd, BUDGET, ee, strict=True))  # fmt: skip
-            within = all(d <= bu for dd in diff for d, bu in zip(dd, BUDGET, strict=True))
-            ok &= passed or name == "no k_z, k_h"
+            fails = _failures(name, seg, rs, diff, res, True)
+            fails_b = _failures(name, seg, rs, diff, res, False)
+            passed, within = not fails, not fails_b
+            if name == SAME:
+                same_ok &= within
+            elif name not in ("no k_z, k_h", SAME_LAG):
+                ok &= passed
+            why_not += fails
+            best = (SAME, SAME_LAG, "trim speed gain", "envelope fit")
+            why_not_b += fails_b if name in best else []
             mx = np.max(diff, 0)
             cells.append(f"{mx[0]:.3f}, {mx[1]:.3f}, {mx[2]:.2f} "
                          f"{'PASS' if passed else 'FAIL'}{' (B)' if within else ''}")  # fmt: skip
@@ -322,11 +447,18 @@ def main() -> None:
     print("| segment | speed [m/s] | " + " | ".join(out) + " |")
     print("|---|---|" + "---|" * len(out))
     print("\n".join(res_rows))
-    print(f"\nall linearised variants within tolerance: {'PASS' if ok else 'FAIL'}")
+    print("\nNot explained (difference > BUDGET + residual):")
+    print("\n".join(why_not) or "  none")
+    print(f"\nOutside BUDGET alone ({SAME}, {SAME_LAG}, trim speed gain, envelope fit):")
+    print("\n".join(why_not_b) or "  none")
+    if SAME in out:
+        print(f"\n{SAME} within BUDGET in every segment: {'PASS' if same_ok else 'FAIL'}")
+    if any(k not in (SAME, SAME_LAG, "no k_z, k_h") for k in out):
+        print(f"all linearised variants within tolerance: {'PASS' if ok else 'FAIL'}")
 
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--rotorpy":
         replay_rotorpy()
     else:
-        main()
+        main(sys.argv[1:])

@@ -181,6 +181,58 @@ def test_per_rotor_expansion_against_the_exact_thrust(rsim):
         assert abs(model / exact - 1.0) < spread**2 + 2e-4
 
 
+def test_blade_element_module_runs_without_mujoco_and_is_the_models(rsim):
+    # benchmarks/rotorpy_crosscheck.py loads blade_element.py by path into RotorPy's venv
+    # (no MuJoCo, no numpy needed): in a fresh interpreter it must import neither and give
+    # the values the rotor block uses, to the last bit (the same code).
+    import subprocess
+    import sys
+
+    from standoff_mj.world import blade_element
+
+    c = rsim.rotors
+    args = (0.5 * c.blade_lift, c.blade_pitch, c.static_ct, 0.12, 0.09)
+    code = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('be', {blade_element.__file__!r})\n"
+        "be = importlib.util.module_from_spec(spec); spec.loader.exec_module(be)\n"
+        "assert 'mujoco' not in sys.modules and 'numpy' not in sys.modules\n"
+        f"print(repr(be.thrust_ratio(*{args!r})))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert eval(out.stdout) == thrust_ratio(*args)  # noqa: S307 (our own repr of floats)
+
+
+def test_crosscheck_gives_rotorpy_our_thrust_and_moments(rsim):
+    # The RotorPy side of the "same thrust (BEMT)" variant adds kT w^2 (f_i - 1) at rotor i to
+    # a wrench whose thrust is kT w^2: the total must be our exact per-rotor thrust
+    # (RotorConstants.thrust at rotor i's own axial airspeed, the centre of mass's in-plane
+    # one) and its moment r_i x T_i z. A stand-in for RotorPy's Multirotor gives the kT w^2
+    # part (RotorPy itself is not installed here). Sums of four products: 1e-12 relative.
+    from benchmarks.rotorpy_crosscheck import _bemt_multirotor
+
+    c = rsim.rotors
+    geom = np.array(c.positions_b)
+
+    class StaticThrust:
+        k_eta, rotor_geometry, rotor_radius = c.thrust_coefficient, geom, c.radius
+
+        def compute_body_wrench(self, body_rates, rotor_speeds, v_b):
+            t = np.stack([0 * rotor_speeds, 0 * rotor_speeds, self.k_eta * rotor_speeds**2], 1)
+            return t.sum(0), np.cross(self.rotor_geometry, t).sum(0)
+
+    bemt = {"s": 0.5 * c.blade_lift, "theta": c.blade_pitch, "ct0": c.static_ct,
+            "va_min": -10.0}  # fmt: skip
+    veh = _bemt_multirotor(StaticThrust, bemt)()
+    rates, w = np.array([0.4, -0.3, 0.2]), np.array([820.0, 760.0, 800.0, 790.0])
+    v_b = np.array([15.0, -2.0, 12.0])
+    f_b, m_b = veh.compute_body_wrench(rates, w, v_b)
+    va = v_b[2] + np.cross(rates, geom)[:, 2]
+    t = np.array([c.thrust(w[i], va[i], math.hypot(v_b[0], v_b[1])) for i in range(4)])
+    np.testing.assert_allclose(f_b, (0.0, 0.0, t.sum()), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(m_b, (geom[:, 1] @ t, -(geom[:, 0] @ t), 0.0), rtol=1e-12)
+
+
 def test_reaction_torque_of_rotor_acceleration(rsim):
     c = rsim.rotors
     rm = RotorSpeedModel(rsim, 250.0, thrust_map="static")
