@@ -33,6 +33,7 @@ from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.sensing.profiles import SensorsSpec, profile
+from standoff_mj.world.wind import SEVERITIES, WindParams
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -57,38 +58,9 @@ class UavSpec:
 
 
 @dataclass(frozen=True)
-class WindSpec:
-    """Wind (:mod:`standoff_mj.world.wind`). velocity [m/s, world ENU]: steady wind (at
-    shear_reference_height when sheared); drag acts on velocity relative to the wind.
-    turbulence: none / light / moderate / severe (Dryden, MIL-HDBK-1797 low altitude);
-    turbulence_altitude [m above ground] and turbulence_airspeed [m/s] fix its scales;
-    shear: none / log; shear_reference_height, roughness_length [m]; gust_amplitude [m/s,
-    world ENU], gust_start, gust_duration, gust_period [s] (1-cosine; inf period: once);
-    update_hz [Hz]: rate at which a varying wind is applied."""
-
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    turbulence: str = "none"
-    turbulence_altitude: float = 100.0
-    turbulence_airspeed: float = 20.0
-    shear: str = "none"
-    shear_reference_height: float = 6.096
-    roughness_length: float = 0.0457
-    gust_amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gust_start: float = 0.0
-    gust_duration: float = 1.0
-    gust_period: float = math.inf
-    update_hz: float = 100.0
-
-    def params(self):
-        """The :class:`standoff_mj.world.wind.WindParams` of this section."""
-        from standoff_mj.world.wind import WindParams
-
-        return WindParams(
-            self.velocity, self.turbulence, self.turbulence_altitude,
-            self.turbulence_airspeed, self.shear, self.shear_reference_height,
-            self.roughness_length, self.gust_amplitude, self.gust_start, self.gust_duration,
-            self.gust_period, self.update_hz,
-        )  # fmt: skip
+class WindSpec(WindParams):
+    """Wind: the keys are :class:`standoff_mj.world.wind.WindParams`'s fields (one source;
+    the world block takes this section as it is)."""
 
 
 @dataclass(frozen=True)
@@ -350,8 +322,6 @@ def _check(s: Scenario) -> None:
 
 
 def _check_wind(w: WindSpec) -> None:
-    from standoff_mj.world.wind import SEVERITIES
-
     levels = ("none", *SEVERITIES)
     if w.turbulence not in levels:
         _fail("wind.turbulence", f"must be one of {', '.join(levels)}, got {w.turbulence!r}")

@@ -624,7 +624,7 @@ def build_rollout(
         coordinator = PhaseCoordinator(g0.speed, c.gain, c.speed_band, c.spacing, g0.direction)
     if world is None:
         world = []
-        wind = s.wind.params()
+        wind = s.wind
         if wind.varies:
             world.append(WindField(wind, sim, s.duration, wind_rng))
         if sim.rotors is not None:

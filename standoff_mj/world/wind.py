@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 __all__ = [
     "SEVERITIES",
@@ -126,6 +125,8 @@ class DrydenGenerator:
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` consecutive samples, the first from the stationary distribution."""
+        import scipy.signal  # here: ~3 s to import, and config.scenario imports this module
+
         k = self.A.shape[0]
         x0 = self.Lp @ rng.standard_normal(k)
         noise = rng.standard_normal((k, n))
@@ -162,20 +163,25 @@ def log_shear_factor(z: float, reference_height: float, roughness: float) -> flo
 
 @dataclass(frozen=True)
 class WindParams:
-    """Wind of a run. steady_w [m/s, world ENU] (at ``shear_reference_height`` when
-    sheared); turbulence: none / light / moderate / severe; turbulence_altitude [m];
-    turbulence_airspeed [m/s]; shear: none / log; shear_reference_height [m];
-    roughness_length [m]; gust_amplitude_w [m/s, world ENU]; gust_start, gust_duration,
-    gust_period [s]; update_hz [Hz]."""
+    """Wind of a run; the scenario's ``[wind]`` section is this dataclass
+    (:class:`standoff_mj.config.scenario.WindSpec`), so the field names are its keys.
 
-    steady_w: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity [m/s, world ENU]: steady wind (at ``shear_reference_height`` when sheared);
+    drag acts on velocity relative to the wind. turbulence: none / light / moderate /
+    severe (Dryden, MIL-HDBK-1797 low altitude); turbulence_altitude [m above ground] and
+    turbulence_airspeed [m/s] fix its scales; shear: none / log; shear_reference_height,
+    roughness_length [m]; gust_amplitude [m/s, world ENU], gust_start, gust_duration,
+    gust_period [s] (1-cosine; inf period: once); update_hz [Hz]: rate at which a varying
+    wind is applied."""
+
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     turbulence: str = "none"
     turbulence_altitude: float = 100.0
     turbulence_airspeed: float = 20.0
     shear: str = "none"
     shear_reference_height: float = 6.096
     roughness_length: float = 0.0457
-    gust_amplitude_w: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_start: float = 0.0
     gust_duration: float = 1.0
     gust_period: float = math.inf
@@ -184,7 +190,7 @@ class WindParams:
     @property
     def varies(self) -> bool:
         """True if the wind changes in time or with height (a block must update it)."""
-        return self.turbulence != "none" or self.shear != "none" or any(self.gust_amplitude_w)
+        return self.turbulence != "none" or self.shear != "none" or any(self.gust_amplitude)
 
 
 class WindField:
@@ -202,7 +208,7 @@ class WindField:
         self.sim = sim
         self.rate_hz = float(p.update_hz)
         dt = 1.0 / self.rate_hz
-        sx, sy = p.steady_w[0], p.steady_w[1]
+        sx, sy = p.velocity[0], p.velocity[1]
         sh = math.hypot(sx, sy)
         cu, su = (sx / sh, sy / sh) if sh > 0 else (1.0, 0.0)
         n = int(math.ceil(duration * self.rate_hz)) + 2
@@ -231,7 +237,7 @@ class WindField:
     def mean_at(self, z: float) -> tuple[float, float, float]:
         """The steady wind with shear at height ``z`` [m] (no turbulence, no gust)."""
         p = self.params
-        s = p.steady_w
+        s = p.velocity
         if p.shear == "log":
             f = log_shear_factor(z, p.shear_reference_height, p.roughness_length)
             return (s[0] * f, s[1] * f, s[2])
@@ -241,13 +247,13 @@ class WindField:
         """The gust at time ``t`` [s], world ENU [m/s]."""
         p = self.params
         g = float(one_minus_cosine(t, p.gust_start, p.gust_duration, p.gust_period))
-        a = p.gust_amplitude_w
+        a = p.gust_amplitude
         return (a[0] * g, a[1] * g, a[2] * g)
 
     def update(self, t: float) -> None:
         k = min(int(round(t * self.rate_hz)), len(self.turbulence_w) - 1)
         mx, my, mz = self.mean_at(float(self._qpos[self._z]))
-        gx, gy, gz = self.gust(t) if any(self.params.gust_amplitude_w) else (0.0, 0.0, 0.0)
+        gx, gy, gz = self.gust(t) if any(self.params.gust_amplitude) else (0.0, 0.0, 0.0)
         tx, ty, tz = self.turbulence_w[k].tolist()
         wind = (mx + gx + tx, my + gy + ty, mz + gz + tz)
         self._wind[:] = wind  # one numpy call
