@@ -119,3 +119,22 @@ def test_rollout_gives_the_wind_to_the_controller():
     ro.advance(100)
     wind = next(wb for wb in ro.world if isinstance(wb, WindField))
     assert ro.controller.velocity.wind_estimate_w == wind.wind_w != (0.0, 0.0, 0.0)
+
+
+def test_wind_section_is_the_blocks_params():
+    # One field list: the scenario's [wind] section is a WindParams, and the WindField block
+    # gets that section itself (no copy whose fields could drift from the keys).
+    import dataclasses
+
+    from standoff_mj.sim.rollout import build_rollout
+    from standoff_mj.world.wind import WindParams
+
+    assert [f.name for f in dataclasses.fields(sc.WindSpec)] == [
+        f.name for f in dataclasses.fields(WindParams)
+    ]
+    s = standoff_mj.load_scenario(
+        "paper-2d-moving", ["duration=0.5", "wind.gust_amplitude=[0, 3, 0]", "wind.gust_start=0.1"]
+    )
+    wind = next(wb for wb in build_rollout(s).world if isinstance(wb, WindField))
+    assert wind.params is s.wind and isinstance(s.wind, WindParams)
+    assert wind.gust(0.1 + 0.5 * s.wind.gust_duration) == pytest.approx((0.0, 3.0, 0.0))
