@@ -1,4 +1,4 @@
-"""Issue 13: the effect of the default-off cascade keys on the presets (settling, RMS).
+"""Issue 13: the effect of the cascade keys on the presets, one at a time (settling, RMS).
 
 Run: ``PYTHONPATH=. python -m benchmarks.cascade_keys``; prints one JSON line per
 (preset, key) and a Markdown table (docs/rotors-and-air.md holds one run). One key at a
@@ -15,9 +15,10 @@ PRESETS = ("paper-2d-moving", "paper-2d-static", "paper-3d", "circle-target", "c
            "s-turn-8ms", "stop-and-go")  # fmt: skip
 KEYS = {
     "defaults": [],
-    "d_cutoff_hz 30": ["control.rate.d_cutoff_hz=30.0"],  # PX4's IMU_DGYRO_CUTOFF
-    "freeze_on_saturation": ["control.rate.freeze_on_saturation=true"],
-    "integrator_limit_yaw 7": ["control.rate.integrator_limit_yaw=7.0"],  # authority 7.8
+    # The rate-loop fixes are the defaults since issue 13: each column turns one off.
+    "d_cutoff_hz inf": ["control.rate.d_cutoff_hz=inf"],  # default 30: PX4's IMU_DGYRO_CUTOFF
+    "freeze_on_saturation false": ["control.rate.freeze_on_saturation=false"],
+    "integrator_limit_yaw inf": ["control.rate.integrator_limit_yaw=inf"],  # default 7 < 7.8
     "drag_airspeed": ["control.velocity.drag_airspeed=true"],
     "descent_rate_max 3": ["control.velocity.descent_rate_max=3.0"],
 }

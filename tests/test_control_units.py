@@ -149,6 +149,61 @@ def test_rate_integrator_is_bounded():
     assert c.integral[0] == pytest.approx(g.integrator_limit)
 
 
+def test_rate_d_term_low_pass_noise_gain():
+    # Default d_cutoff_hz = 30 at 250 Hz: a = dt / (dt + 1 / (2 pi fc)), b = 1 - a. White
+    # gyro noise n (sigma) gives the derivative (n_k - n_k-1) / dt (variance 2 sigma^2 / dt^2);
+    # through a / (1 - b z^-1) its variance is a^2 (1 + a^2 / (1 - b^2)) sigma^2 / dt^2, so the
+    # D term's std falls to a sqrt((1 + a^2 / (1 - b^2)) / 2) = 0.343 of the unfiltered one.
+    # With the setpoint equal to the measured rate the torque is the D term alone.
+    # 40000 samples: the std ratio's standard error is ~1 % (the series is correlated over a
+    # few samples); bound 4 %.
+    dt, sigma, n = 0.004, 0.02, 40000
+    noise = np.random.default_rng(3).normal(0.0, sigma, n)
+    stds = []
+    for g in (RateGains(), RateGains(d_cutoff_hz=math.inf)):
+        c = RateController(g, (0.02, 0.02, 0.04), dt)
+        tx = [c.torque((x, 0.0, 0.0), (x, 0.0, 0.0))[0] for x in noise]
+        stds.append(np.std(tx[10:]))
+    a = dt / (dt + 1.0 / (2.0 * math.pi * 30.0))
+    b = 1.0 - a
+    expect = a * math.sqrt((1.0 + a * a / (1.0 - b * b)) / 2.0)
+    assert stds[0] / stds[1] == pytest.approx(expect, rel=0.04)
+    assert stds[1] == pytest.approx(0.02 * 0.3 * math.sqrt(2) * sigma / dt, rel=0.04)
+
+
+def test_rate_integrators_freeze_while_the_mixer_saturates():
+    # Default freeze_on_saturation: the cascade links its mixer to the rate loop, and each
+    # integrator holds while the mixer clipped its axes on the last tick.
+    casc = Cascade(ControlParams(), VEH, (0.02, 0.02, 0.04), B, 12.5, 0.001)
+    rate, mixer = casc.rate, casc.mixer
+    assert rate.mixer is mixer
+    mixer.saturated_rp, mixer.saturated_yaw = True, False
+    for _ in range(100):
+        rate.torque((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    assert rate.integral[:2] == (0.0, 0.0) and rate.integral[2] > 0.0
+    mixer.saturated_rp, mixer.saturated_yaw = False, True
+    iz = rate.integral[2]
+    rate.torque((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    assert rate.integral[0] > 0.0 and rate.integral[2] == iz
+    off = Cascade(
+        ControlParams(rate=RateGains(freeze_on_saturation=False)), VEH, (0.02, 0.02, 0.04), B,
+        12.5, 0.001,
+    )  # fmt: skip
+    assert off.rate.mixer is None
+
+
+def test_rate_yaw_integrator_bound_below_the_yaw_authority():
+    # The yaw integrator winds up to integrator_limit_yaw, and that torque (Jz * limit) is below
+    # what the mixer can give at hover thrust: km m g (two rotors at twice hover, two at 0).
+    g = RateGains()
+    c = RateController(g, (0.02, 0.02, 0.04), 0.004)
+    for _ in range(10000):
+        c.update((0.0, 0.0, 0.0), RateSetpoint((0.0, 0.0, 10.0), 20.0))
+    assert c.integral[2] == pytest.approx(g.integrator_limit_yaw)
+    km = abs(B[3, 0])
+    assert 0.04 * g.integrator_limit_yaw < km * VEH.mass * VEH.gravity
+
+
 # ----------------------------------------------------------------------------- mixer
 def test_mixer_inverts_allocation_when_unsaturated():
     m = Mixer(B, 12.5)

@@ -47,9 +47,18 @@ KEYS: dict[str, tuple[str, str]] = {
     "control.rate.ki_yaw": ("1/s^2", "yaw rate I gain"),
     "control.rate.kd_yaw": ("-", "yaw rate D gain"),
     "control.rate.integrator_limit": ("rad/s^2", "rate integrator bound"),
-    "control.rate.integrator_limit_yaw": ("rad/s^2", "yaw integrator bound (inf: as above)"),
-    "control.rate.d_cutoff_hz": ("Hz", "low-pass cutoff of the D term (inf: unfiltered)"),
-    "control.rate.freeze_on_saturation": ("", "hold rate integrators while the mixer saturates"),
+    "control.rate.integrator_limit_yaw": (
+        "rad/s^2",
+        "yaw integrator bound, below the yaw authority km m g / Jz (inf: as above)",
+    ),
+    "control.rate.d_cutoff_hz": (
+        "Hz",
+        "low-pass cutoff of the D term (30: PX4's IMU_DGYRO_CUTOFF; inf: unfiltered)",
+    ),
+    "control.rate.freeze_on_saturation": (
+        "",
+        "hold rate integrators while the mixer saturates (false: wind up)",
+    ),
     "control.velocity_hz": ("Hz", "velocity loop rate (period a whole number of physics steps)"),
     "control.attitude_hz": ("Hz", "attitude loop rate"),
     "control.rate_hz": ("Hz", "rate loop and mixer rate"),

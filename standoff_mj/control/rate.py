@@ -22,9 +22,12 @@ class RateGains:
     kp: [1/s] (rad/s^2 per rad/s); ki: [1/s^2]; kd: [-] (rad/s^2 per rad/s^2);
     integrator_limit: bound on the integral term [rad/s^2]; integrator_limit_yaw: a
     tighter bound on the yaw integral [rad/s^2] (inf: integrator_limit; keep
-    Jz * limit below the yaw torque the mixer can give); d_cutoff_hz: first-order low-pass
-    on the D term's derivative [Hz] (inf: unfiltered); freeze_on_saturation: hold the
-    roll/pitch (yaw) integrators while the mixer saturated roll/pitch (yaw) last tick.
+    Jz * limit below the yaw torque the mixer can give: 7.0 against the 7.8 rad/s^2 of the
+    x500-class airframe at hover, km m g / Jz = 0.31 N m / 0.040 kg m^2); d_cutoff_hz:
+    first-order low-pass on the D term's derivative [Hz] (inf: unfiltered; 30 is PX4's
+    ``IMU_DGYRO_CUTOFF``); freeze_on_saturation: hold the roll/pitch (yaw) integrators while
+    the mixer saturated roll/pitch (yaw) last tick. The last three are the review's fixes
+    of issue 13, on by default (docs/rotors-and-air.md has the presets before and after).
     """
 
     kp_rp: float = 25.0
@@ -34,9 +37,9 @@ class RateGains:
     ki_yaw: float = 2.0
     kd_yaw: float = 0.0
     integrator_limit: float = 20.0
-    integrator_limit_yaw: float = math.inf
-    d_cutoff_hz: float = math.inf
-    freeze_on_saturation: bool = False
+    integrator_limit_yaw: float = 7.0
+    d_cutoff_hz: float = 30.0
+    freeze_on_saturation: bool = True
 
     def __post_init__(self) -> None:
         for name in ("kp_rp", "kp_yaw", "integrator_limit"):
