@@ -118,6 +118,16 @@
     <numeric name="body_plate_drag" data="0.005"/>
   </custom>
 
+  <!-- Autopilot sensors on the imu site, as in quadrotor.xml (read by standoff_mj.sensing and
+       the wind observer; they only read the state). -->
+  <sensor>
+    <gyro name="imu_gyro" site="imu"/>
+    <accelerometer name="imu_accel" site="imu"/>
+    <magnetometer name="imu_mag" site="imu"/>
+    <framepos name="imu_pos" objtype="site" objname="imu"/>
+    <framelinvel name="imu_vel" objtype="site" objname="imu"/>
+  </sensor>
+
   <actuator>
     <general name="rotor0" class="rotor" site="rotor0" gear="0 0 1 0 0 -0.016"/>
     <general name="rotor1" class="rotor" site="rotor1" gear="0 0 1 0 0 -0.016"/>
