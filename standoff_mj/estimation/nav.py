@@ -246,6 +246,12 @@ class InsGnssNavigator:
             self._est = VehicleState(self._t, tuple(self.p), tuple(self.v), self.q, self._w)
         return self._est
 
+    @property
+    def specific_force_b(self) -> Vec3:
+        """The latest IMU sample's specific force minus the estimated accelerometer bias
+        [m/s^2, body FLU] (what the strapdown integrated; a drag observer's input)."""
+        return self._f_b
+
     def covariance(self) -> np.ndarray:
         """Copy of the 23 x 23 error-state covariance (order of the module docstring)."""
         return self.P.copy()
