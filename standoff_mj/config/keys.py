@@ -36,6 +36,11 @@ KEYS: dict[str, tuple[str, str]] = {
     "control.velocity.thrust_min_fraction": ("-", "minimum collective thrust, fraction of max"),
     "control.velocity.descent_rate_max": ("m/s", "commanded descent-rate limit (inf: none)"),
     "control.velocity.drag_airspeed": ("", "drag feed-forward on airspeed (wind estimate)"),
+    "control.velocity.wind_estimate": (
+        "",
+        "wind for drag_airspeed: 'truth' (at the vehicle) or 'observer' (accelerometer drag)",
+    ),
+    "control.velocity.wind_time_constant": ("s", "low-pass time constant of the wind observer"),
     "control.attitude.kp_rp": ("1/s", "roll/pitch attitude P gain"),
     "control.attitude.kp_yaw": ("1/s", "yaw attitude P gain"),
     "control.attitude.rate_max_rp": ("rad/s", "roll/pitch rate limit"),

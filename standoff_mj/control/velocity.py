@@ -30,6 +30,10 @@ class VelocityGains:
         in 2-D and 3-D; inf: none (default, as before).
     drag_airspeed: drag feed-forward on airspeed (velocity minus the wind estimate given to
         :meth:`VelocityController.set_wind_estimate`) instead of ground velocity.
+    wind_estimate: where the rollout's wind estimate comes from: ``"truth"`` (the wind at
+        the vehicle, an ideal estimate) or ``"observer"`` (the accelerometer's drag,
+        :class:`standoff_mj.estimation.wind.WindObserver`).
+    wind_time_constant: the observer's low-pass time constant [s].
     """
 
     kp_xy: float = 1.6
@@ -41,6 +45,8 @@ class VelocityGains:
     thrust_min_fraction: float = 0.08
     descent_rate_max: float = math.inf
     drag_airspeed: bool = False
+    wind_estimate: str = "truth"
+    wind_time_constant: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("kp_xy", "kp_z", "integrator_limit"):
@@ -49,6 +55,12 @@ class VelocityGains:
             non_negative("VelocityGains", name, getattr(self, name))
         in_range("VelocityGains", "tilt_max", self.tilt_max, 0.0, math.radians(80.0))
         in_range("VelocityGains", "thrust_min_fraction", self.thrust_min_fraction, 0.0, 0.5)
+        if self.wind_estimate not in ("truth", "observer"):
+            raise ValueError(
+                "VelocityGains.wind_estimate must be 'truth' or 'observer', "
+                f"got {self.wind_estimate!r}"
+            )
+        positive("VelocityGains", "wind_time_constant", self.wind_time_constant)
         if not self.descent_rate_max > 0:  # inf allowed: no limit
             raise ValueError(
                 f"VelocityGains.descent_rate_max must be > 0, got {self.descent_rate_max!r}"

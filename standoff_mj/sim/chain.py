@@ -6,8 +6,9 @@ adds the world's tasks (target truth, log, health, coordination, fusion). A chai
 target's truth only through the rollout's ``truth(t)`` (what its camera sees) and writes
 only its own vehicle's rotors.
 
-Per tick a chain's due tasks run in the data-flow order: navigator, sensor + estimator,
-guidance, velocity loop, inner loop.
+Per tick a chain's due tasks run in the data-flow order: navigator, wind observer (its
+estimate goes to the controller's ``set_wind_estimate``), sensor + estimator, guidance,
+velocity loop, inner loop.
 """
 
 from __future__ import annotations
@@ -32,6 +33,11 @@ class VehicleChain:
     may set ``shared`` (an object with ``estimate()``: the fused estimate this vehicle flies
     on and aims with, instead of its own estimator's) and ``sink`` (``sink(det, t)``: where
     its detections also go, e.g. a central filter's inbox).
+
+    wind_observer: a :class:`standoff_mj.estimation.wind.WindObserver` (or ``None``), fed
+    at its rate with the state the vehicle flies on (:meth:`nav_state`) and
+    ``specific_force()`` [m/s^2, body FLU]; its estimate goes to the controller's
+    ``set_wind_estimate`` (if it has one) before the velocity loop of the same tick.
     """
 
     def __init__(
@@ -47,6 +53,8 @@ class VehicleChain:
         navigator: Navigator | None = None,
         names: dict[str, str] | None = None,
         buf=None,
+        wind_observer=None,
+        specific_force: Callable[[], tuple[float, float, float]] | None = None,
     ) -> None:
         self.index = index
         self.sim = sim
@@ -54,6 +62,11 @@ class VehicleChain:
         self.sensor, self.estimator, self.guidance = sensor, estimator, guidance
         self.controller, self.navigator = controller, navigator
         self.buf = buf
+        self.wind_observer = wind_observer
+        self._specific_force = specific_force
+        if wind_observer is not None and specific_force is None:
+            raise ValueError("a wind observer needs specific_force (the accelerometer)")
+        self._set_wind = getattr(controller, "set_wind_estimate", None)
         self.shared = None
         self.sink: Callable | None = None
         self.dropped = False  # its camera failed / it left the ring (coop.drop_*)
@@ -90,6 +103,9 @@ class VehicleChain:
         if navigator is not None:
             p["navigator"] = period_steps(f"{type(navigator).__name__}.rate_hz",
                                           navigator.rate_hz, dt)  # fmt: skip
+        if wind_observer is not None:
+            p["wind_observer"] = period_steps(f"{type(wind_observer).__name__}.rate_hz",
+                                              wind_observer.rate_hz, dt)  # fmt: skip
         self.periods = p
         self.truth_readers = readers
         self._center_dz = sim.target_center_offset[2]
@@ -104,6 +120,8 @@ class VehicleChain:
         self.estimator.reset()
         if self.navigator is not None:
             self.navigator.reset(self.sim.state())
+        if self.wind_observer is not None:
+            self.wind_observer.reset()
         self._data = self.sim.data
         # The inner loop's inputs and output, bound once: it runs every few physics steps.
         qv, wv = self.sim.attitude_views()
@@ -189,6 +207,11 @@ class VehicleChain:
     def _task_navigator(self) -> None:
         self.navigator.update(self._data.time)
 
+    def _task_wind_observer(self) -> None:
+        w = self.wind_observer.update(self.nav_state(), self._specific_force())
+        if self._set_wind is not None:
+            self._set_wind(w)
+
     def _task_guidance(self) -> None:
         st = self.nav_state()
         # Between estimator updates: the estimate's constant-velocity extrapolation (the
@@ -220,6 +243,8 @@ class VehicleChain:
         out = []
         if self.navigator is not None:
             out.append(Task("navigator" + sfx, p["navigator"], self._task_navigator))
+        if self.wind_observer is not None:
+            out.append(Task("wind_observer" + sfx, p["wind_observer"], self._task_wind_observer))
         if self.sensor is not None:
             out.append(Task("sensor" + sfx, p["sensor"], self._task_sensor))
         if "estimator" in p:

@@ -34,6 +34,7 @@ from standoff_mj.estimation.ekf import TargetEKF
 from standoff_mj.estimation.fusion import CentralFusion, CIFusion
 from standoff_mj.estimation.nav import navigator_from_scenario
 from standoff_mj.estimation.truth import TruthEstimator
+from standoff_mj.estimation.wind import WindObserver, WindObserverParams
 from standoff_mj.frames import quat_from_yaw_array
 from standoff_mj.guidance.coordination import PhaseCoordinator, orbit_phase
 from standoff_mj.guidance.law import GuidanceLaw
@@ -50,6 +51,7 @@ from standoff_mj.interfaces import (
 )
 from standoff_mj.sensing.build import build_sensor
 from standoff_mj.sensing.camera import CameraIntrinsics, back_project_to_plane, camera_pose
+from standoff_mj.sensing.imu import Imu, sensor_slice
 from standoff_mj.signals import Detection, Frame, TrackStatus, extrapolate
 from standoff_mj.sim import kinematic
 from standoff_mj.sim import result as _result
@@ -100,6 +102,8 @@ class Rollout:
         fusion=None,
         coordinator: PhaseCoordinator | None = None,
         world: Sequence[WorldBlock] = (),
+        wind_observer=None,
+        specific_force: Callable[[], tuple[float, float, float]] | None = None,
     ) -> None:
         self.scenario = s = scenario
         self.sim = sim
@@ -109,6 +113,7 @@ class Rollout:
         c0 = VehicleChain(
             0, sim, self._truth, sensor=sensor, estimator=estimator, guidance=guidance,
             controller=controller, navigator=navigator, names=rate_names,
+            wind_observer=wind_observer, specific_force=specific_force,
         )  # fmt: skip
         self.chains: tuple[VehicleChain, ...] = (c0, *fleet)
         self._c0 = c0
@@ -136,7 +141,8 @@ class Rollout:
         self._world = tuple(world)
         for i, wb in enumerate(self._world):
             p[f"world{i}"] = period_steps(f"{type(wb).__name__}.rate_hz", wb.rate_hz, dt)
-        for block in (controller, sensor, navigator, guidance, estimator, *self._world):
+        for block in (controller, sensor, navigator, wind_observer, guidance, estimator,
+                      *self._world):  # fmt: skip
             if isinstance(block, LogSource):
                 self._sources.append(block)
         self._sources.append(self._fleet_source())
@@ -337,14 +343,15 @@ class Rollout:
         for c in self.chains:
             out += c.control_tasks()
         data = self.sim.data
-        wind_ests = [e for c in self.chains if (e := getattr(c.controller, "set_wind_estimate",
-                                                                 None)) is not None]  # fmt: skip
+        # Controllers without a wind observer get the true wind (control.velocity.wind_estimate).
+        wind_ests = [e for c in self.chains if c.wind_observer is None and (e := getattr(
+            c.controller, "set_wind_estimate", None)) is not None]  # fmt: skip
         for i, wb in enumerate(self._world):
             # After the controllers: a world block sees this tick's rotor commands.
             fn = lambda wb=wb: wb.update(data.time)  # noqa: E731
             if wind_ests and isinstance(wb, WindField):
-                # The wind at the vehicle as the controllers' wind estimate (an ideal one: no
-                # navigator estimates the wind yet); used with control.velocity.drag_airspeed.
+                # The wind at the vehicle as the controllers' wind estimate (an ideal one, with
+                # control.velocity.wind_estimate = "truth"); used with drag_airspeed.
                 def fn(wb=wb):
                     wb.update(data.time)
                     for est in wind_ests:
@@ -420,7 +427,7 @@ class Rollout:
         sim.set_wind(s.wind.velocity)
         for c in self.chains:
             c.start(u.yaw)
-            if hasattr(c.controller, "set_wind_estimate"):
+            if c.wind_observer is None and hasattr(c.controller, "set_wind_estimate"):
                 c.controller.set_wind_estimate(s.wind.velocity)  # the steady wind (ideal)
         self.health.reset()
         for wb in self._world:
@@ -548,7 +555,7 @@ def build_rollout(
 
     Random streams, children of the seed in this order so that adding a feature never
     shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
-    the links'; then navigator, camera pose, wind.
+    the links'; then navigator, camera pose, wind, the wind observer's IMU.
     """
     s = scenario
     n = s.vehicles.count
@@ -570,6 +577,7 @@ def build_rollout(
     extra = rng.spawn(n) if n > 1 else []
     nav_rng, pose_rng = rng.spawn(2)
     (wind_rng,) = rng.spawn(1)
+    (wind_obs_rng,) = rng.spawn(1)
     if navigator is None and s.navigation.source == "estimate":
         navigator = navigator_from_scenario(s, sim, nav_rng)
     if target is None:
@@ -633,6 +641,9 @@ def build_rollout(
                 sim, controller.inner_rate_hz, r.tau_up, r.tau_down, r.thrust_map
             )
             world.append(rotors)
+    wind_observer = specific_force = None
+    if s.control.velocity.wind_estimate == "observer":
+        wind_observer, specific_force = _wind_observer(s, sim, navigator, wind_obs_rng)
     ro = Rollout(
         s,
         sim,
@@ -649,10 +660,41 @@ def build_rollout(
         fusion=fusion,
         coordinator=coordinator,
         world=world,
+        wind_observer=wind_observer,
+        specific_force=specific_force,
     )
     for ch in fleet:
         ch._truth = ro._truth
     return ro
+
+
+class _ImuSpecificForce:
+    """``()`` -> the specific force of the next sample of ``imu`` [m/s^2, body FLU]."""
+
+    def __init__(self, imu: Imu) -> None:
+        self.imu = imu
+
+    def __call__(self) -> tuple[float, float, float]:
+        return self.imu.read()[1]
+
+
+def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator):
+    """The wind observer of ``control.velocity.wind_estimate = "observer"`` at the velocity
+    loop's rate, and its accelerometer: the navigator's bias-corrected specific force if it
+    has one; else, with accelerometer errors (``sensors.profile = "realistic"``), an
+    :class:`~standoff_mj.sensing.imu.Imu` of its own (noisy, biased) sampled at that rate;
+    else MuJoCo's ``imu_accel``."""
+    v = s.control.velocity
+    obs = WindObserver(WindObserverParams(v.wind_time_constant, s.control.velocity_hz),
+                       sim.vehicle_constants())  # fmt: skip
+    if navigator is not None and hasattr(type(navigator), "specific_force_b"):
+        return obs, lambda: navigator.specific_force_b
+    if not s.sensors.accel.ideal:
+        imu = Imu(sim.model, sim.data, s.sensors.gyro, s.sensors.accel, s.control.velocity_hz,
+                  rng)  # fmt: skip
+        return obs, _ImuSpecificForce(imu)
+    view = sim.data.sensordata[sensor_slice(sim.model, "imu_accel")]
+    return obs, lambda: tuple(view.tolist())
 
 
 def _vehicle_guidance(s, i: int):
