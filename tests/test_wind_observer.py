@@ -1,0 +1,299 @@
+"""The wind observer (standoff_mj/estimation/wind.py) against the drag physics it inverts.
+
+The reference for every closed-loop check is the physics MuJoCo applies, written out here:
+the drag sphere gives F = -(rho Cd pi r^2 |u| + 6 pi mu r) u (blunt drag and the Stokes
+term of the ellipsoid fluid model; u = v - w, the airspeed), the rotor-speed model adds
+-kd omega_i u_xy,i per rotor (body FLU). The observer's model is VehicleConstants': the
+quadratic k measured at 20 m/s (so it holds the Stokes term as k(20) = k_t + b / 20) and
+the rotors' drag at hover speed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import standoff_mj
+from standoff_mj import VelocitySetpoint, build_rollout
+from standoff_mj.config.scenario import ScenarioError
+from standoff_mj.estimation.wind import (
+    WindObserver,
+    WindObserverParams,
+    airspeed_from_drag,
+    drag_specific_force,
+)
+from standoff_mj.frames import quat_to_mat
+from standoff_mj.signals import VehicleConstants, VehicleState
+
+R_SPHERE = 0.1  # [m] the drag sphere of models/quadrotor*.xml (geom "drag")
+CD = 0.65  # its blunt drag coefficient (fluidcoef[0])
+
+
+class _Hold:
+    """Guidance that holds one ground velocity [m/s, world ENU], heading +x."""
+
+    rate_hz = None
+
+    def __init__(self, v):
+        self.v = tuple(float(x) for x in v)
+
+    def reset(self):
+        pass
+
+    def update(self, p, tp, tv):
+        return VelocitySetpoint(self.v)
+
+
+def _rollout(v, wind, extra=()):
+    ov = ["duration=60", 'estimation.source="truth"', 'control.velocity.wind_estimate="observer"',
+          f"wind.velocity={list(map(float, wind))}", *extra]  # fmt: skip
+    ro = build_rollout(standoff_mj.load_scenario("paper-2d-static", ov), guidance=_Hold(v))
+    ro.start()
+    return ro
+
+
+def _physics_f(ro, wind_w) -> tuple[float, float, float]:
+    """The body x, y specific force [m/s^2] MuJoCo's drag gives at the vehicle's current
+    state in ``wind_w`` (sphere blunt + Stokes; the speed model's rotor drag at the actual
+    rotor speeds with w x r)."""
+    sim = ro.sim
+    st = sim.state()
+    R = np.array(quat_to_mat(st.quat_wb)).reshape(3, 3)
+    u_b = R.T @ (np.array(st.velocity_w) - np.array(wind_w))
+    rho, mu = sim.model.opt.density, sim.model.opt.viscosity
+    kt = rho * CD * math.pi * R_SPHERE**2
+    b = 6.0 * math.pi * mu * R_SPHERE
+    F = -(kt * np.linalg.norm(u_b) + b) * u_b
+    rc = sim.rotors
+    if rc is not None:
+        w_b = np.array(st.rate_b)
+        omega = sim.data.act[sim.model.actuator_actadr[list(sim.actuator_ids)]]
+        for om, r in zip(omega, rc.positions_b, strict=True):
+            u_i = u_b + np.cross(w_b, r)
+            F[:2] -= rc.drag_coefficient * om * u_i[:2]
+    return (F[0] / sim.mass, F[1] / sim.mass, 0.0)
+
+
+def test_inverse_of_the_drag_model_on_random_states():
+    # solve() inverts the model exactly: the specific force of a random airspeed, attitude
+    # (tilt to 50 deg) and vertical velocity gives back the wind, to the fixed point's
+    # 1e-10 m/s stopping rule (x a few for the Newton tolerance 1e-12 relative).
+    rng = np.random.default_rng(1)
+    for k, c in ((0.025, 0.0), (0.025, 0.244), (0.0, 0.244)):
+        obs = WindObserver(WindObserverParams(), VehicleConstants(2.0, 9.81, 50.0, k, c))
+        for _ in range(200):
+            ang = rng.uniform(0.0, math.radians(50.0))  # tilt about a horizontal axis
+            phi, yaw = rng.uniform(-math.pi, math.pi, 2)
+            sa = math.sin(ang / 2)
+            tilt = (math.cos(ang / 2), sa * math.cos(phi), sa * math.sin(phi), 0.0)
+            q = _qmul((math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)), tilt)
+            v = rng.uniform(-20.0, 20.0, 3) * (1.0, 1.0, 0.3)
+            w = np.array([*rng.uniform(-8.0, 8.0, 2), 0.0])
+            R = np.array(quat_to_mat(tuple(q))).reshape(3, 3)
+            a_b = R.T @ (v - w)
+            fx, fy = drag_specific_force(tuple(a_b), k / 2.0, c / 2.0)
+            st = VehicleState(0.0, (0.0, 0.0, 0.0), tuple(v), tuple(q), (0.0, 0.0, 0.0))
+            got = obs.solve(st, (fx, fy, 9.81))
+            assert got[2] == 0.0
+            assert np.allclose(got[:2], w[:2], atol=1e-8, rtol=0.0), (got, w)
+    # Round trip of the in-plane inversion alone, with a body z airspeed.
+    fx, fy = drag_specific_force((3.0, -4.0, 7.0), 0.0125, 0.122)
+    assert airspeed_from_drag(fx, fy, 7.0, 0.0125, 0.122) == pytest.approx((3.0, -4.0), abs=1e-12)
+
+
+def _qmul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    q = np.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])  # fmt: skip
+    return q / np.linalg.norm(q)
+
+
+@pytest.mark.parametrize("v", [(0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (0.0, 10.0, 2.0)])
+def test_steady_wind_recovered_from_the_drag_model(v):
+    # Force-lag model, ideal accelerometer (MuJoCo's imu_accel), flying on the truth: after
+    # 30 s of steady flight in a steady 6 m/s wind the observer's solution is the physics'
+    # inverse. The one model difference: the Stokes term 6 pi mu r |u| is linear, the
+    # observer's k = k_t + b / 20 quadratic, so at airspeed s it errs by s - s_e along the
+    # airspeed with k s_e^2 = k_t s^2 + b s (4.7e-4 m/s at 6 m/s, 0 at 20 m/s): the
+    # reference below carries it. Left: the accelerometer's 1 ms age (MuJoCo evaluates it
+    # before the step) times the steady flight's residual acceleration (< 1e-3 m/s^2 here),
+    # under 1e-5 m/s.
+    wind = (0.0, -6.0, 0.0)
+    ro = _rollout(v, wind)
+    ro.advance(30000)
+    obs = ro._c0.wind_observer
+    ref = obs.solve(ro.sim.state(), _physics_f(ro, wind))
+    assert np.allclose(obs.raw, ref, atol=1e-5, rtol=0.0), (obs.raw, ref)
+    # ... and the reference itself is the wind within the Stokes term's error.
+    u = np.array(ro.sim.state().velocity_w) - wind
+    s = float(np.linalg.norm(u))
+    k = ro.sim.drag_coefficient
+    b = 6.0 * math.pi * ro.sim.model.opt.viscosity * R_SPHERE
+    kt = k - b / 20.0
+    s_e = math.sqrt((kt * s * s + b * s) / k)
+    stokes = (s - s_e) * u[:2] / s
+    assert np.allclose(np.array(ref[:2]) - wind[:2], stokes, atol=2e-5, rtol=0.0)
+    assert np.linalg.norm(np.array(obs.estimate) - wind) < 1e-3  # the filtered one
+
+
+def test_time_constant_against_a_wind_step():
+    # Still air, hold 10 m/s east; at t = 20 s the wind steps to 4 m/s from the north. The
+    # drag acts on airspeed at once, so the solution steps (the physics' inverse as above)
+    # and the estimate is the first-order low-pass of it: w(t) = w1 (1 - exp(-(t - t1) /
+    # tau)) with t1 the first update that sees the new wind (the accelerometer is one
+    # physics step old: the update at 20.02 s). Tolerance: the Stokes error of the
+    # solution (< 5e-4 m/s at 10-11 m/s) plus the vehicle's transient as it rejects the step
+    # (its acceleration x the sensor's 1 ms age: < 1e-2 m/s^2 x 1e-3 s), 1e-3 m/s.
+    ro = _rollout((10.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    ro.advance(20000)
+    obs = ro._c0.wind_observer
+    tau = obs.params.time_constant_s
+    w1 = np.array([0.0, -4.0])
+    ro.sim.set_wind((0.0, -4.0, 0.0))
+    t_seen = 20.02
+    got, want = [], []
+    for _ in range(int(round(4 * tau / 0.02)) + 2):
+        ro.advance(20)  # one observer update each (50 Hz)
+        t = ro.sim.data.time
+        got.append(obs.estimate[:2])
+        # The estimate of the update at the start of this 20 ms (the log's view).
+        t_upd = round(t / 0.02) * 0.02 - 0.02
+        n = round((t_upd - t_seen) / 0.02) + 1  # updates since the step was seen
+        want.append(w1 * (1.0 - math.exp(-max(n, 0) * 0.02 / tau)))
+    got, want = np.array(got), np.array(want)
+    assert np.abs(got - want).max() < 1e-3, np.abs(got - want).max()
+    # After one time constant: 63 % of the step.
+    i = int(round(tau / 0.02))
+    assert got[i, 1] / w1[1] == pytest.approx(1.0 - math.exp(-1.0), abs=0.01)
+
+
+def test_realistic_accelerometer_bias_and_noise():
+    # sensors.profile = "realistic" without a navigator: the observer has its own IMU (the
+    # BMI088 figures: 175 ug/sqrt(Hz), a 3 mg turn-on bias per axis) sampled at 50 Hz. Its
+    # wind error is the drag model's inverse of that bias (the reference: solve() on the
+    # physics' force plus the IMU's current bias) plus filtered white noise:
+    # N / sqrt(dt) = 0.0121 m/s^2 a sample, times sqrt(alpha / (2 - alpha)) = 0.141 through
+    # the low-pass (tau 0.5 s) = 1.7e-3 m/s^2; through the model's worst sensitivity
+    # m / (k s) = 6.9 s at s = 11.7 m/s: sigma = 0.012 m/s. Bound 4 sigma + the Stokes 3e-4.
+    wind = (0.0, -6.0, 0.0)
+    ro = _rollout((10.0, 0.0, 0.0), wind, ['sensors.profile="realistic"'])
+    ro.advance(30000)
+    obs = ro._c0.wind_observer
+    imu = ro._c0._specific_force.imu
+    f = np.array(_physics_f(ro, wind))
+    bias = imu.accel_error.bias
+    st = ro.sim.state()
+    ref = np.array(obs.solve(st, tuple(f + bias)))
+    clean = np.array(obs.solve(st, tuple(f)))
+    s = float(np.linalg.norm(np.array(st.velocity_w) - wind))
+    sigma = 1.716e-3 / math.sqrt(0.02) * math.sqrt(0.0392 / (2 - 0.0392)) * 2.0 / (0.025 * s)
+    err = np.array(obs.estimate[:2]) - ref[:2]
+    assert np.linalg.norm(err) < 4 * sigma + 3e-4, (err, sigma)
+    # The bias's effect is there and far above the noise (so the check above can fail).
+    assert np.linalg.norm(ref[:2] - clean[:2]) > 8 * sigma
+
+
+def test_vertical_wind_is_not_observed():
+    # Hover in a wind with a 2 m/s updraft: the estimate's z is 0 (PX4's assumption), and
+    # the horizontal one is the model's inverse with the body z airspeed computed for
+    # w_z = 0: |u| taken as sqrt(s^2 + a_z^2) with the wrong a_z, so the 6 m/s reads
+    # ~6.2 m/s. The reference (solve() on the physics' force in the true 3-D wind) carries
+    # that error; tolerance as in the steady test.
+    wind = (0.0, -6.0, 2.0)
+    ro = _rollout((0.0, 0.0, 0.0), wind)
+    ro.advance(30000)
+    obs = ro._c0.wind_observer
+    ref = obs.solve(ro.sim.state(), _physics_f(ro, wind))
+    assert obs.raw[2] == 0.0 and obs.estimate[2] == 0.0
+    assert np.allclose(obs.raw, ref, atol=1e-5, rtol=0.0)
+    assert 0.1 < -(ref[1] - wind[1]) < 0.3  # the documented bias: 6.16 m/s read for 6
+
+
+def test_speed_model_rotor_drag_at_hover_speed():
+    # The rotor-speed model: the observer's rotor drag is VehicleConstants' 4 kd omega_h
+    # (hover speed). At 20 m/s the rotors turn faster (~800 rad/s against 566), so the
+    # drag it measures is larger than the model's and it reads more airspeed: the wind
+    # comes out ~1.7 m/s off. The reference (solve() on the physics at the actual rotor
+    # speeds) says how much; the two agree within 2e-3 m/s (the in-plane w x r drag is in
+    # the reference; left: the 1 ms sensor age and the per-interval hold of the rotor
+    # wrench, 4 ms, in steady flight).
+    wind = (0.0, -6.0, 0.0)
+    ro = _rollout((20.0, 0.0, 0.0), wind, ['rotors.model="speed"'])
+    ro.advance(30000)
+    obs = ro._c0.wind_observer
+    ref = obs.solve(ro.sim.state(), _physics_f(ro, wind))
+    assert np.allclose(obs.raw, ref, atol=2e-3, rtol=0.0), (obs.raw, ref)
+    assert np.linalg.norm(np.array(ref[:2]) - wind[:2]) > 1.0
+
+
+def test_navigator_feeds_its_bias_corrected_specific_force():
+    ov = ["duration=1", 'control.velocity.wind_estimate="observer"']
+    ro = build_rollout(standoff_mj.load_scenario("paper-2d-moving-real", ov))
+    ro.start()
+    ro.advance(500)
+    c = ro._c0
+    nav = ro.navigator
+    # The observer reads the navigator's latest sample minus its bias estimate.
+    assert c._specific_force() == nav.specific_force_b
+    assert c.wind_observer.raw != (0.0, 0.0, 0.0)
+
+
+def test_crosswind_closed_loop_on_the_observer():
+    # crosswind (6 m/s steady) with the airspeed drag feed-forward on the observer against
+    # the same feed-forward on the true wind: both converge; the observer's wind error over
+    # the settled window is < 0.02 m/s (ideal sensors: the Stokes term and the sensor's 1 ms
+    # age in the orbit's 1.3 m/s^2), which moves the feed-forward by (2 k s / m) 0.02 =
+    # 0.01 m/s^2; through the velocity loop (low-frequency rejection s / ki at the orbit's
+    # 0.067 rad/s) and back to position (1 / 0.067 s) that is < 0.01 m: the RMS stays within
+    # 0.01 % R (0.03 m) of the truth-fed run's, against the 0.37 % R the feed-forward gains.
+    on = ["control.velocity.drag_airspeed=true"]
+    runs = {}
+    for est in ("truth", "observer"):
+        s = standoff_mj.load_scenario("crosswind", [*on, f'control.velocity.wind_estimate="{est}"'])
+        runs[est] = (s, standoff_mj.run(s))
+    s, ro = runs["observer"]
+    _, rt = runs["truth"]
+    assert ro.status == rt.status == "ok"
+    R = s.guidance.radius
+    rms_o, rms_t = (100 * r.metrics.standoff_rms / R for r in (ro, rt))
+    assert abs(rms_o - rms_t) < 0.01, (rms_o, rms_t)
+    t = ro.log.t
+    sel = t >= ro.metrics.settling_time
+    e = ro.log.arrays["wind_est"][sel] - np.array(s.wind.velocity)
+    assert np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1))) < 0.02
+    assert "wind_est" not in rt.log.arrays  # the column is the observer's
+
+
+@pytest.mark.parametrize(
+    "override, needle",
+    [('control.velocity.wind_estimate="bogus"', "'bogus'"),
+     ("control.velocity.wind_time_constant=-1.0", "-1.0"),
+     ("control.velocity.wind_time_constant=0.0", "wind_time_constant")],
+)  # fmt: skip
+def test_bad_wind_estimate_keys(override, needle):
+    with pytest.raises(ScenarioError, match="wind_") as e:
+        standoff_mj.load_scenario("crosswind", [override])
+    assert needle in str(e.value)
+
+
+def test_bad_wind_estimate_exits_2(tmp_path, capsys):
+    from standoff_mj.app import cli
+
+    out = tmp_path / "out"
+    code = cli.main(["run", "crosswind", "--out", str(out),
+                     "--set", 'control.velocity.wind_estimate="ekf"'])  # fmt: skip
+    assert code == 2
+    assert "'ekf'" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_fleet_refuses_the_observer():
+    with pytest.raises(ScenarioError, match="control.velocity.wind_estimate"):
+        standoff_mj.load_scenario("coop-2d-moving", ['control.velocity.wind_estimate="observer"'])
