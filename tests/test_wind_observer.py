@@ -216,21 +216,39 @@ def test_vertical_wind_is_not_observed():
     assert 0.1 < -(ref[1] - wind[1]) < 0.3  # the documented bias: 6.16 m/s read for 6
 
 
-def test_speed_model_rotor_drag_at_hover_speed():
-    # The rotor-speed model: the observer's rotor drag is VehicleConstants' 4 kd omega_h
-    # (hover speed). At 20 m/s the rotors turn faster (~800 rad/s against 566), so the
-    # drag it measures is larger than the model's and it reads more airspeed: the wind
-    # comes out ~1.7 m/s off. The reference (solve() on the physics at the actual rotor
-    # speeds) says how much; the two agree within 2e-3 m/s (the in-plane w x r drag is in
-    # the reference; left: the 1 ms sensor age and the per-interval hold of the rotor
-    # wrench, 4 ms, in steady flight).
+def test_speed_model_rotor_drag_at_the_rotor_speeds():
+    # The rotor-speed model at 20 m/s in a 6 m/s crosswind: the rotors turn at ~830 rad/s,
+    # not the hover speed's 566, so the rotors' drag is kd sum(omega_i) = 0.36 N/(m/s), not
+    # VehicleConstants' 4 kd omega_h = 0.244. The observer reads the speeds (the actuators'
+    # activations, as ESC RPM telemetry) each update.
     wind = (0.0, -6.0, 0.0)
     ro = _rollout((20.0, 0.0, 0.0), wind, ['rotors.model="speed"'])
     ro.advance(30000)
-    obs = ro._c0.wind_observer
-    ref = obs.solve(ro.sim.state(), _physics_f(ro, wind))
-    assert np.allclose(obs.raw, ref, atol=2e-3, rtol=0.0), (obs.raw, ref)
-    assert np.linalg.norm(np.array(ref[:2]) - wind[:2]) > 1.0
+    c = ro._c0
+    obs, sim = c.wind_observer, ro.sim
+    omega = sim.data.act[sim.model.actuator_actadr[list(sim.actuator_ids)]]
+    assert c._rotor_drag() == pytest.approx(sim.rotors.drag_coefficient * omega.sum(), rel=1e-12)
+    st = sim.state()
+    # Bound from the physics: what the observer's model leaves out. (1) The Stokes term: the
+    # model's k = k_t + b / 20 is exact at |u| = 20 m/s only; here |u| = 20.9, so the drag
+    # errs by b (|u| / 20 - 1) |u| along u, and the wind by that over the model's slope
+    # dF/ds = k (|u| + s^2 / |u|) + c (s: in-plane airspeed): computed below, ~2e-5 m/s.
+    # (2) The rotors' w x r drag: rates < 1e-4 rad/s in steady flight, kd omega |w| |r| <
+    # 2e-6 N, under 1e-5 m/s. (3) The 1 ms sensor age and the 4 ms hold of the rotor wrench:
+    # steady flight, speeds constant. Bound: the Stokes figure + 1e-5 m/s for (2) and (3).
+    u_b = np.array(quat_to_mat(st.quat_wb)).reshape(3, 3).T @ (np.array(st.velocity_w) - wind)
+    U, s_ip = float(np.linalg.norm(u_b)), float(np.hypot(u_b[0], u_b[1]))
+    b = 6.0 * math.pi * sim.model.opt.viscosity * R_SPHERE
+    k = sim.drag_coefficient
+    stokes = b * (U / 20.0 - 1.0) * U / (k * (U + s_ip * s_ip / U) + c._rotor_drag())
+    assert 1e-6 < stokes < 1e-4
+    err = float(np.linalg.norm(np.array(obs.estimate[:2]) - wind[:2]))
+    assert err < stokes + 1e-5, (err, stokes)
+    # The same accelerometer read with the hover-speed constant (the previous model): the
+    # wind comes out > 1 m/s off, so the check above can fail.
+    f_b = c._specific_force()
+    old = float(np.linalg.norm(np.array(obs.solve(st, f_b, None)[:2]) - wind[:2]))
+    assert old > 1.0, old
 
 
 def test_navigator_feeds_its_bias_corrected_specific_force():
@@ -294,6 +312,54 @@ def test_bad_wind_estimate_exits_2(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_fleet_refuses_the_observer():
-    with pytest.raises(ScenarioError, match="control.velocity.wind_estimate"):
-        standoff_mj.load_scenario("coop-2d-moving", ['control.velocity.wind_estimate="observer"'])
+def test_fleet_every_vehicle_has_its_own_observer():
+    # A 2-vehicle fleet in a steady 5 m/s wind: each chain has its own observer, fed by its
+    # own vehicle's accelerometer (uav1/imu_accel for vehicle 1) and state, giving its own
+    # controller's set_wind_estimate, logged per vehicle in fleet_wind_est (vehicle 0's
+    # also in wind_est). After 60 s every estimate is the wind within 0.02 m/s (the orbit's
+    # bound of test_crosswind_closed_loop_on_the_observer: Stokes term, 1 ms sensor age).
+    wind = (3.0, -4.0, 0.0)
+    ov = ["vehicles.count=2", "duration=60", 'estimation.source="truth"',
+          "control.velocity.drag_airspeed=true", 'control.velocity.wind_estimate="observer"',
+          f"wind.velocity={list(wind)}"]  # fmt: skip
+    ro = build_rollout(standoff_mj.load_scenario("coop-2d-moving", ov))
+    c0, c1 = ro.chains
+    assert c0.wind_observer is not None and c1.wind_observer is not None
+    assert c0.wind_observer is not c1.wind_observer
+    res = ro.run()
+    assert ro.stopped is None  # flew the 60 s (too short to settle the orbit: 65 s)
+    sim1 = c1.sim
+    from standoff_mj.sensing.imu import sensor_slice
+
+    a1 = sim1.data.sensordata[sensor_slice(sim1.model, "uav1/imu_accel")]
+    a0 = sim1.data.sensordata[sensor_slice(sim1.model, "imu_accel")]
+    assert c1._specific_force() == tuple(a1.tolist()) != tuple(a0.tolist())
+    for c in ro.chains:
+        w = np.array(c.wind_observer.estimate)
+        assert np.linalg.norm(w[:2] - wind[:2]) < 0.02, (c.index, w)
+        assert c.controller.velocity.wind_estimate_w == c.wind_observer.estimate
+    a = res.log.arrays
+    assert a["fleet_wind_est"].shape == (len(res.log.t), 2, 3)
+    assert np.array_equal(a["fleet_wind_est"][:, 0], a["wind_est"])
+    # The two vehicles fly different states, so their estimates differ sample by sample.
+    assert not np.array_equal(a["fleet_wind_est"][:, 1], a["fleet_wind_est"][:, 0])
+    assert np.linalg.norm(a["fleet_wind_est"][-1, 1, :2] - wind[:2]) < 0.02
+
+
+def test_fleet_observers_with_realistic_imus_are_seeded_per_vehicle():
+    # sensors.profile = "realistic" in a fleet: every vehicle's observer has its own noisy
+    # IMU on its own sensors, from its own stream; the same seed gives the same estimates.
+    ov = [
+        "vehicles.count=2",
+        "duration=2",
+        'estimation.source="truth"',
+        'sensors.profile="realistic"',
+        'control.velocity.wind_estimate="observer"',
+    ]
+    runs = [standoff_mj.run(standoff_mj.load_scenario("coop-2d-moving", ov)) for _ in range(2)]
+    ro = build_rollout(standoff_mj.load_scenario("coop-2d-moving", ov))
+    i0, i1 = (c._specific_force.imu for c in ro.chains)
+    assert i1._a != i0._a  # vehicle 1 reads uav1/imu_accel
+    assert not np.array_equal(i0.accel_error.bias, i1.accel_error.bias)
+    w = [r.log.arrays["fleet_wind_est"] for r in runs]
+    assert np.array_equal(w[0], w[1])

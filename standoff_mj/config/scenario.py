@@ -275,7 +275,6 @@ def _check(s: Scenario) -> None:
             ("camera.detector", s.camera.detector, "model"),
             ("search.enabled", s.search.enabled, False),
             ("initiation.enabled", s.initiation.enabled, False),
-            ("control.velocity.wind_estimate", s.control.velocity.wind_estimate, "truth"),
         ):
             if value != default:
                 _fail(key, f"a fleet (vehicles.count > 1) flies with {key} = {default!r} only "

@@ -3,7 +3,9 @@ PX4 EKF2's drag fusion (``EKF2_BCOEF_*``, ``EKF2_MCOEF``).
 
 Thrust acts along body z, so the accelerometer's body x and y specific force is (almost)
 only the airframe's drag. With the drag model of the MJCF (:class:`VehicleConstants`:
-the body's quadratic coefficient k and the rotors' linear drag c at hover speed)
+the body's quadratic coefficient k; the rotors' linear drag c, sum_i kd omega_i at the
+rotor speeds of each update when they are given, as a PX4 vehicle's ESC RPM telemetry
+gives them, else at hover speed)
 
     f_xy = -(k |a| + c) a_xy / m        (a = R^T (v - w): airspeed, body FLU)
 
@@ -18,9 +20,11 @@ zero biases the horizontal estimate through |a| (the body z airspeed is computed
 w_z = 0); tests/test_wind_observer.py checks both against the analytic value.
 
 Inputs (per update): the vehicle state it flies on (velocity world ENU [m/s], attitude
-wxyz body FLU -> world ENU) and the accelerometer's specific force [m/s^2, body FLU]
+wxyz body FLU -> world ENU), the accelerometer's specific force [m/s^2, body FLU]
 (the rollout reads the navigator's bias-corrected one, a noisy IMU's, or MuJoCo's
-``imu_accel``). Output: the wind estimate [m/s, world ENU].
+``imu_accel``) and, for a rotor-speed model, the rotors' linear drag sum_i kd omega_i
+[N/(m/s)] at their current speeds (the rollout reads the speeds from MuJoCo's rotor
+activations). Output: the wind estimate [m/s, world ENU].
 """
 
 from __future__ import annotations
@@ -93,9 +97,11 @@ class WindObserver:
 
     params: :class:`WindObserverParams`. vehicle: the drag model (``mass`` [kg],
     ``drag_coefficient`` k [N/(m/s)^2], ``rotor_drag`` c [N/(m/s)]; at least one of k, c
-    > 0). ``update(state, f_b)`` once per 1/rate_hz returns the estimate [m/s, world ENU]
-    (z = 0); ``estimate`` holds it (0 after ``reset()``: still air, as PX4 starts its wind
-    states), ``raw`` the unfiltered solution of the last update.
+    > 0). ``update(state, f_b, rotor_drag)`` once per 1/rate_hz returns the estimate [m/s,
+    world ENU] (z = 0); ``rotor_drag`` [N/(m/s)]: the rotors' linear drag at their current
+    speeds (``None``: ``vehicle.rotor_drag``, the hover-speed value). ``estimate`` holds
+    the estimate (0 after ``reset()``: still air, as PX4 starts its wind states), ``raw``
+    the unfiltered solution of the last update.
     Log column ``wind_est`` (3,) [m/s, world ENU].
     """
 
@@ -111,6 +117,7 @@ class WindObserver:
         self.rate_hz = params.rate_hz
         self._k_m = vehicle.drag_coefficient / vehicle.mass
         self._c_m = vehicle.rotor_drag / vehicle.mass
+        self._mass = vehicle.mass
         # Exact discretisation of the first-order low-pass at the update period: a step in
         # the solved wind reaches 1 - exp(-t / tau) at every update.
         self._alpha = 1.0 - math.exp(-1.0 / (params.rate_hz * params.time_constant_s))
@@ -122,9 +129,10 @@ class WindObserver:
         self.estimate: Vec3 = (0.0, 0.0, 0.0)
         self.raw: Vec3 = (0.0, 0.0, 0.0)
 
-    def solve(self, state: VehicleState, f_b: Vec3) -> Vec3:
+    def solve(self, state: VehicleState, f_b: Vec3, rotor_drag: float | None = None) -> Vec3:
         """The wind [m/s, world ENU, z = 0] that explains ``f_b``'s x, y [m/s^2, body FLU]
-        at ``state``'s velocity and attitude, unfiltered.
+        at ``state``'s velocity and attitude, unfiltered; ``rotor_drag`` [N/(m/s)] as in
+        :meth:`update`.
 
         Unknowns w_x, w_y (w_z = 0). With R's columns the body axes in world, the body
         x, y airspeed is e_x . (v - w), e_y . (v - w): a 2 x 2 system in v_h - w_h whose
@@ -135,7 +143,8 @@ class WindObserver:
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = quat_to_mat(state.quat_wb)
         vx, vy, vz = state.velocity_w
         ux, uy = vx - self.estimate[0], vy - self.estimate[1]
-        k_m, c_m = self._k_m, self._c_m
+        k_m = self._k_m
+        c_m = self._c_m if rotor_drag is None else rotor_drag / self._mass
         fx, fy = f_b[0], f_b[1]
         for _ in range(30):
             a_z = r2 * ux + r5 * uy + r8 * vz
@@ -149,9 +158,11 @@ class WindObserver:
                 break
         return (vx - ux, vy - uy, 0.0)
 
-    def update(self, state: VehicleState, f_b: Vec3) -> Vec3:
-        """One update: solve (:meth:`solve`) and low-pass; returns the estimate."""
-        w = self.solve(state, f_b)
+    def update(self, state: VehicleState, f_b: Vec3, rotor_drag: float | None = None) -> Vec3:
+        """One update: solve (:meth:`solve`) and low-pass; returns the estimate.
+        ``rotor_drag`` [N/(m/s)]: the rotors' linear drag sum_i kd omega_i at their current
+        speeds (``None``: the vehicle's hover-speed constant)."""
+        w = self.solve(state, f_b, rotor_drag)
         self.raw = w
         a = self._alpha
         e = self.estimate

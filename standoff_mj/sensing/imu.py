@@ -34,18 +34,19 @@ class Imu:
     """Gyro + accelerometer sampled at ``rate_hz`` [Hz] from MuJoCo data ``data``.
 
     gyro, accel: :class:`ErrorSpec` in rad/s and m/s^2. rng: its own Generator (the
-    gyro and accelerometer streams are spawned from it). ``read()`` returns
-    ``(gyro_b, accel_b)``; call it once per period 1/rate_hz.
+    gyro and accelerometer streams are spawned from it). prefix: the vehicle's name prefix
+    in a fleet world (``"uav1/"``: its sensors ``uav1/imu_gyro``, ``uav1/imu_accel``).
+    ``read()`` returns ``(gyro_b, accel_b)``; call it once per period 1/rate_hz.
     """
 
     def __init__(self, model: Any, data: Any, gyro: ErrorSpec, accel: ErrorSpec,
-                 rate_hz: float, rng: np.random.Generator) -> None:  # fmt: skip
+                 rate_hz: float, rng: np.random.Generator, prefix: str = "") -> None:  # fmt: skip
         positive("Imu", "rate_hz", rate_hz)
         self.rate_hz = float(rate_hz)
         self.gyro_spec, self.accel_spec = gyro, accel
         self._data = data
-        self._g = sensor_slice(model, "imu_gyro")
-        self._a = sensor_slice(model, "imu_accel")
+        self._g = sensor_slice(model, prefix + "imu_gyro")
+        self._a = sensor_slice(model, prefix + "imu_accel")
         rg, ra = rng.spawn(2)
         dt = 1.0 / self.rate_hz
         self.gyro_error = ErrorProcess(gyro, dt, rg)

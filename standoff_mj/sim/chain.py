@@ -35,9 +35,11 @@ class VehicleChain:
     its detections also go, e.g. a central filter's inbox).
 
     wind_observer: a :class:`standoff_mj.estimation.wind.WindObserver` (or ``None``), fed
-    at its rate with the state the vehicle flies on (:meth:`nav_state`) and
-    ``specific_force()`` [m/s^2, body FLU]; its estimate goes to the controller's
-    ``set_wind_estimate`` (if it has one) before the velocity loop of the same tick.
+    at its rate with the state the vehicle flies on (:meth:`nav_state`),
+    ``specific_force()`` [m/s^2, body FLU] and ``rotor_drag()`` [N/(m/s)] (the rotors'
+    linear drag at their current speeds; ``None``: the observer's constant); its estimate
+    goes to the controller's ``set_wind_estimate`` (if it has one) before the velocity loop
+    of the same tick.
     """
 
     def __init__(
@@ -55,6 +57,7 @@ class VehicleChain:
         buf=None,
         wind_observer=None,
         specific_force: Callable[[], tuple[float, float, float]] | None = None,
+        rotor_drag: Callable[[], float] | None = None,
     ) -> None:
         self.index = index
         self.sim = sim
@@ -64,6 +67,7 @@ class VehicleChain:
         self.buf = buf
         self.wind_observer = wind_observer
         self._specific_force = specific_force
+        self._rotor_drag = rotor_drag
         if wind_observer is not None and specific_force is None:
             raise ValueError("a wind observer needs specific_force (the accelerometer)")
         self._set_wind = getattr(controller, "set_wind_estimate", None)
@@ -208,7 +212,9 @@ class VehicleChain:
         self.navigator.update(self._data.time)
 
     def _task_wind_observer(self) -> None:
-        w = self.wind_observer.update(self.nav_state(), self._specific_force())
+        rd = self._rotor_drag
+        c = None if rd is None else rd()
+        w = self.wind_observer.update(self.nav_state(), self._specific_force(), c)
         if self._set_wind is not None:
             self._set_wind(w)
 

@@ -61,7 +61,7 @@ from standoff_mj.sim.health import HealthMonitor
 from standoff_mj.sim.log import SERIES, Log, LogBuffer
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.scheduler import Scheduler, Task, period_steps
-from standoff_mj.world.fleet import fleet_simulations
+from standoff_mj.world.fleet import fleet_simulations, vehicle_prefix
 from standoff_mj.world.physics import Simulation, load_model, scene_path
 from standoff_mj.world.rotors import RotorSpeedModel
 from standoff_mj.world.scenes import distractors, load_scene
@@ -104,6 +104,7 @@ class Rollout:
         world: Sequence[WorldBlock] = (),
         wind_observer=None,
         specific_force: Callable[[], tuple[float, float, float]] | None = None,
+        rotor_drag: Callable[[], float] | None = None,
     ) -> None:
         self.scenario = s = scenario
         self.sim = sim
@@ -113,7 +114,7 @@ class Rollout:
         c0 = VehicleChain(
             0, sim, self._truth, sensor=sensor, estimator=estimator, guidance=guidance,
             controller=controller, navigator=navigator, names=rate_names,
-            wind_observer=wind_observer, specific_force=specific_force,
+            wind_observer=wind_observer, specific_force=specific_force, rotor_drag=rotor_drag,
         )  # fmt: skip
         self.chains: tuple[VehicleChain, ...] = (c0, *fleet)
         self._c0 = c0
@@ -234,11 +235,16 @@ class Rollout:
     def _fleet_source(self) -> LogSource:
         chains = self.chains
         n = len(chains)
+        observers = [c.wind_observer for c in chains if c.wind_observer is not None]
+        # Every vehicle's wind observer (control.velocity.wind_estimate = "observer"), or none.
+        winds = observers if len(observers) == n else []
 
         class _Fleet:
             # fleet_phase is filled after the run (finish), from fleet_pos and the truth.
             log_columns = {"fleet_pos": (n, 3), "fleet_vel": (n, 3), "fleet_phase": (n,),
                            "fleet_speed": (n,), "fleet_est_pos": (n, 3)}  # fmt: skip
+            if winds:
+                log_columns["fleet_wind_est"] = (n, 3)  # [m/s, world ENU] per vehicle
             nan = (math.nan,) * n
 
             def log_row(self, t: float) -> tuple:
@@ -252,6 +258,8 @@ class Rollout:
                     vel += st.velocity_w
                     spd += (getattr(c.guidance, "speed", math.nan),)
                     est += extrapolate(c.est, t)
+                for w in winds:
+                    est += w.estimate
                 return pos + vel + self.nan + spd + est
 
         return _Fleet()
@@ -555,7 +563,8 @@ def build_rollout(
 
     Random streams, children of the seed in this order so that adding a feature never
     shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
-    the links'; then navigator, camera pose, wind, the wind observer's IMU.
+    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet's
+    wind observers, one per further vehicle.
     """
     s = scenario
     n = s.vehicles.count
@@ -606,14 +615,20 @@ def build_rollout(
                                                          ours=ours)  # fmt: skip
     fleet: list[VehicleChain] = []
     fusion = coordinator = None
+    observe = s.control.velocity.wind_estimate == "observer"
     if n > 1:
         comm_rng = extra[0]
         dim = s.guidance.dimension
+        # The further vehicles' wind-observer IMU streams: after every older stream.
+        obs_rngs = rng.spawn(n - 1) if observe else [None] * (n - 1)
         for i in range(1, n):
             gp = _vehicle_guidance(s, i)
             blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp)
+            wo = _wind_observer(s, sims[i], None, obs_rngs[i - 1], i) if observe else (None,) * 3
             fleet.append(VehicleChain(i, sims[i], None, sensor=blocks[0], estimator=blocks[1],
-                                      guidance=blocks[2], controller=blocks[3]))  # fmt: skip
+                                      guidance=blocks[2], controller=blocks[3],
+                                      wind_observer=wo[0], specific_force=wo[1],
+                                      rotor_drag=wo[2]))  # fmt: skip
         c = s.coop
         ekf_fed = not truth_fed and isinstance(estimator, TargetEKF)
         if c.fusion == "central" and ekf_fed:
@@ -641,9 +656,9 @@ def build_rollout(
                 sim, controller.inner_rate_hz, r.tau_up, r.tau_down, r.thrust_map
             )
             world.append(rotors)
-    wind_observer = specific_force = None
-    if s.control.velocity.wind_estimate == "observer":
-        wind_observer, specific_force = _wind_observer(s, sim, navigator, wind_obs_rng)
+    wind_observer = specific_force = rotor_drag = None
+    if observe:
+        wind_observer, specific_force, rotor_drag = _wind_observer(s, sim, navigator, wind_obs_rng)
     ro = Rollout(
         s,
         sim,
@@ -662,6 +677,7 @@ def build_rollout(
         world=world,
         wind_observer=wind_observer,
         specific_force=specific_force,
+        rotor_drag=rotor_drag,
     )
     for ch in fleet:
         ch._truth = ro._truth
@@ -678,23 +694,47 @@ class _ImuSpecificForce:
         return self.imu.read()[1]
 
 
-def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator):
-    """The wind observer of ``control.velocity.wind_estimate = "observer"`` at the velocity
-    loop's rate, and its accelerometer: the navigator's bias-corrected specific force if it
-    has one; else, with accelerometer errors (``sensors.profile = "realistic"``), an
-    :class:`~standoff_mj.sensing.imu.Imu` of its own (noisy, biased) sampled at that rate;
-    else MuJoCo's ``imu_accel``."""
+class _RotorDrag:
+    """``()`` -> the rotors' linear drag ``kd * sum(omega_i)`` [N/(m/s)] at their current
+    speeds: the rotor-speed model's state (each rotor actuator's activation [rad/s], found
+    by the vehicle's actuator names), what ESC RPM telemetry gives a PX4 vehicle."""
+
+    def __init__(self, sim: Simulation) -> None:
+        m = sim.model
+        adr = [int(m.actuator_actadr[a]) for a in sim.actuator_ids]
+        if adr != list(range(adr[0], adr[0] + len(adr))):
+            raise ValueError(f"rotor activations must be consecutive, got addresses {adr}")
+        self._act = sim.data.act[adr[0] : adr[0] + len(adr)]
+        self._kd = sim.rotors.drag_coefficient
+
+    def __call__(self) -> float:
+        return self._kd * sum(self._act.tolist())
+
+
+def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | None, i: int = 0):
+    """Vehicle ``i``'s wind observer (``control.velocity.wind_estimate = "observer"``) at the
+    velocity loop's rate, its accelerometer and its rotor-drag reader.
+
+    Accelerometer: the navigator's bias-corrected specific force if it has one; else, with
+    accelerometer errors (``sensors.profile = "realistic"``), an
+    :class:`~standoff_mj.sensing.imu.Imu` of its own (noisy, biased, stream ``rng``) on the
+    vehicle's ``imu`` site, sampled at that rate; else MuJoCo's ``imu_accel`` of the vehicle.
+    Rotor drag: with a rotor-speed model, ``kd`` times the sum of the rotors' current speeds
+    (:class:`_RotorDrag`); with the force-lag model ``None`` (no rotor speeds: the observer
+    keeps the MJCF's drag constant, ``VehicleConstants.rotor_drag`` = 0)."""
     v = s.control.velocity
     obs = WindObserver(WindObserverParams(v.wind_time_constant, s.control.velocity_hz),
                        sim.vehicle_constants())  # fmt: skip
+    rotor_drag = _RotorDrag(sim) if sim.rotors is not None else None
     if navigator is not None and hasattr(type(navigator), "specific_force_b"):
-        return obs, lambda: navigator.specific_force_b
+        return obs, lambda: navigator.specific_force_b, rotor_drag
+    pre = vehicle_prefix(i)
     if not s.sensors.accel.ideal:
         imu = Imu(sim.model, sim.data, s.sensors.gyro, s.sensors.accel, s.control.velocity_hz,
-                  rng)  # fmt: skip
-        return obs, _ImuSpecificForce(imu)
-    view = sim.data.sensordata[sensor_slice(sim.model, "imu_accel")]
-    return obs, lambda: tuple(view.tolist())
+                  rng, prefix=pre)  # fmt: skip
+        return obs, _ImuSpecificForce(imu), rotor_drag
+    view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
+    return obs, lambda: tuple(view.tolist()), rotor_drag
 
 
 def _vehicle_guidance(s, i: int):

@@ -19,7 +19,7 @@ import numpy as np
 
 from standoff_mj.world.physics import ROTOR_NAMES, Simulation, load_model, models_dir
 
-__all__ = ["VehicleNames", "vehicle_names", "compose_fleet", "fleet_simulations"]
+__all__ = ["VehicleNames", "vehicle_prefix", "vehicle_names", "compose_fleet", "fleet_simulations"]
 
 
 @dataclass(frozen=True)
@@ -31,9 +31,15 @@ class VehicleNames:
     camera: str
 
 
+def vehicle_prefix(i: int) -> str:
+    """The prefix of vehicle ``i``'s MJCF names (bodies, actuators, sensors) in a world built
+    by :func:`compose_fleet`: ``""`` for vehicle 0, ``"uav{i}/"`` for the others."""
+    return "" if i == 0 else f"uav{i}/"
+
+
 def vehicle_names(i: int) -> VehicleNames:
     """Names of vehicle ``i`` in a world built by :func:`compose_fleet`."""
-    pre = "" if i == 0 else f"uav{i}/"
+    pre = vehicle_prefix(i)
     rotors = tuple(pre + r for r in ROTOR_NAMES)
     return VehicleNames(pre + "quadrotor", rotors, pre + "gimbal")  # type: ignore[arg-type]
 
