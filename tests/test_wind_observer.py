@@ -47,7 +47,13 @@ class _Hold:
 
 
 def _rollout(v, wind, extra=()):
+    # The drag feed-forward on ground speed (drag_airspeed = false, the default when these
+    # bounds were derived): the estimate does not act back on the flight, so the vehicle's
+    # transient after the wind step is the one the bounds assume. With drag_airspeed = true
+    # (the default since) test_time_constant_against_a_wind_step measured 1.18e-3 m/s
+    # against its 1e-3 (its transient term assumes the loop without the estimate).
     ov = ["duration=60", 'estimation.source="truth"', 'control.velocity.wind_estimate="observer"',
+          "control.velocity.drag_airspeed=false",
           f"wind.velocity={list(map(float, wind))}", *extra]  # fmt: skip
     ro = build_rollout(standoff_mj.load_scenario("paper-2d-static", ov), guidance=_Hold(v))
     ro.start()

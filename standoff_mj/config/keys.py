@@ -38,7 +38,7 @@ KEYS: dict[str, tuple[str, str]] = {
     "control.velocity.drag_airspeed": ("", "drag feed-forward on airspeed (wind estimate)"),
     "control.velocity.wind_estimate": (
         "",
-        "wind for drag_airspeed: 'truth' (at the vehicle) or 'observer' (accelerometer drag)",
+        "wind for drag_airspeed: 'observer' (accelerometer drag) or 'truth' (at the vehicle)",
     ),
     "control.velocity.wind_time_constant": ("s", "low-pass time constant of the wind observer"),
     "control.attitude.kp_rp": ("1/s", "roll/pitch attitude P gain"),

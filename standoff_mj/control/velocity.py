@@ -29,10 +29,11 @@ class VelocityGains:
     descent_rate_max: limit on the commanded descent rate [m/s] (PX4's MPC_Z_VEL_MAX_DN),
         in 2-D and 3-D; inf: none (default, as before).
     drag_airspeed: drag feed-forward on airspeed (velocity minus the wind estimate given to
-        :meth:`VelocityController.set_wind_estimate`) instead of ground velocity.
-    wind_estimate: where the rollout's wind estimate comes from: ``"truth"`` (the wind at
-        the vehicle, an ideal estimate) or ``"observer"`` (the accelerometer's drag,
-        :class:`standoff_mj.estimation.wind.WindObserver`).
+        :meth:`VelocityController.set_wind_estimate`; default) or, ``False``, on ground
+        velocity (the default until issue 13).
+    wind_estimate: where the rollout's wind estimate comes from: ``"observer"`` (default:
+        each vehicle's accelerometer drag, :class:`standoff_mj.estimation.wind.WindObserver`)
+        or ``"truth"`` (the wind at the vehicle, an ideal estimate).
     wind_time_constant: the observer's low-pass time constant [s].
     """
 
@@ -44,8 +45,8 @@ class VelocityGains:
     tilt_max: float = math.radians(45.0)
     thrust_min_fraction: float = 0.08
     descent_rate_max: float = math.inf
-    drag_airspeed: bool = False
-    wind_estimate: str = "truth"
+    drag_airspeed: bool = True
+    wind_estimate: str = "observer"
     wind_time_constant: float = 0.5
 
     def __post_init__(self) -> None:

@@ -615,7 +615,12 @@ def build_rollout(
                                                          ours=ours)  # fmt: skip
     fleet: list[VehicleChain] = []
     fusion = coordinator = None
-    observe = s.control.velocity.wind_estimate == "observer"
+    # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
+    # observe): no observer then, whatever control.velocity.wind_estimate says.
+    vc = sims[0].vehicle_constants()
+    observe = s.control.velocity.wind_estimate == "observer" and (
+        vc.drag_coefficient > 0.0 or vc.rotor_drag > 0.0
+    )
     if n > 1:
         comm_rng = extra[0]
         dim = s.guidance.dimension
@@ -733,7 +738,13 @@ def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | Non
         imu = Imu(sim.model, sim.data, s.sensors.gyro, s.sensors.accel, s.control.velocity_hz,
                   rng, prefix=pre)  # fmt: skip
         return obs, _ImuSpecificForce(imu), rotor_drag
-    view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
+    try:
+        view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
+    except ValueError as e:
+        raise ValueError(
+            f'control.velocity.wind_estimate = "observer" needs an accelerometer: {e} '
+            '(set control.velocity.wind_estimate = "truth")'
+        ) from None
     return obs, lambda: tuple(view.tolist()), rotor_drag
 
 
