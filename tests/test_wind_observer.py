@@ -85,7 +85,9 @@ def _physics_f(ro, wind_w) -> tuple[float, float, float]:
 def test_inverse_of_the_drag_model_on_random_states():
     # solve() inverts the model exactly: the specific force of a random airspeed, attitude
     # (tilt to 50 deg) and vertical velocity gives back the wind, to the fixed point's
-    # 1e-10 m/s stopping rule (x a few for the Newton tolerance 1e-12 relative).
+    # stopping rule: it stops when a step is < 1e-6 m/s, and with its contraction q < 0.3
+    # (WindObserver.solve) the error left is < step q / (1 - q) < 0.43e-6 m/s (plus the
+    # Newton tolerance, 1e-12 relative): 1e-6.
     rng = np.random.default_rng(1)
     for k, c in ((0.025, 0.0), (0.025, 0.244), (0.0, 0.244)):
         obs = WindObserver(WindObserverParams(), VehicleConstants(2.0, 9.81, 50.0, k, c))
@@ -103,7 +105,7 @@ def test_inverse_of_the_drag_model_on_random_states():
             st = VehicleState(0.0, (0.0, 0.0, 0.0), tuple(v), tuple(q), (0.0, 0.0, 0.0))
             got = obs.solve(st, (fx, fy, 9.81))
             assert got[2] == 0.0
-            assert np.allclose(got[:2], w[:2], atol=1e-8, rtol=0.0), (got, w)
+            assert np.allclose(got[:2], w[:2], atol=1e-6, rtol=0.0), (got, w)
     # Round trip of the in-plane inversion alone, with a body z airspeed.
     fx, fy = drag_specific_force((3.0, -4.0, 7.0), 0.0125, 0.122)
     assert airspeed_from_drag(fx, fy, 7.0, 0.0125, 0.122) == pytest.approx((3.0, -4.0), abs=1e-12)

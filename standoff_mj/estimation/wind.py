@@ -142,7 +142,9 @@ class WindObserver:
         """
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = quat_to_mat(state.quat_wb)
         vx, vy, vz = state.velocity_w
-        ux, uy = vx - self.estimate[0], vy - self.estimate[1]
+        # Warm start from the last solution (not the low-passed estimate): the wind moves
+        # little in one update, so one or two iterations meet the tolerance.
+        ux, uy = vx - self.raw[0], vy - self.raw[1]
         k_m = self._k_m
         c_m = self._c_m if rotor_drag is None else rotor_drag / self._mass
         fx, fy = f_b[0], f_b[1]
@@ -152,7 +154,9 @@ class WindObserver:
             bx, by = a_x - r6 * vz, a_y - r7 * vz
             ux_new = (r4 * bx - r3 * by) / r8
             uy_new = (r0 * by - r1 * bx) / r8
-            done = abs(ux_new - ux) + abs(uy_new - uy) < 1e-10
+            # 1e-6 m/s: four orders below the accelerometer's resolution of the wind
+            # (~0.01-0.1 m/s, tests/test_wind_observer.py).
+            done = abs(ux_new - ux) + abs(uy_new - uy) < 1e-6
             ux, uy = ux_new, uy_new
             if done:
                 break
