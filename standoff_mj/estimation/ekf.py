@@ -42,7 +42,7 @@ LOST = TrackStatus.LOST
 
 
 def _chi2_cdf(x: float, dof: int) -> float:
-    """Chi-square CDF for 1, 2 or 3 degrees of freedom (closed forms, no scipy)."""
+    """Chi-square CDF for 1 to 4 degrees of freedom (closed forms, no scipy)."""
     if x <= 0.0:
         return 0.0
     if dof == 1:
@@ -51,11 +51,13 @@ def _chi2_cdf(x: float, dof: int) -> float:
         return -math.expm1(-0.5 * x)
     if dof == 3:
         return math.erf(math.sqrt(0.5 * x)) - math.sqrt(2.0 * x / math.pi) * math.exp(-0.5 * x)
-    raise ValueError(f"chi2_ppf: dof must be 1, 2 or 3, got {dof!r}")
+    if dof == 4:
+        return -math.expm1(-0.5 * x) - 0.5 * x * math.exp(-0.5 * x)
+    raise ValueError(f"chi2_ppf: dof must be 1 to 4, got {dof!r}")
 
 
 def chi2_ppf(p: float, dof: int) -> float:
-    """Inverse chi-square CDF for 1-3 dof (bisection to machine precision)."""
+    """Inverse chi-square CDF for 1-4 dof (bisection to machine precision)."""
     if not (0.0 < p < 1.0):
         raise ValueError(f"chi2_ppf: p must be in (0, 1), got {p!r}")
     lo, hi = 0.0, 1.0
