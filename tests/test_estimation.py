@@ -137,7 +137,7 @@ def raw_rmse(frames, t0=T_CONVERGE):
 # ----------------------------------------------------------------------------- basics
 
 
-@pytest.mark.parametrize("dof", [1, 2, 3])
+@pytest.mark.parametrize("dof", [1, 2, 3, 4])
 def test_chi2_ppf_matches_scipy(dof):
     for p in (0.025, 0.5, 0.95, 0.997):
         assert chi2_ppf(p, dof) == pytest.approx(chi2.ppf(p, dof), rel=1e-10)  # bisection to 1e-13
@@ -559,3 +559,36 @@ def test_pose_state_jacobian_matches_finite_differences_and_geometry(dim):
     # Second-order error: f |m|^2 ~ 2300 px * 2e-5 = 0.05 px; first order would be ~10 px.
     assert abs(hm[0] - u) < 0.05 and abs(hm[1] - v) < 0.05
     assert abs(h(x0 * np.r_[np.ones(nt), np.zeros(9)])[0] - u) > 1.0  # m matters
+
+
+def test_estimate_errors_split_by_track_status():
+    """#15: metrics.json reports the horizontal error while tracking apart from coasting and
+    lost time (a lost track's extrapolation drifts; the run-wide figure mixes both)."""
+    from standoff_mj.app.estimate import estimate_errors
+    from standoff_mj.sim.log import Log
+
+    t = np.arange(0.0, 100.0, 0.5)  # 200 samples; t >= 20 s from index 40
+    n = len(t)
+    status = np.full(n, 1.0)  # tracking
+    status[:10] = 0.0  # searching (before 20 s: left out of the horizontal figures)
+    status[100:120] = 2.0  # coasting
+    status[120:160] = 3.0  # lost
+    err = np.zeros((n, 3))
+    err[:, 0] = np.where(status == 1.0, 0.3, 0.0)  # tracked: 0.3 m east
+    err[status == 2.0, 1] = 4.0  # coasting: 4 m north
+    err[status == 3.0, :2] = [60.0, 80.0]  # lost: 100 m off
+    err[:, 2] = 7.0  # unobserved height: in the 3-D figures only
+    zeros = np.zeros((n, 3))
+    arrays = {"t": t, "track_status": status, "target_pos": zeros, "target_vel": zeros,
+              "target_est_pos": err, "target_est_vel": zeros}  # fmt: skip
+    est = estimate_errors(Log(arrays))
+    d = est.to_dict()["horizontal_by_status"]
+    assert set(d) == {"tracking", "coasting", "lost"}  # no searching sample after 20 s
+    assert d["tracking"] == {"horizontal_rmse": pytest.approx(0.3), "horizontal_max": 0.3, "n": 100}
+    assert d["coasting"]["horizontal_rmse"] == pytest.approx(4.0) and d["coasting"]["n"] == 20
+    assert d["lost"]["horizontal_rmse"] == pytest.approx(100.0) and d["lost"]["n"] == 40
+    assert est.status_rmse("tracking") == pytest.approx(0.3)
+    assert math.isnan(est.status_rmse("searching"))
+    # The parts recombine into the run-wide horizontal figure (same samples, same weights).
+    total = sum(v["n"] * v["horizontal_rmse"] ** 2 for v in d.values())
+    assert est.n_horizontal == 160 and total == pytest.approx(160 * est.horizontal_rmse**2)

@@ -8,6 +8,12 @@ Two definitions, both reported (``metrics.json`` ``estimate``, the run summary, 
 * ``position_rmse`` [m] / ``velocity_rmse`` [m/s]: RMSE of the 3-D error over the whole run,
   first-fix transient and (in 2-D) the unobserved height included, so larger.
 
+``horizontal_by_status`` splits the ``horizontal_rmse`` samples by the logged track status
+("tracking", "coasting", "lost", "searching"): the error while detections are fused apart from
+the drifting extrapolation of a coast or a lost track (a street run's run-wide figure is
+mostly the latter). Per status: ``horizontal_rmse`` [m], ``horizontal_max`` [m], ``n``; the
+parts recombine exactly, ``sum n_s rmse_s^2 = n_horizontal horizontal_rmse^2``.
+
 Samples where guidance flew on truth (``track_status == -1``) or where the estimate is not
 finite are left out; a truth-fed run has ``n == 0`` and NaN errors.
 """
@@ -25,6 +31,7 @@ __all__ = ["HORIZONTAL_FROM_S", "EstimateErrors", "estimate_errors", "flew_on_tr
 
 HORIZONTAL_FROM_S = 20.0
 _TRUTH = STATUS_CODES["truth"]
+_SPLIT = ("tracking", "coasting", "lost", "searching")  # every status but truth
 
 
 @dataclass(frozen=True)
@@ -32,7 +39,8 @@ class EstimateErrors:
     """Estimate - truth RMSEs (module docstring); NaN where no sample qualifies.
 
     position_rmse [m], velocity_rmse [m/s], n: whole run, 3-D. horizontal_rmse [m],
-    n_horizontal: x-y position over t >= ``horizontal_from_s`` [s].
+    n_horizontal: x-y position over t >= ``horizontal_from_s`` [s]. by_status: the same samples
+    per track status, ``{status: (horizontal_rmse [m], horizontal_max [m], n)}``.
     """
 
     position_rmse: float
@@ -41,6 +49,7 @@ class EstimateErrors:
     horizontal_rmse: float = math.nan
     n_horizontal: int = 0
     horizontal_from_s: float = HORIZONTAL_FROM_S
+    by_status: tuple[tuple[str, float, float, int], ...] = ()
 
     def to_dict(self) -> dict:
         """JSON-ready (NaN becomes None)."""
@@ -55,7 +64,15 @@ class EstimateErrors:
             "position_rmse": f(self.position_rmse),
             "velocity_rmse": f(self.velocity_rmse),
             "n": self.n,
+            "horizontal_by_status": {
+                name: {"horizontal_rmse": f(rms), "horizontal_max": f(mx), "n": n}
+                for name, rms, mx, n in self.by_status
+            },
         }
+
+    def status_rmse(self, status: str) -> float:
+        """Horizontal RMSE [m] over the samples of one track status (NaN if none)."""
+        return next((rms for name, rms, _, _ in self.by_status if name == status), math.nan)
 
 
 def flew_on_truth(log: Log) -> bool:
@@ -79,5 +96,14 @@ def estimate_errors(log: Log, horizontal_from_s: float = HORIZONTAL_FROM_S) -> E
     vel = float(np.sqrt(np.mean(np.sum(dv[sel] ** 2, axis=1))))
     late = sel & (log.t >= horizontal_from_s)
     n_h = int(late.sum())
-    hor = float(np.sqrt(np.mean(np.sum(dp[late, :2] ** 2, axis=1)))) if n_h else nan
-    return EstimateErrors(pos, vel, n, hor, n_h, horizontal_from_s)
+    e2 = np.sum(dp[:, :2] ** 2, axis=1)
+    hor = float(np.sqrt(np.mean(e2[late]))) if n_h else nan
+    by_status = []
+    for name in _SPLIT:
+        part = late & (log.track_status == STATUS_CODES[name])
+        k = int(part.sum())
+        if k:
+            by_status.append(
+                (name, float(np.sqrt(np.mean(e2[part]))), float(np.sqrt(e2[part].max())), k)
+            )
+    return EstimateErrors(pos, vel, n, hor, n_h, horizontal_from_s, tuple(by_status))

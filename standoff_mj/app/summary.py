@@ -89,6 +89,9 @@ def _estimate(result: Result) -> str:
         hor = (
             f"EKF horizontal position RMSE {fmt(est.horizontal_rmse, 'm')} ({since}, {n_h} samples)"
         )
+        if len(est.by_status) > 1:  # coasts or losses: their extrapolation apart from tracking
+            parts = ", ".join(f"{name} {fmt(rms, 'm')}" for name, rms, _, _ in est.by_status)
+            hor += f" [{parts}]"
     else:
         hor = f"EKF horizontal position RMSE - (no samples at {since})"
     return (
