@@ -291,3 +291,67 @@ def test_a_tentative_candidate_unseen_for_confirm_n_frames_expires():
     for k in range(1, n + 1):  # camera frames with no candidate
         g.predict(6.0 + k / 25.0)
         assert (g.tentative is None) == (k >= n), k
+
+
+def test_after_a_long_loss_a_look_alike_on_another_road_is_refused_the_target_is_not():
+    """#15, the shortened rendered lost-and-found: after a 27 s loss a look-alike driving
+    east at 5.8 m/s on a road 117 m north was confirmed as the target (the position-only
+    continuity gate, sigma^2 = q T^3 / 3, had grown to 212 m). Its path cannot be joined
+    from the last fix (east at 4 m/s on y = 0) under the EKF's motion model once position
+    and velocity are gated together; the target itself, stopped under cover for 20 s and
+    driving back west, is."""
+    g = _gated()
+    _feed(g, 0.0, 6.0, lambda t: (4.0 * t, 0.0))  # tracked driving east at 4 m/s
+    assert g.status == TrackStatus.TRACKING
+    g.predict(33.0)  # hidden from 6 s: lost (lost_after_s = 1)
+    assert g.status == TrackStatus.LOST
+
+    def look_alike(t):
+        return (-150.8 + 5.8 * t, 117.0)
+
+    # In the reach set (118 m from the last fix at 33 s, gate 6 m/s x 27 s + 7 m) and moving
+    # at 1-6 m/s: only the continuity test can refuse it. Its line run back to the fix time
+    # (6 s) passes 182 m from the fix: inside the position-only gate (sqrt(11.6 q T^3 / 3) =
+    # 228 m at T = 30 s, q = 0.5 m^2/s^3). With the velocity: the CV prediction is (144, 0)
+    # at 4 m/s, the car at (58, 117) at 5.8 m/s: d2 = 23.7 > 16.0 (chi-square, 4 dof, 0.997).
+    acc = _feed(g, 33.0, 39.0, look_alike)
+    assert not any(acc) and g.status == TrackStatus.LOST
+    # A tentative chain until it spanned the 3 s motion window (75 frames), refused then by
+    # the continuity test: from then on another car's track, which claims its candidates.
+    assert 75 <= g.n_tentative - 5 <= 80 and g.n_claimed >= 70 and g.log_row(39.0)[3] == 1.0
+    # The target: drove on to x = 60 m (15 s), stood 20 s, drives back west at 4 m/s; seen
+    # again from 40 s at x = 40 m: d2 = 3.5 (the velocity change explains the position).
+    acc = _feed(g, 40.0, 46.0, lambda t: (40.0 - 4.0 * (t - 40.0), 0.0))
+    assert any(acc) and g.status == TrackStatus.TRACKING
+    e = g.estimate()
+    assert math.dist(e.position_w[:2], (40.0 - 4.0 * 6.0, 0.0)) < 1.0  # noise-free: on it
+
+
+def test_a_passing_look_alike_does_not_inherit_the_target_candidates():
+    """#15, the rendered lost-and-found from the south: the target was seen for 2.4 s (less
+    than the 3 s motion window) and hid; the oncoming look-alike (8 m/s, the other lane, 6 m
+    off) came into view, was hidden for 1.2 s and, seen again past the target's last spot,
+    was confirmed at once: it was counted and fitted with the target's candidates (the
+    newest candidate within reach, consistency_m + max_speed_m_s dt, was the target's), so
+    the mixed history spanned the window and met the last fix. Joined to the chain that
+    predicts it best (its own, at its own velocity), it never spans the window (faster than
+    max_speed_m_s), and the target is taken once it is seen again."""
+    g = _gated()
+    _feed(g, 0.0, 6.0, lambda t: (-4.0 * t, 0.0))  # tracked driving west at 4 m/s
+    g.predict(16.0)
+    assert g.status == TrackStatus.LOST
+
+    def target(t):
+        return (-4.0 * t, 0.0)
+
+    def look_alike(t):  # 6 m south, 8 m/s west: passes the target's last spot at 19.6 s
+        return (-73.6 - 8.0 * (t - 19.6), -6.0)
+
+    assert not any(_feed(g, 16.0, 18.4, target))  # seen 2.4 s: shorter than the window
+    assert not any(_feed(g, 18.4, 19.0, look_alike))  # 9 m east of where the target hid
+    g.predict(20.2)  # the look-alike hidden 1.2 s: back 9.6 m on, 4.8 m past the target
+    acc = _feed(g, 20.2, 23.2, look_alike)
+    assert not any(acc) and g.status == TrackStatus.LOST
+    acc = _feed(g, 25.0, 30.0, target)  # the target in the open again
+    assert any(acc) and g.status == TrackStatus.TRACKING
+    assert math.dist(g.estimate().position_w[:2], target(30.0 - 0.04)) < 1.0

@@ -101,7 +101,7 @@ KEYS: dict[str, tuple[str, str]] = {
     "ekf.log_covariance": ("", "log the full target covariance (target_est_cov, (6, 6))"),
     "initiation.continuity_test": (
         "",
-        "restart a lost track only on a car whose path, run back, meets the last fix",
+        "restart a lost track only on a car whose position and velocity continue the last fix",
     ),
     "initiation.enabled": ("", "M-of-N gated track initiation before the EKF (re)starts"),
     "initiation.confirm_m": ("frames", "M of M-of-N: consistent gated candidates needed"),

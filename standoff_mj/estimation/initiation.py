@@ -18,8 +18,10 @@ goes to it unchanged (its own chi-square gate). While it has no track ("searchin
    out), remembered for ``clutter_memory_s`` after they were last seen (a parked look-alike
    stays known; a moving one's old positions expire).
 4. Confirmed when ``confirm_m`` of the last ``confirm_n`` camera frames hold gated candidates
-   consistent with the newest one (each within ``consistency_m + max_speed_m_s * dt``: a
-   look-alike faster than the target never is). Once lost, a confirmed candidate outside the
+   of the newest one's chain (one object's history: each candidate joins the chain whose
+   straight-line fit predicts it best, :meth:`GatedInitiation._best_chain`) consistent with
+   it (each within ``consistency_m + max_speed_m_s * dt``: a look-alike faster than the
+   target never is). Once lost, a confirmed candidate outside the
    gate of the EKF's prediction (1-sigma capped at ``predict_std_m``) must also have moved
    at ``min_speed_m_s`` to ``max_speed_m_s`` over ``motion_window_s``: a parked look-alike
    inside the reach set is not the target that drove under cover (it goes on the clutter
@@ -69,9 +71,9 @@ class InitiationParams:
     clutter_radius_m: clutter-map cell [m] >= 0 (0: no map).
     clutter_memory_s: how long a clutter point is kept after last seen [s] > 0.
     continuity_test: once lost, confirm only a chain spanning ``motion_window_s`` whose
-    straight-line fit, extrapolated back, meets the last fix within the EKF's motion model
-    (:meth:`GatedInitiation._continues_last_fix`); false: the earlier rule (M-of-N alone
-    inside the prediction gate).
+    straight-line fit (position and velocity) continues the last fix under the EKF's motion
+    model (:meth:`GatedInitiation._continues_last_fix`); false: the earlier rule (M-of-N
+    alone inside the prediction gate).
     """
 
     enabled: bool = False
@@ -124,6 +126,7 @@ class GatedInitiation:
         self.ekf = ekf
         self.params = params
         self._gate = chi2_ppf(params.gate_probability, 2)
+        self._gate4 = chi2_ppf(params.gate_probability, 4)  # position + velocity
         self._plane_z = ekf.cue_position_w[2] + ekf.target_center_height_m
         self.reset()
 
@@ -137,6 +140,7 @@ class GatedInitiation:
         self._cands: deque = deque()  # (frame, t, x, y) of gated candidates
         self._clutter: list[list[float]] = []  # [x, y, t_last_seen]
         self._last_fix: tuple[float, float, float, float] | None = None
+        self._fix_state: tuple[np.ndarray, np.ndarray, float] | None = None
         self.n_confirmed = 0
         self.n_gate_rejected = 0
         self.n_clutter_rejected = 0
@@ -177,14 +181,17 @@ class GatedInitiation:
             elif self.params.clutter_radius_m > 0.0:
                 self._note_clutter(detection)
             return ok
-        return self._initiate(detection)
+        # One object's chain even with one candidate per frame: a look-alike passing where
+        # the target was last seen must not inherit the target's history (M-of-N, span).
+        return self._initiate(detection, chains=True)
 
     def _initiate(self, detection: Detection, chains: bool = False) -> bool:
         """The no-track path for one candidate (gate, clutter map, M-of-N, motion test).
 
-        chains: count and test only the candidate's own tentative chain (several candidates
-        per frame: a chain is one object's consistent history, so two blobs alternating are
-        never taken for one moving car)."""
+        chains: count and test only the candidate's own tentative chain (a chain is one
+        object's consistent history, so two blobs alternating, or a car passing where
+        another was seen a moment ago, are never taken for one moving car); false: every
+        consistent earlier candidate counts (kept for tests of the earlier rule)."""
         ekf = self.ekf
         z = self._ground(detection)
         if z is None:
@@ -210,12 +217,11 @@ class GatedInitiation:
             <= p.consistency_m + p.max_speed_m_s * max(t - c[1], 0.0)
         ]
         if chains:
-            # Join the chain of the newest consistent candidate of an earlier frame (a new
-            # chain if none); M-of-N counts that chain's frames only.
+            # Join the chain that best predicts the candidate (a new chain if none does);
+            # M-of-N counts that chain's frames only.
             prev = [c for c in consistent if c[0] < frame]
-            if prev:
-                chain = max(prev, key=lambda c: (c[0], -math.hypot(z[0] - c[2], z[1] - c[3])))[4]
-            else:
+            chain = self._best_chain({c[4] for c in cands if c[0] < frame}, z, t, frame)
+            if chain is None:
                 self._chain += 1
                 chain = self._chain
             consistent = [c for c in prev if c[4] == chain]
@@ -427,6 +433,12 @@ class GatedInitiation:
         # The last accepted state: where a lost target was last known to be.
         e = self.ekf.estimate()
         self._last_fix = (e.position_w[0], e.position_w[1], max(e.std[0], e.std[1]), e.t)
+        # Its horizontal state [x, y, vx, vy] and covariance, for the continuity test.
+        d = self.ekf.params.dim
+        idx = [0, 1, d, d + 1]
+        P = np.asarray(e.covariance)[np.ix_(idx, idx)]
+        xs = np.array([e.position_w[0], e.position_w[1], e.velocity_w[0], e.velocity_w[1]])
+        self._fix_state = (xs, P, e.t)
 
     def _ground(self, det: Detection) -> tuple[float, float] | None:
         """Horizontal position [m] of the detection's target (None if the ray misses)."""
@@ -462,14 +474,22 @@ class GatedInitiation:
         """Is the candidate's chain the lost target, driven on under the EKF's own motion
         model since its last fix? The chain (``chain`` + ``z``, spanning at least
         ``motion_window_s``) is fitted with a straight line (least squares, each point
-        1-sigma ``consistency_m`` per axis) and extrapolated back to the last fix's time T
-        before now; its distance from the last fix is chi-square gated with covariance
-        ``sigma_fix^2 + var(fit at the fix time) + q T^3 / 3`` per axis (the position
-        change white-noise acceleration q = ``ekf.accel_intensity`` allows about a
-        straight line over T). The chain's velocity is measured, not the lost track's (a
-        track re-initialised just before the loss has none worth using): a look-alike
-        driving the other way that happens to pass the prediction is refused; a target
-        that stopped, turned or drove on under cover is within q T^3 / 3.
+        1-sigma ``consistency_m`` per axis): its horizontal state now, position and
+        velocity, with the fit's covariance. The last fix's horizontal state (the EKF's
+        posterior position, velocity and their covariance when it last took a detection)
+        is predicted over the T since then with the EKF's constant-velocity model and
+        white-noise acceleration q = ``ekf.accel_intensity`` (covariance ``F P F^T +
+        Q(T)``, ``Q`` = q [[T^3/3, T^2/2], [T^2/2, T]] per axis). The two states are
+        chi-square gated together (4 dof, ``gate_probability``).
+
+        Position and velocity together: q bounds how far the velocity can have changed
+        (q T) and how the position then moves with it (q T^2 / 2), so a target that
+        stopped, turned or drove on under cover passes, while a car that is merely within
+        reach of the fix, seen driving a path the target could not have joined (a
+        look-alike on the parallel road after a long loss: a position-only test, whose
+        ``q T^3 / 3`` grows as T^3, lets it in), is refused. The chain's velocity is
+        measured; the lost track's velocity enters with its own covariance (a track
+        re-initialised just before the loss has a wide one and constrains little).
 
         Returns True (it continues), None (the chain is shorter than the window: wait) or,
         refused, an :class:`_OtherTrack` of the chain's fit (another car)."""
@@ -477,25 +497,72 @@ class GatedInitiation:
         pts = [(c[1], c[2], c[3]) for c in chain] + [(t, z[0], z[1])]
         if t - pts[0][0] < p.motion_window_s:
             return None  # not yet: wait for a chain long enough to measure a velocity
-        fix = self._last_fix
+        fix = self._fix_state
         if fix is None:
             return True
         n = len(pts)
         tm, stt, xm, ym, vx, vy = _line_fit(pts)
-        tf = fix[3]
-        dx = fix[0] - (xm + vx * (tf - tm))
-        dy = fix[1] - (ym + vy * (tf - tm))
+        r2 = p.consistency_m**2
+        h = t - tm
+        # The chain's state [x, y, vx, vy] at t and its covariance (the line fit's).
+        xc = np.array([xm + vx * h, ym + vy * h, vx, vy])
+        Pc = np.zeros((4, 4))
+        Pc[0, 0] = Pc[1, 1] = r2 * (1.0 / n + h * h / stt)
+        Pc[2, 2] = Pc[3, 3] = r2 / stt
+        Pc[0, 2] = Pc[2, 0] = Pc[1, 3] = Pc[3, 1] = r2 * h / stt
+        xf, Pf, tf = fix
         T = max(t - tf, 0.0)
-        var = (fix[2] ** 2 + p.consistency_m**2 * (1.0 / n + (tf - tm) ** 2 / stt)
-               + self.ekf.params.accel_intensity * T**3 / 3.0)  # fmt: skip
-        if (dx * dx + dy * dy) / var <= self._gate:
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = T
+        q = self.ekf.params.accel_intensity
+        Q = np.zeros((4, 4))
+        Q[0, 0] = Q[1, 1] = q * T**3 / 3.0
+        Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = q * T * T / 2.0
+        Q[2, 2] = Q[3, 3] = q * T
+        y = xc - F @ xf
+        S = F @ Pf @ F.T + Q + Pc
+        if float(y @ np.linalg.solve(S, y)) <= self._gate4:
             return True
         prm = self.ekf.params
-        r2 = p.consistency_m**2
-        o = _OtherTrack((xm + vx * (t - tm), ym + vy * (t - tm)), np.eye(2) * r2, t, prm)
+        o = _OtherTrack(xc[:2], np.eye(2) * r2, t, prm)
         o.x[2:] = (vx, vy)
         o.P[2, 2] = o.P[3, 3] = r2 / stt
         return o
+
+    def _best_chain(self, ids, z: tuple[float, float], t: float, frame: int) -> int | None:
+        """The tentative chain (of ``ids``) that best predicts candidate ``z`` at ``t``, or
+        None if none gates it.
+
+        A chain seen at two or more times predicts with its straight-line fit (each point
+        1-sigma ``consistency_m`` per axis): ``d2 = |z - fit(t)|^2 / var``, var = s_m^2 (1 +
+        1/n + (t - t_mean)^2 / sum (t_i - t_mean)^2) + q dt^3 / 3 (dt since its newest
+        point, q = ``ekf.accel_intensity``); a one-time chain by its point with the reach
+        ``consistency_m + max_speed_m_s dt`` as the gate radius. Smallest d2 within the
+        chi-square gate wins. Why not the newest candidate within reach, as before: after a
+        short gap a look-alike passing the spot where the target was seen a second ago is
+        within that reach of the target's chain, and joined it (their mixed history then
+        spans the motion window and its line meets the last fix); its own chain, moving on
+        at its own velocity, predicts it far better."""
+        p = self.params
+        r2 = p.consistency_m**2
+        q = self.ekf.params.accel_intensity
+        best, best_d2 = None, math.inf
+        for cid in ids:
+            pts = [(c[1], c[2], c[3]) for c in self._cands if c[4] == cid and c[0] < frame]
+            t_last = max(q_[0] for q_ in pts)
+            dt = max(t - t_last, 0.0)
+            tm, stt, xm, ym, vx, vy = _line_fit(pts)
+            if stt > 0.0:
+                h = t - tm
+                var = r2 * (1.0 + 1.0 / len(pts) + h * h / stt) + q * dt**3 / 3.0
+                dx, dy = z[0] - (xm + vx * h), z[1] - (ym + vy * h)
+            else:
+                var = (p.consistency_m + p.max_speed_m_s * dt) ** 2 / self._gate
+                dx, dy = z[0] - xm, z[1] - ym
+            d2 = (dx * dx + dy * dy) / var
+            if d2 <= self._gate and d2 < best_d2:
+                best, best_d2 = cid, d2
+        return best
 
     def _chain_velocity(self, chain, z: tuple[float, float], t: float):
         """Velocity prior [m/s, world ENU] and its covariance for a track started from a
