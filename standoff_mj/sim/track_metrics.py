@@ -16,7 +16,7 @@ import numpy as np
 
 from standoff_mj.signals import TrackStatus
 
-__all__ = ["track_losses"]
+__all__ = ["track_losses", "accepted_look_alikes"]
 
 _LOST = TrackStatus.LOST.code
 _TRACKING = TrackStatus.TRACKING.code
@@ -73,3 +73,27 @@ def track_losses(log) -> dict:
         "time_to_reacquire_s": worst,
         "all_reacquired": all(x["t_reacquired"] is not None for x in losses),
     }
+
+
+def accepted_look_alikes(log, target, look_alikes, miss_m: float) -> tuple[int, float]:
+    """Accepted detections that were not the target: ``(count, worst miss [m])``.
+
+    An accepted detection (``detections`` column 4) is a look-alike's if its ground point
+    (``det_ground``, horizontal) is nearer one of ``look_alikes`` (motions with
+    ``state(t).position_w``, e.g. ``world.scenes.distractors``) than ``target`` (the run's
+    target motion) at its capture time, or farther than ``miss_m`` [m] from the target.
+    The worst miss is the largest target-to-ground-point distance [m] (NaN if none).
+    """
+    det = np.asarray(log.detections, float)
+    ground = np.asarray(log.det_ground, float)
+    acc = det[:, 4] > 0.5 if len(det) else np.zeros(0, bool)
+    bad, worst = 0, math.nan
+    for t, g in zip(det[acc, 0], ground[acc], strict=True):
+        if not np.isfinite(g[:2]).all():
+            continue
+        d_t = math.dist(g[:2], target.state(t).position_w[:2])
+        d_o = min((math.dist(g[:2], o.state(t).position_w[:2]) for o in look_alikes),
+                  default=math.inf)  # fmt: skip
+        worst = d_t if not math.isfinite(worst) else max(worst, d_t)
+        bad += d_o < d_t or d_t > miss_m
+    return bad, worst

@@ -1,0 +1,155 @@
+"""Acceptance runs of issue #15 on the rendered detector (long: ~2-4 min wall per run here).
+
+``python validation/vision.py [--runs occluded-street,lost-and-found,paper-2d-moving]
+[--seeds 0] [--workers 1] [--json FILE]`` flies each preset with ``camera.detector =
+"rendered"`` (320x240) and the measured rendered-detector noise (``ekf.pixel_noise_px = 0.6``,
+``ekf.size_noise_px = 2.0``, docs/vision.md), per seed, and checks:
+
+* every run: converged (``metrics.converged``, status ok) and the standoff RMS over the final
+  60 s <= 1.5 % R (the issue's bound for ``paper-2d-moving``, applied to all three);
+* street presets: no look-alike detection accepted. An accepted detection is a look-alike's
+  if its ground point (``det_ground``) is nearer a look-alike (their fixed motions,
+  ``world.scenes.DISTRACTORS``) than the target, or farther than ``MISS_M`` from the target;
+* ``lost-and-found``: every loss reacquired, the worst time from the target reappearing to
+  the track (``metrics.json`` ``track.time_to_reacquire_s``) <= 60 s.
+
+Prints one line per run (with its wall time and the EKF error split by track status) and
+exits 1 if any check failed, 2 on a bad argument. Results: docs/vision.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import sys
+import time
+
+import standoff_mj
+from standoff_mj.app.estimate import estimate_errors
+from standoff_mj.sim.track_metrics import accepted_look_alikes, track_losses
+from standoff_mj.world.scenes import distractors
+
+RUNS = ("occluded-street", "lost-and-found", "paper-2d-moving")
+RENDERED = ['camera.detector="rendered"', "ekf.pixel_noise_px=0.6", "ekf.size_noise_px=2.0"]
+RMS_FRACTION = 0.015  # standoff RMS bound, fraction of R (issue #15)
+REACQUIRE_S = 60.0  # lost-and-found: reacquired within 60 s of the target reappearing
+# An accepted detection of the target lies within half the car's length (a partly hidden
+# car's box centre moves to its visible half: 2.4 m, docs/vision.md) plus the rendered noise
+# back-projected at 300 m (0.6 px x 0.8 m/px / sin 18 deg: ~1.6 m) of its centre; the
+# look-alikes' lanes are >= 6 m from the target's.
+MISS_M = 4.0
+
+
+def _look_alike_accepted(s, log) -> tuple[int, float]:
+    """(accepted detections that were a look-alike's, worst miss from the target [m])."""
+    target = s.target.build(None, s.duration)
+    return accepted_look_alikes(log, target, distractors(s.world.scene).values(), MISS_M)
+
+
+def one(job: tuple[str, int]) -> dict:
+    """Fly one preset on the rendered detector; its figures and checks."""
+    preset, seed = job
+    s = standoff_mj.load_scenario(preset, [*RENDERED, f"seed={seed}"])
+    w = time.perf_counter()
+    r = standoff_mj.run(s)
+    wall = time.perf_counter() - w
+    m, log = r.metrics, r.log
+    est = estimate_errors(log)
+    track = track_losses(log)
+    det = log.detections
+    R = s.guidance.radius
+    checks = {
+        "converged": r.status == "ok" and bool(m.converged),
+        "standoff_rms": bool(m.standoff_rms <= RMS_FRACTION * R),
+    }
+    out = {
+        "preset": preset,
+        "seed": seed,
+        "wall_s": round(wall, 1),
+        "status": str(getattr(r.status, "value", r.status)),
+        "settling_s": m.settling_time,
+        "standoff_rms_m": m.standoff_rms,
+        "standoff_max_m": m.standoff_max,
+        "ekf_horizontal_rmse_m": est.horizontal_rmse,
+        "ekf_velocity_rmse_m_s": est.velocity_rmse,
+        "ekf_by_status": est.to_dict()["horizontal_by_status"],
+        "detections": len(det),
+        "accepted": int((det[:, 4] > 0.5).sum()),
+        "flagged_accepted": int(((det[:, 4] > 0.5) & (det[:, 5] > 0.5)).sum()),
+        "losses": len(track["losses"]),
+        "all_reacquired": track["all_reacquired"],
+        "time_to_reacquire_s": track["time_to_reacquire_s"],
+    }
+    if s.world.scene != "default":
+        bad, worst = _look_alike_accepted(s, log)
+        out["look_alike_accepted"], out["accepted_worst_miss_m"] = bad, worst
+        checks["no_look_alike"] = bad == 0
+    if preset == "lost-and-found":
+        ttr = track["time_to_reacquire_s"]
+        checks["reacquired_60s"] = bool(
+            track["all_reacquired"] and ttr is not None and ttr <= REACQUIRE_S
+        )
+    out["checks"] = checks
+    out["ok"] = all(checks.values())
+    return out
+
+
+def _line(o: dict) -> str:
+    by = ", ".join(f"{k} {v['horizontal_rmse']:.2f} m" for k, v in o["ekf_by_status"].items())
+    ttr = o["time_to_reacquire_s"]
+    extra = ""
+    if "look_alike_accepted" in o:
+        extra = f", look-alike accepted {o['look_alike_accepted']}"
+        extra += f" (worst miss {o['accepted_worst_miss_m']:.2f} m)"
+    failed = [k for k, v in o["checks"].items() if not v]
+    return (
+        f"{o['preset']:16s} seed {o['seed']}: {'PASS' if o['ok'] else 'FAIL ' + ','.join(failed)}"
+        f" | {o['status']}, settling {o['settling_s']:.1f} s, standoff RMS "
+        f"{o['standoff_rms_m']:.3f} m, max {o['standoff_max_m']:.3f} m | EKF horizontal "
+        f"{o['ekf_horizontal_rmse_m']:.2f} m [{by}] | {o['detections']} detections, "
+        f"{o['accepted']} accepted, {o['flagged_accepted']} flagged accepted{extra} | "
+        f"{o['losses']} losses, worst time to reacquire "
+        f"{'-' if ttr is None else f'{ttr:.1f} s'} | wall {o['wall_s']:.0f} s"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", default=",".join(RUNS), help=f"comma-separated, of {RUNS}")
+    ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--json", help="also write every run's figures to this file")
+    a = ap.parse_args(argv)
+    runs = [x.strip() for x in a.runs.split(",") if x.strip()]
+    for x in runs:
+        if x not in RUNS:
+            ap.error(f"--runs: unknown run {x!r} (runs: {', '.join(RUNS)})")
+    try:
+        seeds = [int(x) for x in a.seeds.split(",")]
+    except ValueError:
+        ap.error(f"--seeds: comma-separated integers, got {a.seeds!r}")
+    if a.workers < 1:
+        ap.error(f"--workers must be >= 1, got {a.workers!r}")
+    jobs = [(p, k) for p in runs for k in seeds]
+    if a.workers == 1:
+        rows = []
+        for j in jobs:
+            rows.append(one(j))
+            print(_line(rows[-1]), flush=True)
+    else:
+        # spawn: each worker makes its own EGL context (none is inherited through fork)
+        with multiprocessing.get_context("spawn").Pool(a.workers) as pool:
+            rows = pool.map(one, jobs)
+        for o in rows:
+            print(_line(o))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1, default=float)
+    n_ok = sum(o["ok"] for o in rows)
+    print(f"{n_ok}/{len(rows)} runs passed")
+    return 0 if n_ok == len(rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
