@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test validate validate-fleet bench lint format clean
+.PHONY: demo test validate validate-vision validate-fleet bench lint format clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -21,11 +21,19 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
-# Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores).
+# Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
+# issue #15 rendered-detector runs (validate-vision).
 validate: $(STAMP)
 	for p in paper-2d-static-real paper-2d-moving-real paper-3d-real; do \
 		$(BIN)/python -m standoff_mj.app.consistency $$p --seeds 30 --workers 2 || status=1; \
-	done; exit $${status:-0}
+	done; \
+	$(BIN)/python validation/vision.py || status=1; \
+	exit $${status:-0}
+
+# Issue #15: occluded-street, lost-and-found, paper-2d-moving on the rendered detector, each
+# checked (converged, standoff RMS, reacquisition, no look-alike); ~5 min on 2 cores.
+validate-vision: $(STAMP)
+	$(BIN)/python validation/vision.py
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -191,6 +191,26 @@ def test_track_losses_from_status_and_line_of_sight():
     assert out["time_to_reacquire_s"] is None
 
 
+def test_accepted_look_alikes_counts_detections_nearer_a_look_alike_or_off_the_target():
+    from standoff_mj.sim.track_metrics import accepted_look_alikes
+    from standoff_mj.world.target import ConstantVelocity
+
+    target = ConstantVelocity((0.0, 0.0, 0.0), (4.0, 0.0, 0.0))
+    other = ConstantVelocity((100.0, -6.0, 0.0), (-8.0, 0.0, 0.0))  # meets it at 8.33 s
+    # t, ground x, y; accepted flag: on the target (1.5 m off), on the look-alike (accepted:
+    # counted), on the look-alike (rejected: not counted), 5 m off the target in the open
+    # (counted: beyond miss_m = 4 m), 3.5 m off but nearer the passing look-alike, 2.5 m
+    # (counted).
+    rows = [(1.0, 4.0, 1.5, 1), (2.0, 84.0, -6.0, 1), (3.0, 76.0, -6.0, 0), (4.0, 16.0, 5.0, 1),
+            (25.0 / 3.0, 100.0 / 3.0, -3.5, 1)]  # fmt: skip
+    det = np.array([[t, 0, 0, 10, a, 0] for t, _, _, a in rows], float)
+    ground = np.array([[x, y, 0.75] for _, x, y, _ in rows], float)
+    log = Log({"t": np.arange(10.0), "detections": det, "det_ground": ground})
+    bad, worst = accepted_look_alikes(log, target, [other], miss_m=4.0)
+    assert bad == 3 and worst == pytest.approx(math.hypot(84.0 - 8.0, 6.0))
+    assert accepted_look_alikes(log, target, [], miss_m=100.0)[0] == 0
+
+
 def test_a_declared_log_column_survives_save_and_load(tmp_path):
     log = Log({"t": np.arange(3.0), "search_phase": np.array([0.0, 2.0, 0.0])}, {"status": "ok"})
     back = Log.load_npz(log.save_npz(tmp_path / "log.npz"))
