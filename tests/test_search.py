@@ -375,3 +375,24 @@ def test_a_passing_look_alike_does_not_inherit_the_target_candidates():
     acc = _feed(g, 25.0, 30.0, target)  # the target in the open again
     assert any(acc) and g.status == TrackStatus.TRACKING
     assert math.dist(g.estimate().position_w[:2], target(30.0 - 0.04)) < 1.0
+
+
+def test_while_searching_a_look_alike_reached_only_by_the_gate_growth_must_continue_the_cue():
+    """#15, rendered occluded-street seed 1: the target hidden from the start, the search
+    gate (3.4 x 20 m + 6 m/s since the start) reached the look-alike on the parallel road
+    (117 m north, 6 m/s east) at 6.8 s and it was confirmed after 5 frames: a false track
+    for the whole run. Beyond the cue's own gate (68 m) a chain must span the motion window
+    and continue the cue (at rest +- 5 m/s): 106 m north at 10 s while driving east is
+    d2 ~ 20 > 16.0 (4 dof, 0.997). The target, inside the cue's gate, is taken at once."""
+    g = _gated()
+
+    def look_alike(t):
+        return (-20.0 + 5.5 * t, 106.0)
+
+    g.predict(0.0)  # the first frame: the cue's time
+    # Inside the growing gate (68 m + 6 m/s since the start) from ~5.6 s.
+    acc = _feed(g, 7.0, 13.0, look_alike)
+    assert not any(acc) and g.status == TrackStatus.SEARCHING
+    assert g.log_row(13.0)[3] == 1.0  # refused after the window: another car's track
+    acc = _feed(g, 13.0, 14.0, lambda t: (4.0 * t - 10.0, 3.0))  # the target, 45 m from the cue
+    assert acc.index(True) == 4 and g.status == TrackStatus.TRACKING  # M-of-N: 5th frame

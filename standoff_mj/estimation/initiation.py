@@ -27,6 +27,9 @@ goes to it unchanged (its own chi-square gate). While it has no track ("searchin
    inside the reach set is not the target that drove under cover (it goes on the clutter
    map); a target that parks in the open beyond the prediction is reacquired when it moves
    again. Inside the prediction gate the M-of-N consistency is the only speed check.
+   While searching, a candidate beyond the cue's own gate (reached only as the gate grows at
+   ``max_speed_m_s``) must likewise be a chain spanning the window whose position and
+   velocity continue the cue (at rest +- ``ekf.init_velocity_std``): the continuity test.
    The newest detection then initialises the EKF (``TargetEKF.initialise``) with the
    chain's measured velocity (its straight-line fit fused with the 0 +- init_velocity_std
    prior), not at rest.
@@ -72,8 +75,9 @@ class InitiationParams:
     clutter_memory_s: how long a clutter point is kept after last seen [s] > 0.
     continuity_test: once lost, confirm only a chain spanning ``motion_window_s`` whose
     straight-line fit (position and velocity) continues the last fix under the EKF's motion
-    model (:meth:`GatedInitiation._continues_last_fix`); false: the earlier rule (M-of-N
-    alone inside the prediction gate).
+    model (:meth:`GatedInitiation._continues_last_fix`), and while searching one beyond the
+    cue's own gate only if it continues the cue; false: the earlier rule (M-of-N alone
+    inside the prediction gate, and anywhere inside the searching gate).
     """
 
     enabled: bool = False
@@ -249,8 +253,13 @@ class GatedInitiation:
                 return False
             if moved > p.max_speed_m_s * span:
                 return False  # faster than the target: a passing look-alike
-        if ekf.status == TrackStatus.LOST and p.continuity_test:
-            verdict = self._continues_last_fix(consistent, z, t)
+        far_cue = ekf.status == TrackStatus.SEARCHING and not self._near_cue(z)
+        if p.continuity_test and (ekf.status == TrackStatus.LOST or far_cue):
+            # Lost: the chain must continue the last fix. Searching, beyond the cue's own gate
+            # (reached only through the max_speed growth of the reach set, e.g. a look-alike
+            # on a parallel road while the target is hidden): it must continue the cue.
+            fix = self._cue_state() if far_cue else self._fix_state
+            verdict = self._continues_last_fix(consistent, z, t, fix)
             if verdict is not True:
                 if verdict is not None:
                     # A moving car that is not the lost target: from now on it is another
@@ -470,7 +479,26 @@ class GatedInitiation:
         reach += p.max_speed_m_s * max(t - t_ref, 0.0)
         return math.hypot(z[0] - x, z[1] - y) <= min(reach, p.max_gate_m)
 
-    def _continues_last_fix(self, chain, z: tuple[float, float], t: float):
+    def _near_cue(self, z: tuple[float, float]) -> bool:
+        """Inside the cue's gate without its growth: ``sqrt(chi2(gate_probability, 2)
+        (sigma_cue^2 + s_m^2))`` of the cue position (while searching)."""
+        e = self.ekf.estimate()
+        sigma = max(e.std[0], e.std[1])
+        r = math.sqrt(self._gate * (sigma * sigma + self.params.consistency_m**2))
+        return math.hypot(z[0] - e.position_w[0], z[1] - e.position_w[1]) <= r
+
+    def _cue_state(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The hand-off cue as a fix for the continuity test: its position and 1-sigma, at
+        rest +- ``ekf.init_velocity_std`` (the EKF's own initial velocity prior), at the
+        first frame's time; horizontal [x, y, vx, vy] and its covariance."""
+        e = self.ekf.estimate()
+        sp = max(e.std[0], e.std[1]) ** 2
+        sv = self.ekf.params.init_velocity_std**2
+        xs = np.array([e.position_w[0], e.position_w[1], 0.0, 0.0])
+        t0 = self._t0 if self._t0 is not None else e.t
+        return xs, np.diag([sp, sp, sv, sv]), t0
+
+    def _continues_last_fix(self, chain, z: tuple[float, float], t: float, fix=None):
         """Is the candidate's chain the lost target, driven on under the EKF's own motion
         model since its last fix? The chain (``chain`` + ``z``, spanning at least
         ``motion_window_s``) is fitted with a straight line (least squares, each point
@@ -491,13 +519,15 @@ class GatedInitiation:
         measured; the lost track's velocity enters with its own covariance (a track
         re-initialised just before the loss has a wide one and constrains little).
 
+        ``fix``: ``(state [x, y, vx, vy], its (4, 4) covariance, time)``, the last fix's
+        (:meth:`_fix`) or, while searching, the cue's (:meth:`_cue_state`); None: True.
+
         Returns True (it continues), None (the chain is shorter than the window: wait) or,
         refused, an :class:`_OtherTrack` of the chain's fit (another car)."""
         p = self.params
         pts = [(c[1], c[2], c[3]) for c in chain] + [(t, z[0], z[1])]
         if t - pts[0][0] < p.motion_window_s:
             return None  # not yet: wait for a chain long enough to measure a velocity
-        fix = self._fix_state
         if fix is None:
             return True
         n = len(pts)
