@@ -333,14 +333,14 @@ def test_after_a_long_loss_a_look_alike_on_another_road_is_refused_the_target_is
     # at 1-6 m/s: only the continuity test can refuse it. Its line run back to the fix time
     # (6 s) passes 182 m from the fix: inside the position-only gate (sqrt(11.6 q T^3 / 3) =
     # 228 m at T = 30 s, q = 0.5 m^2/s^3). With the velocity: the CV prediction is (144, 0)
-    # at 4 m/s, the car at (58, 117) at 5.8 m/s: d2 = 23.7 > 16.0 (chi-square, 4 dof, 0.997).
+    # at 4 m/s, the car at (58, 117) at 5.8 m/s: d2 = 22.8 > 16.0 (chi-square, 4 dof, 0.997).
     acc = _feed(g, 33.0, 39.0, look_alike)
     assert not any(acc) and g.status == TrackStatus.LOST
     # A tentative chain until it spanned the 3 s motion window (75 frames), refused then by
     # the continuity test: from then on another car's track, which claims its candidates.
     assert 75 <= g.n_tentative - 5 <= 80 and g.n_claimed >= 70 and g.log_row(39.0)[3] == 1.0
     # The target: drove on to x = 60 m (15 s), stood 20 s, drives back west at 4 m/s; seen
-    # again from 40 s at x = 40 m: d2 = 3.5 (the velocity change explains the position).
+    # again from 40 s at x = 40 m: d2 = 3.4 (the velocity change explains the position).
     acc = _feed(g, 40.0, 46.0, lambda t: (40.0 - 4.0 * (t - 40.0), 0.0))
     assert any(acc) and g.status == TrackStatus.TRACKING
     e = g.estimate()
@@ -383,7 +383,7 @@ def test_while_searching_a_look_alike_reached_only_by_the_gate_growth_must_conti
     (117 m north, 6 m/s east) at 6.8 s and it was confirmed after 5 frames: a false track
     for the whole run. Beyond the cue's own gate (68 m) a chain must span the motion window
     and continue the cue (at rest +- 5 m/s): 106 m north at 10 s while driving east is
-    d2 ~ 20 > 16.0 (4 dof, 0.997). The target, inside the cue's gate, is taken at once."""
+    d2 = 21.9 > 16.0 (4 dof, 0.997). The target, inside the cue's gate, is taken at once."""
     g = _gated()
 
     def look_alike(t):
