@@ -191,6 +191,26 @@ def test_track_losses_from_status_and_line_of_sight():
     assert out["time_to_reacquire_s"] is None
 
 
+def test_accepted_look_alikes_counts_detections_nearer_a_look_alike_or_off_the_target():
+    from standoff_mj.sim.track_metrics import accepted_look_alikes
+    from standoff_mj.world.target import ConstantVelocity
+
+    target = ConstantVelocity((0.0, 0.0, 0.0), (4.0, 0.0, 0.0))
+    other = ConstantVelocity((100.0, -6.0, 0.0), (-8.0, 0.0, 0.0))  # meets it at 8.33 s
+    # t, ground x, y; accepted flag: on the target (1.5 m off), on the look-alike (accepted:
+    # counted), on the look-alike (rejected: not counted), 5 m off the target in the open
+    # (counted: beyond miss_m = 4 m), 3.5 m off but nearer the passing look-alike, 2.5 m
+    # (counted).
+    rows = [(1.0, 4.0, 1.5, 1), (2.0, 84.0, -6.0, 1), (3.0, 76.0, -6.0, 0), (4.0, 16.0, 5.0, 1),
+            (25.0 / 3.0, 100.0 / 3.0, -3.5, 1)]  # fmt: skip
+    det = np.array([[t, 0, 0, 10, a, 0] for t, _, _, a in rows], float)
+    ground = np.array([[x, y, 0.75] for _, x, y, _ in rows], float)
+    log = Log({"t": np.arange(10.0), "detections": det, "det_ground": ground})
+    bad, worst = accepted_look_alikes(log, target, [other], miss_m=4.0)
+    assert bad == 3 and worst == pytest.approx(math.hypot(84.0 - 8.0, 6.0))
+    assert accepted_look_alikes(log, target, [], miss_m=100.0)[0] == 0
+
+
 def test_a_declared_log_column_survives_save_and_load(tmp_path):
     log = Log({"t": np.arange(3.0), "search_phase": np.array([0.0, 2.0, 0.0])}, {"status": "ok"})
     back = Log.load_npz(log.save_npz(tmp_path / "log.npz"))
@@ -291,3 +311,88 @@ def test_a_tentative_candidate_unseen_for_confirm_n_frames_expires():
     for k in range(1, n + 1):  # camera frames with no candidate
         g.predict(6.0 + k / 25.0)
         assert (g.tentative is None) == (k >= n), k
+
+
+def test_after_a_long_loss_a_look_alike_on_another_road_is_refused_the_target_is_not():
+    """#15, the shortened rendered lost-and-found: after a 27 s loss a look-alike driving
+    east at 5.8 m/s on a road 117 m north was confirmed as the target (the position-only
+    continuity gate, sigma^2 = q T^3 / 3, had grown to 212 m). Its path cannot be joined
+    from the last fix (east at 4 m/s on y = 0) under the EKF's motion model once position
+    and velocity are gated together; the target itself, stopped under cover for 20 s and
+    driving back west, is."""
+    g = _gated()
+    _feed(g, 0.0, 6.0, lambda t: (4.0 * t, 0.0))  # tracked driving east at 4 m/s
+    assert g.status == TrackStatus.TRACKING
+    g.predict(33.0)  # hidden from 6 s: lost (lost_after_s = 1)
+    assert g.status == TrackStatus.LOST
+
+    def look_alike(t):
+        return (-150.8 + 5.8 * t, 117.0)
+
+    # In the reach set (118 m from the last fix at 33 s, gate 6 m/s x 27 s + 7 m) and moving
+    # at 1-6 m/s: only the continuity test can refuse it. Its line run back to the fix time
+    # (6 s) passes 182 m from the fix: inside the position-only gate (sqrt(11.6 q T^3 / 3) =
+    # 228 m at T = 30 s, q = 0.5 m^2/s^3). With the velocity: the CV prediction is (144, 0)
+    # at 4 m/s, the car at (58, 117) at 5.8 m/s: d2 = 22.8 > 16.0 (chi-square, 4 dof, 0.997).
+    acc = _feed(g, 33.0, 39.0, look_alike)
+    assert not any(acc) and g.status == TrackStatus.LOST
+    # A tentative chain until it spanned the 3 s motion window (75 frames), refused then by
+    # the continuity test: from then on another car's track, which claims its candidates.
+    assert 75 <= g.n_tentative - 5 <= 80 and g.n_claimed >= 70 and g.log_row(39.0)[3] == 1.0
+    # The target: drove on to x = 60 m (15 s), stood 20 s, drives back west at 4 m/s; seen
+    # again from 40 s at x = 40 m: d2 = 3.4 (the velocity change explains the position).
+    acc = _feed(g, 40.0, 46.0, lambda t: (40.0 - 4.0 * (t - 40.0), 0.0))
+    assert any(acc) and g.status == TrackStatus.TRACKING
+    e = g.estimate()
+    assert math.dist(e.position_w[:2], (40.0 - 4.0 * 6.0, 0.0)) < 1.0  # noise-free: on it
+
+
+def test_a_passing_look_alike_does_not_inherit_the_target_candidates():
+    """#15, the rendered lost-and-found from the south: the target was seen for 2.4 s (less
+    than the 3 s motion window) and hid; the oncoming look-alike (8 m/s, the other lane, 6 m
+    off) came into view, was hidden for 1.2 s and, seen again past the target's last spot,
+    was confirmed at once: it was counted and fitted with the target's candidates (the
+    newest candidate within reach, consistency_m + max_speed_m_s dt, was the target's), so
+    the mixed history spanned the window and met the last fix. Joined to the chain that
+    predicts it best (its own, at its own velocity), it never spans the window (faster than
+    max_speed_m_s), and the target is taken once it is seen again."""
+    g = _gated()
+    _feed(g, 0.0, 6.0, lambda t: (-4.0 * t, 0.0))  # tracked driving west at 4 m/s
+    g.predict(16.0)
+    assert g.status == TrackStatus.LOST
+
+    def target(t):
+        return (-4.0 * t, 0.0)
+
+    def look_alike(t):  # 6 m south, 8 m/s west: passes the target's last spot at 19.6 s
+        return (-73.6 - 8.0 * (t - 19.6), -6.0)
+
+    assert not any(_feed(g, 16.0, 18.4, target))  # seen 2.4 s: shorter than the window
+    assert not any(_feed(g, 18.4, 19.0, look_alike))  # 9 m east of where the target hid
+    g.predict(20.2)  # the look-alike hidden 1.2 s: back 9.6 m on, 4.8 m past the target
+    acc = _feed(g, 20.2, 23.2, look_alike)
+    assert not any(acc) and g.status == TrackStatus.LOST
+    acc = _feed(g, 25.0, 30.0, target)  # the target in the open again
+    assert any(acc) and g.status == TrackStatus.TRACKING
+    assert math.dist(g.estimate().position_w[:2], target(30.0 - 0.04)) < 1.0
+
+
+def test_while_searching_a_look_alike_reached_only_by_the_gate_growth_must_continue_the_cue():
+    """#15, rendered occluded-street seed 1: the target hidden from the start, the search
+    gate (3.4 x 20 m + 6 m/s since the start) reached the look-alike on the parallel road
+    (117 m north, 6 m/s east) at 6.8 s and it was confirmed after 5 frames: a false track
+    for the whole run. Beyond the cue's own gate (68 m) a chain must span the motion window
+    and continue the cue (at rest +- 5 m/s): 106 m north at 10 s while driving east is
+    d2 = 21.9 > 16.0 (4 dof, 0.997). The target, inside the cue's gate, is taken at once."""
+    g = _gated()
+
+    def look_alike(t):
+        return (-20.0 + 5.5 * t, 106.0)
+
+    g.predict(0.0)  # the first frame: the cue's time
+    # Inside the growing gate (68 m + 6 m/s since the start) from ~5.6 s.
+    acc = _feed(g, 7.0, 13.0, look_alike)
+    assert not any(acc) and g.status == TrackStatus.SEARCHING
+    assert g.log_row(13.0)[3] == 1.0  # refused after the window: another car's track
+    acc = _feed(g, 13.0, 14.0, lambda t: (4.0 * t - 10.0, 3.0))  # the target, 45 m from the cue
+    assert acc.index(True) == 4 and g.status == TrackStatus.TRACKING  # M-of-N: 5th frame
