@@ -28,6 +28,7 @@ from standoff_mj.validate import non_negative, positive
 __all__ = [
     "TargetState",
     "Detection",
+    "NavErrorModel",
     "TrackStatus",
     "TargetEstimate",
     "VehicleState",
@@ -88,6 +89,27 @@ class TargetState:
 
 
 @dataclass(frozen=True, slots=True)
+class NavErrorModel:
+    """A navigator's error e = truth - estimate as a linear model between two instants.
+
+    t: time of this model [s]. t_prev: time of the previous model from the same navigator
+    [s] (NaN: none). n: number of error states. covariance: cov(e(t)), row-major n x n.
+    transition: A with e(t) = A e(t_prev) + w, w independent of e(t_prev), row-major
+    n x n (so cov(w) = covariance - A cov(e(t_prev)) A^T). position_index,
+    attitude_index: first of the 3 position [m, world] and 3 attitude [rad, world,
+    R_true = Exp(e) R_est] error components.
+    """
+
+    t: float
+    t_prev: float
+    n: int
+    covariance: tuple[float, ...]
+    transition: tuple[float, ...]
+    position_index: int = 0
+    attitude_index: int = 6
+
+
+@dataclass(frozen=True, slots=True)
 class Detection:
     """One box detection, with the camera pose at capture.
 
@@ -102,6 +124,9 @@ class Detection:
     pose_cov: covariance of the reported pose's error (camera position [m], pointing
     [rad], world; the sender's live figures, e.g. its navigator's), row-major 6 x 6
     36-tuple, or None (not known: the estimator uses its own figures).
+    nav_error: the sender navigator's linear error model at capture
+    (:class:`NavErrorModel`), or None; a target EKF with ``pose_model = "navigator"``
+    carries the navigator's error states with it.
     others: the frame's other candidate boxes (a detector that sees several car-like
     blobs: this one is the nearest the aim point), each a Detection of the same capture
     (time, pose) with ``others`` empty; () for a single-candidate detector. A data-
@@ -119,6 +144,7 @@ class Detection:
     pointing_var_rad2: float = 0.0
     pose_cov: tuple[float, ...] | None = None
     others: tuple = ()
+    nav_error: NavErrorModel | None = None
 
 
 @dataclass(frozen=True, slots=True)

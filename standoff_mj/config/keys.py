@@ -95,6 +95,11 @@ KEYS: dict[str, tuple[str, str]] = {
         "rad",
         "1-sigma per axis of the camera mounting misalignment (camera-frame constant states)",
     ),
+    "ekf.pose_model": (
+        "",
+        "'gauss_markov' (6 pose states) or 'navigator' (the navigator's error states, "
+        "moved by its own error transition; needs navigation.source = 'estimate')",
+    ),
     "ekf.range_noise_m": ("m", "rangefinder noise the filter assumes"),
     "ekf.ground_height_m": ("m", "known ground height for the ground pseudo-measurement (3-D)"),
     "ekf.ground_height_std_m": ("m", "1-sigma of the ground pseudo-measurement; 0 off"),

@@ -283,6 +283,12 @@ def _check(s: Scenario) -> None:
         )
     if s.navigation.source not in ("truth", "estimate"):
         _fail("navigation.source", f"must be 'truth' or 'estimate', got {s.navigation.source!r}")
+    if s.ekf.pose_model == "navigator" and s.navigation.source != "estimate":
+        _fail(
+            "ekf.pose_model",
+            "'navigator' needs navigation.source = 'estimate' (the detections carry its "
+            f"error model), got navigation.source = {s.navigation.source!r}",
+        )
     _check_wind(s.wind)
     r = s.rotors
     if r.model not in ("force_lag", "speed"):

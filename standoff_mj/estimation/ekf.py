@@ -109,6 +109,13 @@ class EKFParams:
     having to let a world-frame state wander (the world attitude states then carry only
     the navigator's error: ``Detection.pose_cov`` must not contain the misalignment, see
     CameraPose.pose_covariance). Its prior is scaled by pose_cov_scale too.
+    pose_model: "gauss_markov" (the 6 pose states above) or "navigator": the pose block
+    is the navigator's whole error state (``Detection.nav_error``, a
+    :class:`~standoff_mj.signals.NavErrorModel` with each detection, required), moved
+    between detections by the navigator's own error transition A and noise
+    C2 - A C1 A^T, so its slow (gyro- and GNSS-bias-driven) part stays correlated as long
+    as it really is and only what the navigator's updates correct is forgotten; the
+    Gauss-Markov time constants are then unused, pose_cov_scale scales C1, C2.
     range_noise_m: rangefinder noise the filter assumes [m] > 0 (used when a detection
     carries a range). ground_height_std_m: > 0 adds
     a pseudo-measurement "the target base is at ground_height_m [m]" with this 1-sigma
@@ -134,6 +141,7 @@ class EKFParams:
     pose_attitude_time_constant_s: float = 30.0
     pose_cov_scale: float = 1.0
     pose_misalignment_std_rad: float = 0.0
+    pose_model: str = "gauss_markov"
     range_noise_m: float = 1.0
     ground_height_m: float = 0.0
     ground_height_std_m: float = 0.0
@@ -173,6 +181,10 @@ class EKFParams:
                      "ground_height_std_m"):  # fmt: skip
             non_negative(own, name, getattr(self, name))
         finite(own, "ground_height_m", self.ground_height_m)
+        if self.pose_model not in ("gauss_markov", "navigator"):
+            raise ValueError(
+                f"{own}.pose_model must be 'gauss_markov' or 'navigator', got {self.pose_model!r}"
+            )
         if self.pose_states and self.measurement != "camera":
             raise ValueError(
                 f"{own}.measurement must be 'camera' when pose error states are on "
@@ -269,51 +281,64 @@ class TargetEKF:
         self.target_radius_m = float(target_radius_m)
         d = params.dim
         self._nt = 2 * d  # target states; pose-error states (if any) follow
-        # Camera-frame misalignment states (3) after the 6 world pose states.
+        # Camera-frame misalignment states (3) after the world pose states.
         self._nm = 3 if params.pose_misalignment_std_rad > 0.0 else 0
-        n = 2 * d + (6 + self._nm if params.pose_states else 0)
         m = 3 if params.measurement == "camera" else d
-        self._n, self._m = n, m
+        self._m = m
         self._pose = params.pose_states
+        # "navigator": the pose block is the navigator's own error states (their number
+        # comes with the first detection's NavErrorModel); else 6 Gauss-Markov states.
+        self._nav = self._pose and params.pose_model == "navigator"
         if self._pose:
             ph, pv = params.pose_horizontal_std_m, params.pose_vertical_std_m
             pt, py = params.pose_tilt_std_rad, params.pose_yaw_std_rad
             self._pose_var = np.array([ph, ph, pv, pt, pt, py]) ** 2
         # The live pose covariance of the latest detection (None: the fixed figures).
         self._pose_live: np.ndarray | None = None
+        self._nav_t = math.nan  # time of the NavErrorModel the pose block is at
+        self.n_nav_chain_breaks = 0  # detections whose model did not start at _nav_t
         if params.log_covariance:
             self.log_columns = {"target_est_cov": (6, 6)}
         self._plane_z = self.cue_position_w[2] + self.target_center_height_m
-        self._kf = _EKF(dim_x=n, dim_z=m)
-        self._F = self._kf.F  # identity; the dt entries are written in place
-        self._Q = np.zeros((n, n))
-        self._kf.Q = self._Q
-        self._dt_fq = math.nan
-        self._H = np.zeros((m, n))
-        self._Hflat = self._H.reshape(-1)
-        self._hx = np.zeros((m, 1))
-        self._hxflat = self._hx.reshape(-1)
-        self._z = np.zeros((m, 1))
-        self._zflat = self._z.reshape(-1)
         self._R = np.zeros((m, m))
         self._Rflat = self._R.reshape(-1)
         if params.measurement == "camera":
             self._R[0, 0] = self._R[1, 1] = params.pixel_noise_px**2
             self._R[2, 2] = params.size_noise_px**2
-        self._x_bak = np.zeros((n, 1))
-        self._P_bak = np.zeros((n, n))
+        self._hx = np.zeros((m, 1))
+        self._hxflat = self._hx.reshape(-1)
+        self._z = np.zeros((m, 1))
+        self._zflat = self._z.reshape(-1)
         self._gate = chi2_ppf(params.gate_probability, m)
-        self._H_age = math.nan
         self._Hj = lambda _x: self._H
         self._Hx = lambda _x: self._hx
-        self._Hr = np.zeros((1, n))
         self._Ht_arr = np.zeros((m, 2 * d))
         self._Ht = self._Ht_arr.reshape(-1)
         self._gate1 = chi2_ppf(params.gate_probability, 1)
         self._searching_cov = np.diag(
             [params.cue_position_std_m**2] * d + [params.init_velocity_std**2] * d
         )
+        self._alloc(6 if self._pose and not self._nav else 0)
         self.reset()
+
+    def _alloc(self, nb: int) -> None:
+        """Size the filter for ``nb`` pose-error states (plus the misalignment states)."""
+        nt = self._nt
+        n = nt + (nb + self._nm if self._pose else 0)
+        self._n, self._nb = n, nb
+        # First state of the camera position error, the pointing error, the misalignment.
+        self._ic, self._ia, self._is = nt, nt + 3, nt + nb
+        self._kf = _EKF(dim_x=n, dim_z=self._m)
+        self._F = self._kf.F  # identity; the dt entries are written in place
+        self._Q = np.zeros((n, n))
+        self._kf.Q = self._Q
+        self._dt_fq = math.nan
+        self._H = np.zeros((self._m, n))
+        self._Hflat = self._H.reshape(-1)
+        self._x_bak = np.zeros((n, 1))
+        self._P_bak = np.zeros((n, n))
+        self._H_age = math.nan
+        self._Hr = np.zeros((1, n))
 
     # ---------------------------------------------------------------- state & accessors
     def reset(self) -> None:
@@ -420,7 +445,7 @@ class TargetEKF:
             self._Q[i, i] = q11
             self._Q[i, d + i] = self._Q[d + i, i] = q12
             self._Q[d + i, d + i] = q22
-        if self._pose:
+        if self._pose and not self._nav:  # navigator mode: F = I, Q = 0 (see _follow_nav)
             b = self._nt
             p = self.params
             live = self._pose_live
@@ -485,7 +510,15 @@ class TargetEKF:
         elif detection.t_capture > self._t:
             self.predict(detection.t_capture)
         age = self._t - detection.t_capture
-        if self._pose and detection.pose_cov is not None:
+        if self._nav:
+            if detection.nav_error is None:
+                raise ValueError(
+                    "TargetEKF: ekf.pose_model = 'navigator' needs detections carrying the "
+                    "navigator's error model (Detection.nav_error; navigation.source = "
+                    "'estimate'), got one without"
+                )
+            self._follow_nav(detection.nav_error)
+        elif self._pose and detection.pose_cov is not None:
             self._follow_pose_cov(np.reshape(detection.pose_cov, (6, 6)))
         if self.status == SEARCHING or self.status == LOST:
             return self._initialise(detection, age)
@@ -544,6 +577,44 @@ class TargetEKF:
         kf.P[b : b + 6, b : b + 6] += np.diag(q)
         kf.x[b : b + 6, 0] *= a
 
+    def _follow_nav(self, ne) -> None:
+        """Move the navigator-error block to the detection's :class:`NavErrorModel` ``ne``:
+        b2 = A b1 - w (b = estimate - truth = -e, the same covariance and transition), so
+        x_b <- A x_b, P <- T P T^T + cov(w) with T = diag(I, A, I) and cov(w) = C2 - A C1
+        A^T (C1: the previous detection's covariance). The first detection of a chain, or
+        one whose model does not start where the block is (``ne.t_prev`` != the previous
+        model's t: a detection missed), falls back to the per-axis follow of
+        :meth:`_follow_pose_cov` (counted in ``n_nav_chain_breaks``)."""
+        nb = ne.n
+        C = np.reshape(ne.covariance, (nb, nb)) * self.params.pose_cov_scale
+        prev = self._pose_live
+        chained = prev is not None and prev.shape[0] == nb and ne.t_prev == self._nav_t
+        self._pose_live = C
+        self._nav_t = ne.t
+        self._nav_index = (ne.position_index, ne.attitude_index)
+        if prev is None or self.status == SEARCHING or self.status == LOST:
+            return  # _initialise starts the block from C
+        kf = self._kf
+        b = self._nt
+        if not chained:
+            self.n_nav_chain_breaks += 1
+            s1, s2 = np.diag(prev), np.diag(C)
+            a = np.where(s2 < s1, s2 / np.maximum(s1, 1e-300), 1.0)
+            T = np.ones(self._n)
+            T[b : b + nb] = a
+            kf.P = kf.P * np.outer(T, T)
+            kf.P[b : b + nb, b : b + nb] += np.diag(np.maximum(s2 - a * a * s1, 0.0))
+            kf.x[b : b + nb, 0] *= a
+            return
+        A = np.reshape(ne.transition, (nb, nb))
+        Qw = C - A @ prev @ A.T
+        T = np.eye(self._n)
+        T[b : b + nb, b : b + nb] = A
+        P = T @ kf.P @ T.T
+        P[b : b + nb, b : b + nb] += 0.5 * (Qw + Qw.T)
+        kf.P = P
+        kf.x[b : b + nb] = A @ kf.x[b : b + nb]
+
     def _scalar_update(self, H: np.ndarray, y: float, r: float) -> bool:
         """Joseph-form scalar update, gated at the 1-dof gate; True if accepted."""
         kf = self._kf
@@ -570,7 +641,7 @@ class TargetEKF:
             p[2] = self._plane_z
         dv = p - np.array(det.cam_pos_w)
         if self._pose:
-            dv += xs[self._nt : self._nt + 3]
+            dv += xs[self._ic : self._ic + 3]
         rho = float(np.linalg.norm(dv))
         H = self._Hr
         H.fill(0.0)
@@ -578,7 +649,7 @@ class TargetEKF:
         H[0, :d] = u[:d]
         H[0, d : 2 * d] = -age * u[:d]
         if self._pose:
-            H[0, self._nt : self._nt + 3] = u
+            H[0, self._ic : self._ic + 3] = u
         self._scalar_update(H, det.range_m - rho, self.params.range_noise_m**2)
 
     def _ground_update(self) -> None:
@@ -595,6 +666,10 @@ class TargetEKF:
             return False
         pos, r_pos = meas
         d = self.params.dim
+        if self._nav and self._pose_live.shape[0] != self._nb:
+            self._alloc(self._pose_live.shape[0])
+            self._ic = self._nt + self._nav_index[0]
+            self._ia = self._nt + self._nav_index[1]
         x = np.zeros((self._n, 1))
         x[:d, 0] = pos
         p = np.zeros((self._n, self._n))
@@ -602,16 +677,19 @@ class TargetEKF:
         p[d : 2 * d, d : 2 * d] = np.eye(d) * self.params.init_velocity_std**2
         if self._pose:
             # The back-projection inherits the pose error b: p_true = p_init + J b.
-            b = self._nt
-            J = self._pose_jacobian(det, np.asarray(pos))
-            Pb = np.zeros((6 + self._nm, 6 + self._nm))
-            Pb[:6, :6] = np.diag(self._pose_var) if self._pose_live is None else self._pose_live
+            b, nb = self._nt, self._nb
+            J6 = self._pose_jacobian(det, np.asarray(pos))
+            Pb = np.zeros((nb + self._nm, nb + self._nm))
+            Pb[:nb, :nb] = np.diag(self._pose_var) if self._pose_live is None else self._pose_live
+            J = np.zeros((d, nb + self._nm))
+            J[:, self._ic - b : self._ic - b + 3] = J6[:, :3]
+            J[:, self._ia - b : self._ia - b + 3] = J6[:, 3:]
             if self._nm:
                 # World effect of the camera-frame misalignment s: R_wc s (d back-proj / d s
                 # = d back-proj / d b_phi R_wc).
-                J = np.hstack((J, J[:, 3:6] @ np.reshape(det.R_wc, (3, 3))))
+                J[:, nb:] = J6[:, 3:6] @ np.reshape(det.R_wc, (3, 3))
                 var = self.params.pose_cov_scale * self.params.pose_misalignment_std_rad**2
-                Pb[6:, 6:] = np.eye(3) * var
+                Pb[nb:, nb:] = np.eye(3) * var
             p[b:, b:] = Pb
             p[:d, :d] += J @ Pb @ J.T
             p[:d, b:] = J @ Pb
@@ -664,11 +742,12 @@ class TargetEKF:
         dx, dy, dz = px - c[0], py - c[1], pz - c[2]
         if self._pose:
             # The point as the reported camera sees it: d + b_c + b_phi x d.
-            b = self._nt
-            bc0, bc1, bc2, f0, f1, f2 = xs[b : b + 6]
+            ic, ia, i_s = self._ic, self._ia, self._is
+            bc0, bc1, bc2 = xs[ic : ic + 3]
+            f0, f1, f2 = xs[ia : ia + 3]
             if self._nm:
                 # Total world pointing error b_phi + R_wc s (s: camera frame, constant).
-                s0, s1, s2 = xs[b + 6 : b + 9]
+                s0, s1, s2 = xs[i_s : i_s + 3]
                 f0 += R[0] * s0 + R[1] * s1 + R[2] * s2
                 f1 += R[3] * s0 + R[4] * s1 + R[5] * s2
                 f2 += R[6] * s0 + R[7] * s1 + R[8] * s2
@@ -718,12 +797,12 @@ class TargetEKF:
             k = self.params.dim
             self._H[:, :k] = Hpos[:, :k]
             self._H[:, k:nt] = g * Hpos[:, :k]
-            self._H[:, nt : nt + 3] = Hp
+            self._H[:, ic : ic + 3] = Hp
             neg_skew = np.array(((0.0, rz, -ry), (-rz, 0.0, rx), (ry, -rx, 0.0)))
             Hphi = Hp @ neg_skew
-            self._H[:, nt + 3 : nt + 6] = Hphi
+            self._H[:, ia : ia + 3] = Hphi
             if self._nm:
-                self._H[:, nt + 6 : nt + 9] = Hphi @ np.reshape(R, (3, 3))
+                self._H[:, i_s : i_s + 3] = Hphi @ np.reshape(R, (3, 3))
         var = det.pointing_var_rad2
         if var > 0.0 or self._pose:
             extra = f * f * var

@@ -40,7 +40,7 @@ from standoff_mj.sensing.gnss import Gnss, GnssSpec
 from standoff_mj.sensing.imu import Imu
 from standoff_mj.sensing.magnetometer import Magnetometer
 from standoff_mj.sensing.noise import ErrorSpec
-from standoff_mj.signals import VehicleState
+from standoff_mj.signals import NavErrorModel, VehicleState
 from standoff_mj.validate import positive, steps_per_period
 
 __all__ = ["NavParams", "InsGnssNavigator", "attitude_error"]
@@ -239,6 +239,9 @@ class InsGnssNavigator:
         self._corr = [0.0] * 6
         self._est = None
         self.n_gnss = 0
+        # Error transition since the last error-model mark (take_error_model).
+        self._A = np.eye(N_STATES)
+        self._mark_t = math.nan
 
     def estimate(self) -> VehicleState:
         """The navigation solution (VehicleState; rate = gyro minus its estimated bias)."""
@@ -249,6 +252,22 @@ class InsGnssNavigator:
     def covariance(self) -> np.ndarray:
         """Copy of the 23 x 23 error-state covariance (order of the module docstring)."""
         return self.P.copy()
+
+    def take_error_model(self) -> NavErrorModel:
+        """The filter's linear error model since the previous call, and a new mark.
+
+        The error e = truth - estimate evolves between two calls as e(t) = A e(t_prev) + w,
+        A = product of the covariance steps' Phi and the fusions' (I - K H), w (the process
+        and measurement noise of the interval) independent of e(t_prev); cov(e(t)) = P.
+        A consumer that carries e as states of its own (the target EKF's camera-pose
+        states) can so follow the navigator's error exactly instead of guessing its
+        correlation time. Call once per consumer step: the mark moves to now.
+        """
+        m = NavErrorModel(self._t, self._mark_t, N_STATES, tuple(self.P.ravel().tolist()),
+                          tuple(self._A.ravel().tolist()), P, TH)  # fmt: skip
+        self._A = np.eye(N_STATES)
+        self._mark_t = self._t
+        return m
 
     # ------------------------------------------------------------------ loop
     def update(self, t: float) -> None:
@@ -315,6 +334,7 @@ class InsGnssNavigator:
             Q[BN + i, BN + i] = self._sbn[i] ** 2 * (1.0 - self._phi_n**2)
         Q[BH, BH] = self._sbh**2 * (1.0 - self._phi_h**2) + self._qbh_rw * dt
         self.P = Phi @ self.P @ Phi.T + Q
+        self._A = Phi @ self._A
         self.bn = self.bn * self._phi_n  # the Gauss-Markov biases' means decay too
         self.bh *= self._phi_h
 
@@ -328,6 +348,7 @@ class InsGnssNavigator:
         dx = K @ y
         IKH = np.eye(N_STATES) - K @ H
         self.P = IKH @ Pm @ IKH.T + K @ Rm @ K.T
+        self._A = IKH @ self._A  # e+ = (I - K H) e- - K v
         self._inject(dx)
         return float(y @ Si @ y)
 

@@ -453,6 +453,15 @@ class CameraPose:
         C[3:, 3:] = P[6:9, 6:9]
         return tuple(C.ravel().tolist())
 
+    def nav_error(self):
+        """The navigator's :class:`~standoff_mj.signals.NavErrorModel` since the previous
+        detection (its ``take_error_model``; the mark moves to now), or None without one.
+        Called once per detection, so consecutive detections chain."""
+        nav = self.navigator
+        if nav is None or not hasattr(nav, "take_error_model"):
+            return None
+        return nav.take_error_model()
+
     def range(self, cam: Vec3, R: Mat3, target: Vec3, radius: float) -> float:
         """Rangefinder return [m] along the true optical axis, NaN if none."""
         rf = self.rangefinder
@@ -630,7 +639,7 @@ class Camera:
                                      o.is_outlier, math.nan, var) for o in det.others)  # fmt: skip
             det = Detection(det.t_capture, det.u_px, det.v_px, det.size_px, cam_rep, R_rep,
                             det.is_outlier, rng_m, var, pose.pose_covariance(),
-                            others=others)  # fmt: skip
+                            others=others, nav_error=pose.nav_error())  # fmt: skip
         return self._delayed(det)
 
     def _draw(self) -> tuple[list[float], list[float]]:

@@ -1,0 +1,206 @@
+"""Issue #12, fourth pass: the navigator's linear error model (NavErrorModel) and the target
+EKF's ``pose_model = "navigator"``, which carries the navigator's error states and moves them
+with the navigator's own error transition between detections."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from standoff_mj.estimation.ekf import EKFParams
+from standoff_mj.sensing.camera import CameraParams
+from standoff_mj.signals import NavErrorModel
+from tests.test_estimation import POSE_EKF, simulate
+
+N = 23  # the navigator's error states
+POS, ATT = 0, 6
+
+
+def _chain(seed: int):
+    """A synthetic navigator error model per call: cov C_k and transition A_k with C_k =
+    A_k C_{k-1} A_k^T + Q_k (a stable A near I that couples the states, Q > 0)."""
+    rng = np.random.default_rng(seed)
+    sd = np.r_[[0.8, 0.8, 0.6], [0.05] * 3, [0.002, 0.002, 0.004], [1e-4] * 14]
+    L = np.diag(sd) @ (np.eye(N) + 0.1 * rng.standard_normal((N, N)))
+    state = {"C": L @ L.T, "t": math.nan}
+
+    def tamper(det):
+        A = 0.995 * np.eye(N) + 0.002 * rng.standard_normal((N, N))
+        G = np.diag(sd) * 0.05 * rng.standard_normal((N, N))
+        C = A @ state["C"] @ A.T + G @ G.T
+        m = NavErrorModel(det.t_capture, state["t"], N, tuple(C.ravel().tolist()),
+                          tuple(A.ravel().tolist()), POS, ATT)  # fmt: skip
+        state.update(C=C, t=det.t_capture, A=A, C_prev=state["C"])
+        return replace(det, nav_error=m)
+
+    return tamper, state
+
+
+NAV_EKF = dict(POSE_EKF, pose_model="navigator")
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_navigator_pose_states_jacobian_matches_finite_differences(dim):
+    """The pose block is the navigator's 23 states: H on its position and attitude columns
+    is the analytic one (central difference of h in every column), zero on the others."""
+    tamper, _ = _chain(1)
+    params = EKFParams(dim=dim, **NAV_EKF)
+    frames, ekf = simulate(3, 2.0, params, CameraParams(rate_hz=20.0, latency_s=0.1),
+                           tamper=tamper)  # fmt: skip
+    det = next(f.detection for f in reversed(frames) if f.detection is not None)
+    det = tamper(det)
+    age = ekf.t - det.t_capture + 0.05
+    nt = 2 * dim
+    x0 = ekf.state_vector()
+    assert x0.size == nt + N + 3
+    x0[nt + POS : nt + POS + 3] = (0.3, -0.2, 0.4)
+    x0[nt + ATT : nt + ATT + 3] = (0.004, -0.003, 0.01)
+    x0[nt + N :] = (0.003, -0.002, 0.0025)
+
+    def h(x):
+        ekf._kf.x = x.reshape(-1, 1).copy()
+        assert ekf._camera_model(det, age)
+        return ekf._hx.ravel().copy()
+
+    h(x0)
+    H = ekf._H.copy()
+    num = np.empty_like(H)
+    for j in range(x0.size):
+        step = 1e-6 if (nt + ATT <= j < nt + ATT + 3 or j >= nt + N) else 1e-4
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += step
+        xm[j] -= step
+        num[:, j] = (h(xp) - h(xm)) / (2 * step)
+    # As in test_pose_state_jacobian_matches_finite_differences_and_geometry: |H| up to
+    # ~2300 px/rad, rounding / step ~ 1e-7.
+    assert np.allclose(H, num, rtol=1e-6, atol=1e-6)
+    others = [nt + j for j in range(N) if not (POS <= j < POS + 3 or ATT <= j < ATT + 3)]
+    assert not H[:, others].any()  # velocity, bias errors: not seen by the camera
+
+
+def test_follow_step_is_the_navigator_transition():
+    """Between detections the block moves as b2 = A b1 - w: x_b <- A x_b and
+    P <- T P T^T + (C2 - A C1 A^T), T = diag(I, A, I) (to rounding)."""
+    tamper, st = _chain(2)
+    params = EKFParams(dim=2, **NAV_EKF)
+    frames, ekf = simulate(4, 1.0, params, tamper=tamper)
+    assert ekf.status == "tracking" and ekf.n_nav_chain_breaks == 0
+    x1, P1 = ekf._kf.x.copy(), ekf._kf.P.copy()
+    det = replace(
+        next(f.detection for f in reversed(frames) if f.detection is not None), t_capture=ekf.t
+    )  # no prediction: only the follow step acts
+    det = tamper(det)
+    ekf._follow_nav(det.nav_error)
+    A, C1, C2 = st["A"], st["C_prev"], st["C"]
+    b = 4
+    T = np.eye(P1.shape[0])
+    T[b : b + N, b : b + N] = A
+    P_ref = T @ P1 @ T.T
+    P_ref[b : b + N, b : b + N] += C2 - A @ C1 @ A.T
+    # P entries up to 0.64 m^2; a dozen 30x30 products: 1e-12 relative.
+    np.testing.assert_allclose(ekf._kf.P, P_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ekf._kf.x, T @ x1, rtol=1e-12, atol=1e-15)
+    # A model that does not start where the block is (a detection in between was lost):
+    # the per-axis fallback, counted.
+    det2 = tamper(det)
+    ekf._follow_nav(replace(det2.nav_error, t_prev=det2.nav_error.t_prev - 1.0))
+    assert ekf.n_nav_chain_breaks == 1
+
+
+def test_navigator_pose_model_needs_the_error_model():
+    params = EKFParams(dim=2, **NAV_EKF)
+    with pytest.raises(ValueError, match="nav_error"):
+        simulate(5, 0.5, params)
+    with pytest.raises(ValueError) as err:
+        EKFParams(pose_model="kalman")
+    assert "pose_model" in str(err.value) and "'kalman'" in str(err.value)
+
+
+def test_scenario_pose_model_keys_named():
+    import standoff_mj
+    from standoff_mj.config.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match="ekf.pose_model"):
+        standoff_mj.load_scenario("paper-2d-moving-real", ["navigation.source='truth'"])
+    with pytest.raises(ScenarioError, match="ekf: EKFParams.pose_model .*'kalman'"):
+        standoff_mj.load_scenario("paper-2d-moving-real", ["ekf.pose_model='kalman'"])
+
+
+def _true_error(nav, mujoco):
+    """truth - estimate of all 23 navigator states, from the sensors' own error processes."""
+    from standoff_mj.estimation.nav import attitude_error
+
+    d = nav.gnss._data
+    sid = mujoco.mj_name2id(d.model, mujoco.mjtObj.mjOBJ_SITE, "imu")
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, d.site_xmat[sid])
+    be = nav.baro.error
+    return np.r_[d.sensordata[nav.gnss._p] - nav.p, d.sensordata[nav.gnss._v] - nav.v,
+                 attitude_error(q, np.array(nav.q)),
+                 np.array(nav.imu.gyro_error.bias) - nav.bg,
+                 np.array(nav.imu.accel_error.bias) - nav.ba, nav.mag.error.bias - nav.bm,
+                 nav.gnss.bias - nav.bn, be.bias[0] - be.turn_on[0] - nav.bh,
+                 be.turn_on[0] - nav.bo]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def error_record():
+    """(t, C, A, true error) at every detection of paper-2d-moving-real, seed 0, 60 s."""
+    import mujoco
+
+    import standoff_mj
+    from standoff_mj.estimation import nav as N_
+
+    rec = []
+    orig = N_.InsGnssNavigator.take_error_model
+
+    def take(self):
+        m = orig(self)
+        rec.append((m.t, np.reshape(m.covariance, (N, N)), np.reshape(m.transition, (N, N)),
+                    _true_error(self, mujoco)))  # fmt: skip
+        return m
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(N_.InsGnssNavigator, "take_error_model", take)
+    try:
+        standoff_mj.run(standoff_mj.load_scenario("paper-2d-moving-real", ["duration=60"]))
+    finally:
+        mp.undo()
+    return rec
+
+
+def _increment_ratio(rec, k, identity=False):
+    """Per component (position, attitude): mean true (e2 - A e1)^2 over the model's
+    C2 - A C1 A^T, for increments of k detections after t = 10 s."""
+    idx = [POS, POS + 1, POS + 2, ATT, ATT + 1, ATT + 2]
+    w2, q = [], []
+    for i in range(0, len(rec) - k, k):
+        if rec[i][0] < 10.0:
+            continue
+        A = np.eye(N)
+        if not identity:
+            for j in range(i + 1, i + k + 1):
+                A = rec[j][2] @ A
+        w = rec[i + k][3] - A @ rec[i][3]
+        Q = rec[i + k][1] - A @ rec[i][1] @ A.T
+        w2.append(w[idx] ** 2)
+        q.append(np.abs(np.diag(Q)[idx]))
+    return np.mean(w2, axis=0) / np.mean(q, axis=0), len(w2)
+
+
+def test_navigator_error_transition_predicts_its_true_error_increments(error_record):
+    """e(t2) = A e(t1) + w with cov w = C2 - A C1 A^T: the true increments of the camera-pose
+    errors (navigator position, attitude) match the model over one and over 20 detections."""
+    for k in (1, 20):
+        ratio, n = _increment_ratio(error_record, k)
+        # n independent increments per component: the ratio's std is sqrt(2 / n) (0.04 for
+        # k = 1, n ~ 1000; 0.18 for k = 20, n ~ 60); 4 sigma.
+        tol = 4.0 * math.sqrt(2.0 / n)
+        assert np.all(np.abs(ratio - 1.0) < tol), (k, ratio, tol)
+    # The same statistic with A = I (the error assumed to persist between detections, what
+    # a fixed-correlation model does) is far off: it can fail.
+    bad, _ = _increment_ratio(error_record, 20, identity=True)
+    assert np.max(np.abs(bad - 1.0)) > 1.0, bad
