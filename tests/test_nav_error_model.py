@@ -130,16 +130,19 @@ def test_scenario_pose_model_keys_named():
 
 
 def _true_error(nav, mujoco):
-    """truth - estimate of all 23 navigator states, from the sensors' own error processes."""
+    """truth - estimate of all 23 navigator states, from the sensors' own error processes.
+    Position and velocity from the GNSS's truth (the imu site's sensors, as the navigator
+    sees them), attitude from the free joint's current quaternion (the one the camera's
+    true pose uses; the sensors' frame is one physics step older)."""
     from standoff_mj.estimation.nav import attitude_error
 
     d = nav.gnss._data
-    sid = mujoco.mj_name2id(d.model, mujoco.mjtObj.mjOBJ_SITE, "imu")
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, d.site_xmat[sid])
+    m = d.model
+    body = m.site_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "imu")]
+    a = m.jnt_qposadr[m.body_jntadr[body]]  # the vehicle's free joint
     be = nav.baro.error
     return np.r_[d.sensordata[nav.gnss._p] - nav.p, d.sensordata[nav.gnss._v] - nav.v,
-                 attitude_error(q, np.array(nav.q)),
+                 attitude_error(d.qpos[a + 3 : a + 7], np.array(nav.q)),
                  np.array(nav.imu.gyro_error.bias) - nav.bg,
                  np.array(nav.imu.accel_error.bias) - nav.ba, nav.mag.error.bias - nav.bm,
                  nav.gnss.bias - nav.bn, be.bias[0] - be.turn_on[0] - nav.bh,
@@ -148,7 +151,8 @@ def _true_error(nav, mujoco):
 
 @pytest.fixture(scope="module")
 def error_record():
-    """(t, C, A, true error) at every detection of paper-2d-moving-real, seed 0, 60 s."""
+    """(t, C, A, true error) at every detection of paper-3d-real, seed 0, 60 s (the
+    approach: a 700 m descent, the strongest manoeuvres of the three presets)."""
     import mujoco
 
     import standoff_mj
@@ -166,7 +170,7 @@ def error_record():
     mp = pytest.MonkeyPatch()
     mp.setattr(N_.InsGnssNavigator, "take_error_model", take)
     try:
-        standoff_mj.run(standoff_mj.load_scenario("paper-2d-moving-real", ["duration=60"]))
+        standoff_mj.run(standoff_mj.load_scenario("paper-3d-real", ["duration=60"]))
     finally:
         mp.undo()
     return rec
@@ -204,3 +208,27 @@ def test_navigator_error_transition_predicts_its_true_error_increments(error_rec
     # a fixed-correlation model does) is far off: it can fail.
     bad, _ = _increment_ratio(error_record, 20, identity=True)
     assert np.max(np.abs(bad - 1.0)) > 1.0, bad
+
+
+def test_cue_fusion_at_start_is_the_bayesian_product():
+    """ekf.init_fuse_cue: the first track starts from the back-projection fused with the cue
+    N(cue, cue_position_std_m^2 I): information form P^-1 = R^-1 + C^-1, x = P (R^-1 m +
+    C^-1 c) against the same filter without it (m, R)."""
+    from tests.test_estimation import CUE_ERR, DZ
+
+    base = EKFParams(dim=3)
+    _, a = simulate(0, 0.05, base)
+    _, b = simulate(0, 0.05, replace(base, init_fuse_cue=True, cue_position_std_m=10.0))
+    assert a.status == b.status == "tracking" and a.n_accepted == b.n_accepted == 0
+    m, R = a.state_vector()[:3], a.covariance()[:3, :3]
+    cue = np.array(CUE_ERR) + (0.0, 0.0, DZ)  # the truth starts at the origin
+    Ci = np.eye(3) / 100.0
+    P = np.linalg.inv(np.linalg.inv(R) + Ci)
+    # R's range variance ~1e4 m^2 at the first box: a few 3x3 inverses, 1e-9 relative.
+    np.testing.assert_allclose(b.covariance()[:3, :3], P, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(b.state_vector()[:3], P @ (np.linalg.solve(R, m) + Ci @ cue),
+                               rtol=1e-9, atol=1e-9)  # fmt: skip
+    # The fused start is tighter along the weak (range) direction: 127 -> 56 m^2 here.
+    assert np.linalg.eigvalsh(P).max() < 0.5 * np.linalg.eigvalsh(R).max()
+    # Velocity untouched (uncorrelated with the position at the start).
+    np.testing.assert_array_equal(b.covariance()[3:, 3:], a.covariance()[3:, 3:])

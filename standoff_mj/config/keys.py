@@ -100,6 +100,10 @@ KEYS: dict[str, tuple[str, str]] = {
         "'gauss_markov' (6 pose states) or 'navigator' (the navigator's error states, "
         "moved by its own error transition; needs navigation.source = 'estimate')",
     ),
+    "ekf.init_fuse_cue": (
+        "",
+        "the first initialisation fuses the hand-off cue (cue_position_std_m) with the box",
+    ),
     "ekf.range_noise_m": ("m", "rangefinder noise the filter assumes"),
     "ekf.ground_height_m": ("m", "known ground height for the ground pseudo-measurement (3-D)"),
     "ekf.ground_height_std_m": ("m", "1-sigma of the ground pseudo-measurement; 0 off"),

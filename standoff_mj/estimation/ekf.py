@@ -116,6 +116,11 @@ class EKFParams:
     C2 - A C1 A^T, so its slow (gyro- and GNSS-bias-driven) part stays correlated as long
     as it really is and only what the navigator's updates correct is forgotten; the
     Gauss-Markov time constants are then unused, pose_cov_scale scales C1, C2.
+    init_fuse_cue: the first initialisation (from "searching") fuses the cue, N(cue,
+    (cue_position_std_m^2 + init_velocity_std^2 dt^2) I) after dt [s] since the filter
+    started, with the back-projection (a Bayesian start from the hand-off prior instead
+    of the first box alone: in 3-D a 8 px box at 1.4 km gives the range to 13 %, a
+    Gaussian the EKF's linearisation does not hold); False: the box alone.
     range_noise_m: rangefinder noise the filter assumes [m] > 0 (used when a detection
     carries a range). ground_height_std_m: > 0 adds
     a pseudo-measurement "the target base is at ground_height_m [m]" with this 1-sigma
@@ -142,6 +147,7 @@ class EKFParams:
     pose_cov_scale: float = 1.0
     pose_misalignment_std_rad: float = 0.0
     pose_model: str = "gauss_markov"
+    init_fuse_cue: bool = False
     range_noise_m: float = 1.0
     ground_height_m: float = 0.0
     ground_height_std_m: float = 0.0
@@ -345,6 +351,7 @@ class TargetEKF:
         """Forget the track: status "searching", estimate = cue, statistics cleared."""
         self.status = SEARCHING
         self._t: float | None = None
+        self._t_cue = math.nan  # when the filter started (the cue's time)
         self._t_accept = -math.inf
         self.last_nis = math.nan
         self.n_accepted = 0
@@ -477,7 +484,7 @@ class TargetEKF:
         """
         if self._t is None:
             self._est = None
-            self._t = t
+            self._t = self._t_cue = t
             return
         dt = t - self._t
         if dt < -1e-9:
@@ -506,7 +513,7 @@ class TargetEKF:
         """
         self._est = None
         if self._t is None:
-            self._t = detection.t_capture
+            self._t = self._t_cue = detection.t_capture
         elif detection.t_capture > self._t:
             self.predict(detection.t_capture)
         age = self._t - detection.t_capture
@@ -694,6 +701,19 @@ class TargetEKF:
             p[:d, :d] += J @ Pb @ J.T
             p[:d, b:] = J @ Pb
             p[b:, :d] = p[:d, b:].T
+        if self.params.init_fuse_cue and self.status == SEARCHING:
+            # The cue (target base at the filter's start) as an independent measurement of
+            # the centre at capture: its error is the hand-off's, not the camera's or pose's.
+            c = self.cue_position_w
+            zc = np.array([c[0], c[1], c[2] + self.target_center_height_m][:d])
+            dt = max(det.t_capture - self._t_cue, 0.0)
+            rc = self.params.cue_position_std_m**2 + (self.params.init_velocity_std * dt) ** 2
+            S = p[:d, :d] + np.eye(d) * rc
+            K = p[:, :d] @ np.linalg.inv(S)
+            x = x + K @ (zc.reshape(-1, 1) - x[:d])
+            IKH = np.eye(self._n)
+            IKH[:, :d] -= K
+            p = IKH @ p @ IKH.T + rc * (K @ K.T)
         self._kf.x = x
         self._kf.P = p
         if age > 0.0:  # the detection is `age` old: initialise at capture, predict to now
