@@ -31,7 +31,8 @@ from standoff_mj.world.physics import load_model, scene_path
 
 ROOT = Path(__file__).resolve().parent.parent
 STAGES = (
-    "target", "sensor", "estimator", "guidance", "guidance_velocity", "velocity", "inner", "log",
+    "target", "wind_observer", "sensor", "estimator", "guidance", "guidance_velocity", "velocity",
+    "inner", "log",
     "health",
 )  # fmt: skip
 
