@@ -1,9 +1,13 @@
 """Filter consistency over a Monte Carlo of seeds, from the logged full covariances.
 
-``python -m standoff_mj.app.consistency PRESET [--seeds 30] [--duration 400] [--workers 2]``
+``python -m standoff_mj.app.consistency PRESET [--seeds 30] [--first-seed 0] [--duration 400]
+[--workers 2] [--set KEY=VALUE ...] [--save PATH.npz]``
 prints, for the target EKF (``target_est_cov``) and the navigator (``nav_cov``), the
 ensemble-average NEES per log sample and the fraction of time it lies inside its 95 %
 chi-square band ``chi2(n_seeds * dof) / n_seeds`` (the issue #12 criterion: >= 90 %).
+
+``--save`` writes the ensemble's time series (``save_npz``) so that *where* in time a
+filter leaves its band, and which states are overconfident, can be read afterwards.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-__all__ = ["nees_series", "band", "run_seed", "main"]
+__all__ = ["nees_series", "band", "run_seed", "summarise", "save_npz", "main"]
 
 
 def _chi2_ppf_large(p: float, k: int) -> float:
@@ -50,11 +54,20 @@ def nees_series(log) -> dict[str, np.ndarray]:
     x = np.concatenate([log.uav_pos - log.nav_pos, log.uav_vel - log.nav_vel,
                         attitude_error(log.uav_quat, log.nav_quat)], axis=1)  # fmt: skip
     nn = np.einsum("ni,nij,nj->n", x, np.linalg.inv(log.nav_cov), x)
-    return {"target": tn, "nav": nn, "t": log.t, "dof": len(idx)}
+    # Per-state normalised errors (e / sigma)^2 (NaN without a track): which states carry
+    # an excess of the NEES.
+    tz = np.full(e.shape, np.nan)
+    tz[ok] = e[ok] ** 2 / np.diagonal(C[ok], axis1=1, axis2=2)
+    te = np.where(ok[:, None], e, np.nan)
+    nz = x**2 / np.diagonal(log.nav_cov, axis1=1, axis2=2)
+    return {"target": tn, "nav": nn, "t": log.t, "dof": len(idx),
+            "target_z2": tz, "nav_z2": nz, "target_err": te}  # fmt: skip
 
 
 def run_seed(args: tuple[str, int, float, tuple[str, ...]]):
-    """One run; returns (t, target NEES, nav NEES, dof, metrics)."""
+    """One run; returns (t, target NEES, nav NEES, dof, metrics, per-state series) with the
+    per-state series the dict ``{"target_z2": (N, dof), "nav_z2": (N, 9)}`` of (e/sigma)^2
+    and ``"target_err"`` (N, dof), the signed error estimate - truth [m, m/s]."""
     import standoff_mj
 
     preset, seed, duration, extra = args
@@ -62,7 +75,8 @@ def run_seed(args: tuple[str, int, float, tuple[str, ...]]):
     r = standoff_mj.run(s)
     n = nees_series(r.log)
     m = r.metrics
-    return n["t"], n["target"], n["nav"], n["dof"], (r.status, m.standoff_rms, m.height_rms)
+    z2 = {k: n[k] for k in ("target_z2", "nav_z2", "target_err")}
+    return n["t"], n["target"], n["nav"], n["dof"], (r.status, m.standoff_rms, m.height_rms), z2
 
 
 def summarise(results) -> dict:
@@ -86,18 +100,70 @@ def summarise(results) -> dict:
     return out
 
 
+TARGET_STATES = {3: ("x", "y", "z", "vx", "vy", "vz"), 2: ("x", "y", "vx", "vy")}
+NAV_STATES = ("px", "py", "pz", "vx", "vy", "vz", "roll", "pitch", "yaw")
+
+
+def save_npz(path: str, results, seeds) -> None:
+    """Write the ensemble of ``results`` (``run_seed`` tuples, one per seed in ``seeds``) to
+    ``path`` (numpy ``.npz``, float32, compressed; all runs cut to the shortest log):
+
+    ``t`` (T,) s; ``seeds`` (S,); ``target_nees`` (S, T), ``nav_nees`` (S, T) per seed
+    (target NaN without a track); ``target_z2`` (S, T, dof), ``nav_z2`` (S, T, 9) the
+    per-state (e / sigma)^2 (world ENU: position m, velocity m/s, attitude error rad);
+    ``target_err`` (S, T, dof) the target's signed error estimate - truth [m, m/s];
+    ``target_states``, ``nav_states`` their names; ``target_band``, ``nav_band`` the
+    ensemble's 95 % bands; ``dof``.  Written to ``path + ".tmp"`` and renamed, so a failed
+    run leaves no half-written file."""
+    import os
+
+    k = min(len(r[0]) for r in results)
+    dof = results[0][3]
+    f32 = np.float32
+    arrays = dict(
+        t=np.asarray(results[0][0][:k], dtype=float), seeds=np.asarray(seeds),
+        target_nees=np.array([r[1][:k] for r in results], dtype=f32),
+        nav_nees=np.array([r[2][:k] for r in results], dtype=f32),
+        target_z2=np.array([r[5]["target_z2"][:k] for r in results], dtype=f32),
+        nav_z2=np.array([r[5]["nav_z2"][:k] for r in results], dtype=f32),
+        target_err=np.array([r[5]["target_err"][:k] for r in results], dtype=f32),
+        target_states=np.array(TARGET_STATES[3 if dof == 6 else 2]),
+        nav_states=np.array(NAV_STATES), dof=dof,
+        target_band=np.array(band(len(results), dof)), nav_band=np.array(band(len(results), 9)),
+    )  # fmt: skip
+    tmp = path + ".tmp"
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    os.replace(tmp, path)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("preset")
     ap.add_argument("--seeds", type=int, default=30)
+    first_help = "seeds FIRST .. FIRST + SEEDS - 1 (another ensemble of the same size)"
+    ap.add_argument("--first-seed", type=int, default=0, help=first_help)
     ap.add_argument("--duration", type=float, default=400.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
+    save_help = "write the ensemble NEES and per-state (e/sigma)^2 time series"
+    ap.add_argument("--save", metavar="PATH.npz", default=None, help=save_help)
     a = ap.parse_args(argv)
-    jobs = [(a.preset, i, a.duration, tuple(a.set)) for i in range(a.seeds)]
+    if a.save is not None:
+        import os
+
+        d = os.path.dirname(os.path.abspath(a.save))
+        if not a.save.endswith(".npz") or not os.path.isdir(d):
+            ap.error(f"--save {a.save!r}: must be a .npz file in an existing directory")
+    if a.seeds < 1 or a.first_seed < 0:
+        ap.error(f"--seeds {a.seeds} / --first-seed {a.first_seed}: need seeds >= 1, first >= 0")
+    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
+    jobs = [(a.preset, i, a.duration, tuple(a.set)) for i in seeds]
     with ProcessPoolExecutor(a.workers) as pool:
         results = list(pool.map(run_seed, jobs))
     s = summarise(results)
+    if a.save is not None:
+        save_npz(a.save, results, seeds)
     for name in ("target", "nav"):
         r = s[name]
         print(f"{a.preset} {name}: dof {r['dof']}, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}], "

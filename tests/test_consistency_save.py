@@ -1,0 +1,77 @@
+"""``python -m standoff_mj.app.consistency --save``: the ensemble's NEES and per-state
+(e / sigma)^2 time series written to an .npz, consistent with what the tool prints, and a
+bad path refused (exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from standoff_mj.app import consistency as mc
+
+
+def _fake(seed: int, n: int, dof: int):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.04
+    tz = rng.chisquare(1, (n, dof))
+    tz[:3] = np.nan  # no track yet
+    nz = rng.chisquare(1, (n, 9))
+    tn = tz.sum(axis=1)
+    err = np.sqrt(tz) * np.where(rng.random((n, dof)) < 0.5, -1.0, 1.0)
+    z2 = {"target_z2": tz, "nav_z2": nz, "target_err": err}
+    return t, tn, nz.sum(axis=1), dof, ("ok", 0.1, 0.2), z2
+
+
+def test_save_npz_round_trip_and_shortest_log(tmp_path):
+    # Two 3-D runs of different lengths: the file holds the common first 50 samples.
+    res = [_fake(0, 50, 6), _fake(1, 60, 6)]
+    p = tmp_path / "mc.npz"
+    mc.save_npz(str(p), res, [0, 1])
+    z = np.load(p)
+    assert z["target_nees"].shape == (2, 50) and z["target_z2"].shape == (2, 50, 6)
+    assert z["nav_z2"].shape == (2, 50, 9) and z["target_err"].shape == (2, 50, 6)
+    assert list(z["target_states"]) == ["x", "y", "z", "vx", "vy", "vz"]
+    assert list(z["seeds"]) == [0, 1] and int(z["dof"]) == 6
+    # float32 storage: relative rounding 6e-8.
+    np.testing.assert_allclose(z["target_z2"][1], res[1][5]["target_z2"][:50], rtol=1e-6)
+    assert np.isnan(z["target_nees"][:, :3]).all()
+    np.testing.assert_allclose(z["target_band"], mc.band(2, 6))
+    assert not (tmp_path / "mc.npz.tmp").exists()
+
+
+def test_save_from_a_real_run_matches_the_printed_summary(tmp_path, capsys):
+    p = tmp_path / "run.npz"
+    rc = mc.main(["paper-2d-static-real", "--seeds", "2", "--first-seed", "3", "--duration", "2",
+                  "--workers", "1", "--save", str(p)])  # fmt: skip
+    assert rc in (0, 1)
+    z = np.load(p)
+    assert z["seeds"].tolist() == [3, 4]
+    assert z["target_states"].tolist() == ["x", "y", "vx", "vy"]
+    # The per-sample ensemble NEES recomputed from the file gives the printed median.
+    nees = z["target_nees"].astype(float)
+    have = ~np.isnan(nees).any(axis=0)
+    med = np.median(nees[:, have].mean(axis=0))
+    out = capsys.readouterr().out
+    assert f"median {med:.2f}" in out.splitlines()[0], out
+    # (e/sigma)^2 per state and NEES: for a diagonal covariance they would be equal; the
+    # full covariance makes them differ, but both are finite where a track exists.
+    assert np.isfinite(z["target_z2"][:, have]).all() and np.isfinite(z["nav_z2"]).all()
+
+
+@pytest.mark.parametrize(
+    ("args", "flag"), [(["--seeds", "0"], "--seeds"), (["--first-seed", "-1"], "--first-seed")]
+)
+def test_bad_seed_range_exits_2_naming_it(capsys, args, flag):
+    with pytest.raises(SystemExit) as ex:
+        mc.main(["paper-2d-static-real", *args])
+    assert ex.value.code == 2 and flag in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("bad", ["no_suffix", "missing_dir/x.npz"])
+def test_bad_save_path_exits_2_naming_it(tmp_path, capsys, bad):
+    p = str(tmp_path / bad)
+    with pytest.raises(SystemExit) as ex:
+        mc.main(["paper-2d-static-real", "--seeds", "1", "--save", p])
+    assert ex.value.code == 2
+    assert "--save" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
