@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from standoff_mj.estimation.ekf import EKFParams
 from standoff_mj.sensing.camera import CameraParams
@@ -210,25 +211,69 @@ def test_navigator_error_transition_predicts_its_true_error_increments(error_rec
     assert np.max(np.abs(bad - 1.0)) > 1.0, bad
 
 
-def test_cue_fusion_at_start_is_the_bayesian_product():
-    """ekf.init_fuse_cue: the first track starts from the back-projection fused with the cue
-    N(cue, cue_position_std_m^2 I): information form P^-1 = R^-1 + C^-1, x = P (R^-1 m +
-    C^-1 c) against the same filter without it (m, R)."""
-    from tests.test_estimation import CUE_ERR, DZ
+def _long_range_start_nees(params: EKFParams, n_draws: int, n_frames: int) -> np.ndarray:
+    """6-dof NEES after ``n_frames`` camera frames of a track started from the cue at the
+    paper-3d-real hand-off geometry (camera at (800, 800, 800) m, a static target centre at
+    (0, 0, DZ) at t = 0, 1386 m: an 8 px box of R_B = 2.4 m), one draw each of the target's
+    velocity (from the filter's prior, init_velocity_std per axis), the cue error
+    (cue_position_std_m per axis), a constant reported-pose error (the EKF's own pose
+    figures) and the 1 px box noise per frame."""
+    from standoff_mj.estimation.ekf import TargetEKF
+    from standoff_mj.sensing.camera import _rotvec_mat, rotation_pan_tilt
+    from standoff_mj.signals import Detection
+    from tests.test_estimation import DZ, INTR, R_B
 
-    base = EKFParams(dim=3)
-    _, a = simulate(0, 0.05, base)
-    _, b = simulate(0, 0.05, replace(base, init_fuse_cue=True, cue_position_std_m=10.0))
-    assert a.status == b.status == "tracking" and a.n_accepted == b.n_accepted == 0
-    m, R = a.state_vector()[:3], a.covariance()[:3, :3]
-    cue = np.array(CUE_ERR) + (0.0, 0.0, DZ)  # the truth starts at the origin
-    Ci = np.eye(3) / 100.0
-    P = np.linalg.inv(np.linalg.inv(R) + Ci)
-    # R's range variance ~1e4 m^2 at the first box: a few 3x3 inverses, 1e-9 relative.
-    np.testing.assert_allclose(b.covariance()[:3, :3], P, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(b.state_vector()[:3], P @ (np.linalg.solve(R, m) + Ci @ cue),
-                               rtol=1e-9, atol=1e-9)  # fmt: skip
-    # The fused start is tighter along the weak (range) direction: 127 -> 56 m^2 here.
-    assert np.linalg.eigvalsh(P).max() < 0.5 * np.linalg.eigvalsh(R).max()
-    # Velocity untouched (uncorrelated with the position at the start).
-    np.testing.assert_array_equal(b.covariance()[3:, 3:], a.covariance()[3:, 3:])
+    rng = np.random.default_rng(12)
+    c_true = np.array([800.0, 800.0, 800.0])
+    tgt = np.array([0.0, 0.0, DZ])
+    d = tgt - c_true
+    pan, tilt = math.atan2(d[1], d[0]), math.atan2(d[2], math.hypot(d[0], d[1]))
+    R_true = np.array(rotation_pan_tilt(pan, tilt)).reshape(3, 3)
+    sd_c = np.array([params.pose_horizontal_std_m] * 2 + [params.pose_vertical_std_m])
+    sd_phi = np.array([params.pose_tilt_std_rad] * 2 + [params.pose_yaw_std_rad])
+    Rt = tuple(R_true.ravel().tolist())
+    out = np.empty(n_draws)
+    for i in range(n_draws):
+        cue = tuple(tgt - (0.0, 0.0, DZ) + rng.normal(0.0, params.cue_position_std_m, 3))
+        # Reported pose = truth + b (the EKF's convention: c = c_rep - b_c, R = Exp(-b_phi)
+        # R_rep).
+        b_c, b_phi = rng.normal(0.0, sd_c), rng.normal(0.0, sd_phi)
+        c_rep = tuple((c_true + b_c).tolist())
+        R_rep = tuple((_rotvec_mat(b_phi) @ R_true).ravel().tolist())
+        vel = rng.normal(0.0, params.init_velocity_std, 3)
+        ekf = TargetEKF(params, INTR, DZ, cue, R_B)
+        for k in range(n_frames):
+            t = k / 25.0
+            p_t = tgt + vel * t
+            u, v, _ = INTR.project(tuple(p_t), tuple(c_true), Rt)
+            s = 2.0 * INTR.f_px * R_B / np.linalg.norm(p_t - c_true)
+            ekf.predict(t)
+            du, dv, ds = rng.standard_normal(3)
+            ekf.update(Detection(t, u + du, v + dv, s + ds, c_rep, R_rep))
+        out[i] = ekf.nees(tuple(vel * t), tuple(vel))
+    return out
+
+
+def test_cue_start_is_consistent_at_the_3d_hand_off_range():
+    """ekf.init_fuse_cue: the track starts from the cue (prior) and fuses the first box as
+    an ordinary update linearised at the cue. Fusing the cue with the box's back-
+    projection instead linearised the start at the box's range 2 f r_b / s (13 % off at
+    8 px) and the pose errors' lever arm with it; the next frames then drove the NEES up
+    (paper-3d-real seeds 25 and 35: 6-dof NEES 26 and 52 over 5-17 s). 300 draws, the NEES
+    after 2 and 10 frames (0.04, 0.36 s), the pose figures of paper-3d-real (no misalignment
+    states)."""
+    p = EKFParams(dim=3, init_fuse_cue=True, cue_position_std_m=10.0, init_velocity_std=15.0,
+                  accel_intensity=1e-8, pose_horizontal_std_m=0.85, pose_vertical_std_m=0.6,
+                  pose_tilt_std_rad=0.0045, pose_yaw_std_rad=0.015,
+                  pose_attitude_time_constant_s=300.0)  # fmt: skip
+    n = 300
+    lo, hi = chi2.ppf(0.005, 6 * n) / n, chi2.ppf(0.995, 6 * n) / n  # 99 %: [5.50, 6.53]
+    # One frame after the start: the mean of n chi2(6) draws inside its two-sided 99 % band
+    # chi2(6 n) / n (measured 6.00; the back-projection start: 9.33, its 99th percentile 42).
+    two = _long_range_start_nees(p, n, 2)
+    assert lo <= two.mean() <= hi, (two.mean(), lo, hi)
+    # Nine frames on: not overconfident (measured 4.96; back-projection start 11.4) and no
+    # heavy tail (a chi2(6) draw exceeds 22.5 with probability 1e-3; back-projection start:
+    # 99th percentile 56).
+    ten = _long_range_start_nees(p, n, 10)
+    assert ten.mean() <= hi and np.mean(ten > 22.5) < 0.01, (ten.mean(), np.sort(ten)[-5:])

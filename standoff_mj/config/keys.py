@@ -116,7 +116,7 @@ KEYS: dict[str, tuple[str, str]] = {
     ),
     "ekf.init_fuse_cue": (
         "",
-        "the first initialisation fuses the hand-off cue (cue_position_std_m) with the box",
+        "the first track starts from the hand-off cue (cue_position_std_m), the box fused into it",
     ),
     "ekf.range_noise_m": ("m", "rangefinder noise the filter assumes"),
     "ekf.ground_height_m": ("m", "known ground height for the ground pseudo-measurement (3-D)"),

@@ -118,11 +118,12 @@ class EKFParams:
     C2 - A C1 A^T, so its slow (gyro- and GNSS-bias-driven) part stays correlated as long
     as it really is and only what the navigator's updates correct is forgotten; the
     Gauss-Markov time constants are then unused, pose_cov_scale scales C1, C2.
-    init_fuse_cue: the first initialisation (from "searching") fuses the cue, N(cue,
+    init_fuse_cue: the first initialisation (from "searching") starts from the cue, N(cue,
     (cue_position_std_m^2 + init_velocity_std^2 dt^2) I) after dt [s] since the filter
-    started, with the back-projection (a Bayesian start from the hand-off prior instead
-    of the first box alone: in 3-D a 8 px box at 1.4 km gives the range to 13 %, a
-    Gaussian the EKF's linearisation does not hold); False: the box alone.
+    started, and fuses the first box into it as an ordinary update linearised at the cue
+    (a Bayesian start from the hand-off prior instead of the first box alone: in 3-D a
+    8 px box at 1.4 km gives the range to 13 %, a Gaussian the EKF's linearisation does
+    not hold); False: the box alone (back-projection).
     range_noise_m: rangefinder noise the filter assumes [m] > 0 (used when a detection
     carries a range). ground_height_std_m: > 0 adds
     a pseudo-measurement "the target base is at ground_height_m [m]" with this 1-sigma
@@ -735,26 +736,52 @@ class TargetEKF:
             p[:d, :d] += J @ Pb @ J.T
             p[:d, b:] = J @ Pb
             p[b:, :d] = p[:d, b:].T
-        if self.params.init_fuse_cue and self.status == SEARCHING:
-            # The cue (target base at the filter's start) as an independent measurement of
-            # the centre at capture: its error is the hand-off's, not the camera's or pose's.
-            c = self.cue_position_w
-            zc = np.array([c[0], c[1], c[2] + self.target_center_height_m][:d])
-            dt = max(det.t_capture - self._t_cue, 0.0)
-            rc = self.params.cue_position_std_m**2 + (self.params.init_velocity_std * dt) ** 2
-            S = p[:d, :d] + np.eye(d) * rc
-            K = p[:, :d] @ np.linalg.inv(S)
-            x = x + K @ (zc.reshape(-1, 1) - x[:d])
-            IKH = np.eye(self._n)
-            IKH[:, :d] -= K
-            p = IKH @ p @ IKH.T + rc * (K @ K.T)
         self._kf.x = x
         self._kf.P = p
+        if self.params.init_fuse_cue and self.status == SEARCHING:
+            self._start_from_cue(det)  # False (cue behind the camera): the box start stands
         if age > 0.0:  # the detection is `age` old: initialise at capture, predict to now
             self._propagate(age)
         self.status = TRACKING
         self._t_accept = self._t
         self.last_nis = math.nan
+        return True
+
+    def _start_from_cue(self, det: Detection) -> bool:
+        """Start from the hand-off cue as the prior and fuse the first box into it as an
+        ordinary (u, v, size) update, linearised at the cue; True if done (the filter then
+        holds that start at the capture time), False (filter untouched: the back-projection
+        start stands) if the cue is behind the camera.
+
+        Prior: centre N(cue, (cue_position_std_m^2 + (init_velocity_std dt)^2) I), dt [s]
+        since the filter started; velocity 0 +- init_velocity_std; the pose-error block as
+        the back-projection start has it, uncorrelated with the cue. Why not the
+        back-projection fused with the cue: the back-projection's covariance and its
+        lever arm on the pose errors (J) are linearised at the box's range 2 f r_b / s,
+        13 % (1-sigma) off at 8 px; a box drawn 2.7 sigma small (5.3 px) put the point
+        675 m too far, the fused position's correlation with the attitude errors then came
+        out 1.5x too large and the next frame's update drove the 6-dof NEES from 5 to 37
+        (paper-3d-real seed 35). The cue is 10 m off at 1.4 km: the Jacobian is 0.7 % off.
+        """
+        d, p = self.params.dim, self._kf.P
+        c = self.cue_position_w
+        dt = max(det.t_capture - self._t_cue, 0.0)
+        rc = self.params.cue_position_std_m**2 + (self.params.init_velocity_std * dt) ** 2
+        x0 = np.zeros((self._n, 1))
+        x0[:d, 0] = (c[0], c[1], c[2] + self.target_center_height_m)[:d]
+        p0 = np.zeros((self._n, self._n))
+        p0[:d, :d] = np.eye(d) * rc
+        p0[d:, d:] = p[d:, d:]
+        p0[d : 2 * d, :] = 0.0
+        p0[:, d : 2 * d] = 0.0
+        p0[d : 2 * d, d : 2 * d] = np.eye(d) * self.params.init_velocity_std**2
+        x_bp, p_bp = self._kf.x, p
+        self._kf.x, self._kf.P = x0, p0
+        if not self._camera_model(det, 0.0):
+            self._kf.x, self._kf.P = x_bp, p_bp
+            return False
+        # No gate: the first box is the track's start, as the back-projection start is.
+        self._kf.gated_update(self._z, self._H, self._hx, self._R, math.inf)
         return True
 
     def _pose_jacobian(self, det: Detection, pos0: np.ndarray) -> np.ndarray:
