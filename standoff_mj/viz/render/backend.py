@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes.util
 import functools
+import gc
 import os
 import subprocess
 import sys
@@ -106,6 +107,7 @@ def check_backend() -> str:
     Makes (and frees) a tiny context of the backend MuJoCo was imported with; cached.
     """
     mujoco = import_mujoco()
+    failure = None
     try:
         ctx = mujoco.GLContext(8, 8)
         ctx.make_current()
@@ -114,8 +116,35 @@ def check_backend() -> str:
         name = GL.glGetString(GL.GL_RENDERER)
         ctx.free()
     except Exception as exc:  # noqa: BLE001 - GLFW/EGL/OSMesa each fail differently
-        raise _backend_error(exc) from None
+        failure = exc
+    if failure is not None:
+        err = _backend_error(failure)
+        _drop_half_made_context(failure)
+        raise err from None
     return name.decode() if isinstance(name, bytes) else str(name)
+
+
+def _drop_half_made_context(exc: BaseException) -> None:
+    """Free the GLContext whose ``__init__`` raised, here and quietly.
+
+    MuJoCo 4.1's OSMesa ``GLContext.__del__`` on an object whose ``__init__`` failed raises
+    ``AttributeError: '_context'``; Python prints it as "Exception ignored", a deep traceback
+    after our one clear error. The half-made object lives in the traceback's frames: dropping
+    them frees it now, with only that ``__del__``'s report silenced.
+    """
+    hook = sys.unraisablehook
+
+    def quiet(u: Any) -> None:
+        if getattr(u.object, "__qualname__", "") != "GLContext.__del__":
+            hook(u)
+
+    sys.unraisablehook = quiet
+    try:
+        exc.__traceback__ = None
+        exc.__context__ = exc.__cause__ = None
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
 
 
 def _resolve_quality(quality: str) -> str:
