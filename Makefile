@@ -18,8 +18,11 @@ $(STAMP): $(BIN)/python pyproject.toml
 demo: $(STAMP)
 	$(BIN)/standoff-mj demo
 
+# One pytest worker per core (CI: 2); --dist loadfile keeps a file's tests on one worker so
+# its module fixtures (shared rollouts) are built once. TEST_JOBS=0 runs in this process.
+TEST_JOBS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
 # issue #15 rendered-detector runs (validate-vision).
