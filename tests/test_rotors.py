@@ -286,3 +286,44 @@ def test_bad_rotor_and_wind_input_exits_2_naming_the_key(tmp_path, capsys, overr
     err = capsys.readouterr().err
     assert key in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_compiled_kernel_gives_the_interpreted_bits(rsim):
+    """world/rotor_kernel.py: numba's build of interval_update and the same source run by
+    the interpreter agree to the last bit (no fast-math, no FMA contraction, libm's pow and
+    sqrt on both sides), on random states that reach every branch: forward flight, climb
+    past zero blade lift, descent past the 0.5 v_h clamp, the vortex-ring flag, commands
+    at 0 and beyond the speed range, both thrust maps, cold and warm inflow starts."""
+    from standoff_mj.world import rotor_kernel as rk
+
+    jit = rk.compiled()
+    rng = np.random.default_rng(7)
+    c = rsim.rotors
+    hits = {"zero_lift": 0, "clamped": 0, "vortex": 0, "flying": 0}
+    for thrust_map in ("inflow", "static"):
+        rm = RotorSpeedModel(rsim, 250.0, thrust_map=thrust_map)
+        for _ in range(400):
+            q = rng.normal(size=4)
+            xmat = np.zeros(9)
+            mujoco.mju_quat2Mat(xmat, q / np.linalg.norm(q))
+            qvel = np.concatenate([rng.uniform(-25, 25, 2), rng.uniform(-12, 25, 1),
+                                   rng.uniform(-3, 3, 3)])  # fmt: skip
+            wind = rng.uniform(-8, 8, 3) * (rng.random() < 0.5)
+            act = rng.uniform(c.speed_idle, c.speed_max, 4)
+            ctrl = rng.uniform(-50, 1.1 * c.speed_max, 4)
+            ctrl[rng.random(4) < 0.2] = 0.0
+            st = np.zeros(rk.S_SIZE)
+            st[rk.S_LI] = rng.uniform(0.0, 0.08) * (rng.random() < 0.7)
+            ins = (ctrl, act, xmat, qvel, wind, np.zeros(4), np.zeros(4), np.zeros(6))
+            a = [x.copy() for x in ins] + [rm._k, rm._rot, st.copy()]
+            b = [x.copy() for x in ins] + [rm._k, rm._rot, st.copy()]
+            rk.interval_update(*a)
+            jit(*b)
+            for x, y in zip(a, b, strict=True):
+                assert np.array_equal(x, y), (x, y)
+            st_out = a[-1]
+            hits["zero_lift"] += st_out[rk.S_F] == 0.0
+            hits["clamped"] += (xmat.reshape(3, 3).T @ (qvel[:3] - wind))[2] < -0.5 * rm.v_h
+            hits["vortex"] += st_out[rk.S_VR] == 1.0
+            hits["flying"] += st_out[rk.S_F] > 0.0
+    assert all(n > 0 for n in hits.values()), hits  # every branch was reached

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from standoff_mj.world import rotor_kernel as rk
 from standoff_mj.world.blade_element import thrust_ratio
 
 __all__ = [
@@ -262,44 +263,46 @@ class RotorSpeedModel:
         ad = self._act_adr
         if ad != list(range(ad[0], ad[0] + 4)):
             raise ValueError(f"rotor activations must be consecutive, got addresses {ad}")
-        # Views, fetched once: one numpy call per array and interval (plain floats inside).
+        # Views into MuJoCo's arrays, fetched once: the kernel reads and writes them in place.
         self._act_v = d.act[ad[0] : ad[0] + 4]
         self._ctrl_v = d.ctrl[a0 : a0 + 4]
         self._dyn_v = m.actuator_dynprm[a0 : a0 + 4, 0]
         self._gain_v = m.actuator_gainprm[a0 : a0 + 4, 0]
-        self._act = d.act
         self._xfrc = d.xfrc_applied[sim.body_id]
         self._xmat = d.xmat[sim.body_id]
         j = sim._vadr
         self._qvel_v = d.qvel[j : j + 6]
         self._wind = m.opt.wind
-        # Constants as plain floats.
-        self._kt, self._kd = c.thrust_coefficient, c.drag_coefficient
-        self._lo, self._hi = c.speed_idle, c.speed_max
-        self._s, self._theta, self._ct0 = 0.5 * c.blade_lift, c.blade_pitch, c.static_ct
-        self._hs, self._st = 0.25 * c.blade_lift, 0.5 * c.blade_lift * c.blade_pitch
-        self._inflow_map = thrust_map == "inflow"
-        self._taus, self._gains, self._means = [0.0] * 4, [0.0] * 4, [0.0] * 4
-        self._radius = c.radius
-        self._rotors = tuple(
-            (px, py, pz, s) for (px, py, pz), s in zip(c.positions_b, c.spin, strict=True)
-        )
-        self._jr, self._jr_h = c.inertia, c.inertia / self.h
-        self._plate = c.plate_drag
         w_h = c.speed_for_thrust(sim.mass * sim.gravity / 4.0)
         self.v_h = c.induced_velocity(c.thrust_coefficient * w_h**2, float(m.opt.density))
-        self._vax_min = -0.5 * self.v_h
+        # The kernel's constants (rotor_kernel's K_* layout) and state (S_*).
+        k = np.zeros(rk.K_SIZE)
+        k[rk.K_KT], k[rk.K_KD] = c.thrust_coefficient, c.drag_coefficient
+        k[rk.K_LO], k[rk.K_HI] = c.speed_idle, c.speed_max
+        k[rk.K_RADIUS] = c.radius
+        k[rk.K_ST], k[rk.K_HS] = 0.5 * c.blade_lift * c.blade_pitch, 0.25 * c.blade_lift
+        k[rk.K_CT0] = c.static_ct
+        k[rk.K_VAX_MIN] = -0.5 * self.v_h
+        k[rk.K_JR], k[rk.K_JR_H] = c.inertia, c.inertia / self.h
+        k[rk.K_PLATE], k[rk.K_VH], k[rk.K_H] = c.plate_drag, self.v_h, self.h
+        k[rk.K_INFLOW] = 1.0 if thrust_map == "inflow" else 0.0
+        k[rk.K_UP_TAU : rk.K_UP_MF + 1] = self._up
+        k[rk.K_DN_TAU : rk.K_DN_MF + 1] = self._down
+        self._k = k
+        self._rot = np.array(
+            [(*r, s) for r, s in zip(c.positions_b, c.spin, strict=True)], dtype=float
+        )
+        self._st = np.zeros(rk.S_SIZE)
+        self._kernel = rk.compiled()
         self.reset()
 
     def reset(self) -> None:
         """Clear the applied aerodynamic wrench, the inflow state and the vortex-ring flag."""
         self._xfrc[:] = 0.0
-        self.speed = tuple(self._act_v.tolist())
-        self.vortex_ring = False
-        self.vortex_ring_time = 0.0
-        self._li = 0.0  # induced inflow ratio of the last interval (0: start from hover's)
-        self._taus_set = self._dyn_v.tolist()  # the time constants MuJoCo holds
-        self.thrust_ratio = 1.0
+        st = self._st
+        st[:] = 0.0
+        st[rk.S_W : rk.S_W + 4] = self._act_v  # mean speeds: the state's until the first update
+        st[rk.S_F] = 1.0  # S_LI = 0: the first interval starts the inflow from hover's
 
     @property
     def warning(self) -> str | None:
@@ -314,135 +317,32 @@ class RotorSpeedModel:
 
     def log_row(self, t: float) -> tuple:
         w = self._act_v.tolist()
-        return (w[0], w[1], w[2], w[3], 1.0 if self.vortex_ring else 0.0)
+        return (w[0], w[1], w[2], w[3], float(self._st[rk.S_VR]))
 
     def update(self, t: float | None = None) -> None:
-        """Set the filters, gains and the aerodynamic wrench for the next command interval."""
-        kt, kd, lo, hi = self._kt, self._kd, self._lo, self._hi
-        us = self._ctrl_v.tolist()
-        w0s = self._act_v.tolist()
-        # Airspeed in the body frame: R^T (v - wind); R = xmat (row-major, body -> world).
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._xmat.tolist()
-        vx_w, vy_w, vz_w, p, q, w = self._qvel_v.tolist()
-        wx, wy, wz = self._wind.tolist()
-        ux, uy, uz = vx_w - wx, vy_w - wy, vz_w - wz
-        bx = r0 * ux + r3 * uy + r6 * uz
-        by = r1 * ux + r4 * uy + r7 * uz
-        bz = r2 * ux + r5 * uy + r8 * uz
+        """Set the filters, gains and the aerodynamic wrench for the next command interval
+        (:func:`standoff_mj.world.rotor_kernel.interval_update`, compiled)."""
+        self._kernel(
+            self._ctrl_v, self._act_v, self._xmat, self._qvel_v, self._wind, self._dyn_v,
+            self._gain_v, self._xfrc, self._k, self._rot, self._st,
+        )  # fmt: skip
 
-        # Thrust ratio at the mean speed and the centre of mass's airspeed (thrust_ratio,
-        # inlined: this runs at the motor rate), then per rotor to first order:
-        # f_i = (f + f_v dvz_i) (omega_i / omega_mean)^e.
-        wm = 0.25 * (w0s[0] + w0s[1] + w0s[2] + w0s[3])
-        tip = wm * self._radius
-        mu2 = (bx * bx + by * by) / (tip * tip)
-        clamped = bz < self._vax_min  # descent past 0.5 v_h: hold the edge's value
-        lc = (self._vax_min if clamped else bz) / tip
-        st, hs, ct0 = self._st, self._hs, self._ct0
-        a0 = st * (1.0 / 3.0 + 0.5 * mu2)
-        li = self._li
-        if a0 - hs * lc <= 0.0:  # the inflow alone takes the blades to zero lift
-            f = f_v = f_w = li = 0.0
-        else:
-            if li <= 0.0:
-                li = math.sqrt(0.5 * a0)
-            # Newton on Glauert's 2 li sqrt(mu^2 + lam^2) = C_T, warm-started from the last
-            # interval: one or two steps. It converges quadratically (|next| ~ 10 step^2), so
-            # a step under 1e-6 leaves ~1e-11 of inflow ratio (1e-10 of thrust).
-            for _ in range(30):
-                lam = lc + li
-                sq = math.sqrt(mu2 + lam * lam)
-                step = (2.0 * li * sq - a0 + hs * lam) / (2.0 * sq + 2.0 * li * lam / sq + hs)
-                li -= step
-                if li <= 0.0:
-                    li = 1e-9
-                if -1e-6 < step < 1e-6:
-                    break
-            lam = lc + li
-            sq = math.sqrt(mu2 + lam * lam)
-            ct = a0 - hs * lam
-            if ct <= 0.0:
-                f = f_v = f_w = li = 0.0
-            else:
-                # Implicit derivatives (thrust_ratio): mu f_mu + lc f_lc = -d f / d ln(omega).
-                c1 = 2.0 * li * lam / sq
-                h_li = 2.0 * sq + c1 + hs
-                dli_lc = -(c1 + hs) / h_li
-                mu_dli_mu = -(2.0 * li * mu2 / sq - st * mu2) / h_li  # mu * d li / d mu
-                c_lc = -hs * (1.0 + dli_lc)
-                mu_c_mu = st * mu2 - hs * mu_dli_mu
-                f = ct / ct0
-                f_w = -(mu_c_mu + lc * c_lc) / ct0
-                f_v = 0.0 if clamped else c_lc / (ct0 * tip)  # per m/s of the rotor's own
-        self._li = li
-        self.thrust_ratio = f
+    @property
+    def speed(self) -> tuple[float, float, float, float]:
+        """Mean rotor speeds of the current command interval [rad/s] (the act at reset)."""
+        return tuple(self._st[rk.S_W : rk.S_W + 4].tolist())
 
-        inflow_map = self._inflow_map
-        up, down = self._up, self._down
-        jr_h = self._jr_h
-        fx = fy = fz = tx = ty = tz = 0.0
-        hz = 0.0
-        i = 0
-        for px, py, pz, s in self._rotors:
-            # Local airspeed at the rotor: + w_b x r_i.
-            vx = bx + q * pz - w * py
-            vy = by + w * px - p * pz
-            g = f + f_v * (p * py - q * px)
-            if g > 1e-6:
-                e = f_w / g
-                e = -1.0 if e < -1.0 else (4.0 if e > 4.0 else e)
-            else:
-                g = e = 0.0
-            u = us[i]
-            if inflow_map and u > 0.0:
-                # The static command u = sqrt(T / kT) asks for T = kT u^2; the speed that gives
-                # it here: kT g (u' / wm)^e u'^2 = kT u^2.
-                if g > 0.0:
-                    x = u / wm
-                    u = wm * (x * x / g) ** (1.0 / (2.0 + e))
-                else:
-                    u = hi
-                us[i] = u
-            u = lo if u < lo else (hi if u > hi else u)
-            w0 = w0s[i]
-            tau, en, mf = up if u > w0 else down
-            self._taus[i] = tau
-            om = u + (w0 - u) * mf
-            self._gains[i] = kt * om
-            self._means[i] = om
-            fi = g * (om / wm) ** e if g > 0.0 else 0.0
-            gx, gy, gz = -om * kd * vx, -om * kd * vy, kt * om * om * (fi - 1.0)
-            fx, fy, fz = fx + gx, fy + gy, fz + gz
-            tx += py * gz - pz * gy
-            ty += pz * gx - px * gz
-            # Reaction of the rotor's acceleration, mean over the interval: (w_end - w0) / h.
-            tz += px * gy - py * gx + s * jr_h * (u - w0) * (1.0 - en)
-            hz -= s * om
-            i += 1
-        hz *= self._jr
-        if inflow_map:
-            self._ctrl_v[:] = us
-        taus = self._taus
-        if taus != self._taus_set:  # the time constants change only on a reversal
-            self._dyn_v[:] = taus
-            self._taus_set = taus[:]
-        self._gain_v[:] = self._gains
-        self.speed = tuple(self._means)
-        # Flat-plate drag of the airframe along body z (at the centre of mass).
-        fz -= self._plate * math.sqrt(ux * ux + uy * uy + uz * uz) * bz
-        # Gyroscopic torque of the spinning rotors carried by the body: -w_b x (0, 0, hz).
-        tx -= q * hz
-        ty += p * hz
-        self._xfrc[:] = (
-            r0 * fx + r1 * fy + r2 * fz,
-            r3 * fx + r4 * fy + r5 * fz,
-            r6 * fx + r7 * fy + r8 * fz,
-            r0 * tx + r1 * ty + r2 * tz,
-            r3 * tx + r4 * ty + r5 * tz,
-            r6 * tx + r7 * ty + r8 * tz,
-        )
-        vh = self.v_h
-        vr = uz < -0.5 * vh and ux * ux + uy * uy < vh * vh
-        self.vortex_ring = vr
-        if vr:
-            self.vortex_ring_time += self.h
+    @property
+    def thrust_ratio(self) -> float:
+        """Thrust ratio f at the rotors' mean speed and the vehicle's airspeed [-] (1 at reset)."""
+        return float(self._st[rk.S_F])
+
+    @property
+    def vortex_ring(self) -> bool:
+        """True while in the vortex-ring regime (class docstring)."""
+        return bool(self._st[rk.S_VR])
+
+    @property
+    def vortex_ring_time(self) -> float:
+        """Time spent in the vortex-ring regime since reset [s]."""
+        return float(self._st[rk.S_VR_TIME])

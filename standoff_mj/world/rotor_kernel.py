@@ -1,0 +1,198 @@
+"""The rotor-speed model's per-interval update as one compiled kernel (numba).
+
+:func:`interval_update` is the whole of :meth:`standoff_mj.world.rotors.RotorSpeedModel.update`
+(the maths is documented there and in docs/rotors-and-air.md): it reads the vehicle's state
+and the rotors' speeds from MuJoCo's arrays and writes the speed commands, time constants,
+thrust gains and the aerodynamic wrench back into them. It is plain Python on floats and
+arrays, so the same source runs interpreted (``NUMBA_DISABLE_JIT=1``, or
+:func:`interval_update` itself) and compiled (:func:`compiled`); tests/test_rotors.py checks
+that both give the same bits. Compiled, one call costs ~1 us (dispatch of 11 array
+arguments) instead of ~10 us of interpreted float arithmetic, 250 times per simulated
+second (BENCHMARKS.md).
+
+Layout of the two vectors the model owns:
+
+``k`` (constants, float64): see the ``K_*`` indices; ``up``/``down`` are the spin-up and
+spin-down filters' (tau [s], e1^n, mean factor) of ``RotorSpeedModel``.
+``st`` (state, float64): ``S_LI`` the last interval's induced inflow ratio (0: none yet),
+``S_F`` the thrust ratio at the mean speed, ``S_W:S_W+4`` the interval's mean rotor speeds
+[rad/s], ``S_VR`` 1.0 while in the vortex-ring regime, ``S_VR_TIME`` [s] time spent in it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["compiled", "interval_update"]
+
+(
+    K_KT, K_KD, K_LO, K_HI, K_RADIUS, K_ST, K_HS, K_CT0, K_VAX_MIN, K_JR, K_JR_H, K_PLATE,
+    K_VH, K_H, K_INFLOW, K_UP_TAU, K_UP_EN, K_UP_MF, K_DN_TAU, K_DN_EN, K_DN_MF, K_SIZE,
+) = range(22)  # fmt: skip
+S_LI, S_F, S_W, S_VR, S_VR_TIME, S_SIZE = 0, 1, 2, 6, 7, 8
+
+
+def interval_update(
+    ctrl: np.ndarray,
+    act: np.ndarray,
+    xmat: np.ndarray,
+    qvel: np.ndarray,
+    wind: np.ndarray,
+    dynprm: np.ndarray,
+    gainprm: np.ndarray,
+    xfrc: np.ndarray,
+    k: np.ndarray,
+    rot: np.ndarray,
+    st: np.ndarray,
+) -> None:
+    """One command interval of the rotor-speed model, in place.
+
+    ctrl (4,): speed commands [rad/s] (the static map's; replaced by the inflow map's);
+    act (4,): rotor speeds [rad/s]; xmat (9,): body -> world rotation, row-major; qvel (6,):
+    the free joint's velocity (world linear [m/s], body angular [rad/s]); wind (3,) [m/s,
+    world]; dynprm (4,), gainprm (4,): the actuators' time constant [s] and gain [N/(rad/s)],
+    written; xfrc (6,): the body's applied force and torque [N, N m, world], written; k, st:
+    the module docstring's vectors; rot (4, 4): per rotor x, y, z [m, body FLU, from the
+    centre of mass] and spin (+1: reaction torque +z).
+    """
+    kt = k[K_KT]
+    kd = k[K_KD]
+    lo = k[K_LO]
+    hi = k[K_HI]
+    # Airspeed in the body frame: R^T (v - wind); R = xmat (row-major, body -> world).
+    r0, r1, r2 = xmat[0], xmat[1], xmat[2]
+    r3, r4, r5 = xmat[3], xmat[4], xmat[5]
+    r6, r7, r8 = xmat[6], xmat[7], xmat[8]
+    p, q, w = qvel[3], qvel[4], qvel[5]
+    ux, uy, uz = qvel[0] - wind[0], qvel[1] - wind[1], qvel[2] - wind[2]
+    bx = r0 * ux + r3 * uy + r6 * uz
+    by = r1 * ux + r4 * uy + r7 * uz
+    bz = r2 * ux + r5 * uy + r8 * uz
+
+    # Thrust ratio at the mean speed and the centre of mass's airspeed (thrust_ratio,
+    # inlined), then per rotor to first order: f_i = (f + f_v dvz_i) (omega_i / omega_mean)^e.
+    wm = 0.25 * (act[0] + act[1] + act[2] + act[3])
+    tip = wm * k[K_RADIUS]
+    mu2 = (bx * bx + by * by) / (tip * tip)
+    vax_min = k[K_VAX_MIN]
+    clamped = bz < vax_min  # descent past 0.5 v_h: hold the edge's value
+    lc = (vax_min if clamped else bz) / tip
+    stp, hs, ct0 = k[K_ST], k[K_HS], k[K_CT0]
+    a0 = stp * (1.0 / 3.0 + 0.5 * mu2)
+    li = st[S_LI]
+    f = 0.0
+    f_v = 0.0
+    f_w = 0.0
+    if a0 - hs * lc <= 0.0:  # the inflow alone takes the blades to zero lift
+        li = 0.0
+    else:
+        if li <= 0.0:
+            li = math.sqrt(0.5 * a0)
+        # Newton on Glauert's 2 li sqrt(mu^2 + lam^2) = C_T, warm-started from the last
+        # interval: one or two steps. It converges quadratically (|next| ~ 10 step^2), so a
+        # step under 1e-6 leaves ~1e-11 of inflow ratio (1e-10 of thrust).
+        for _ in range(30):
+            lam = lc + li
+            sq = math.sqrt(mu2 + lam * lam)
+            step = (2.0 * li * sq - a0 + hs * lam) / (2.0 * sq + 2.0 * li * lam / sq + hs)
+            li -= step
+            if li <= 0.0:
+                li = 1e-9
+            if -1e-6 < step < 1e-6:
+                break
+        lam = lc + li
+        sq = math.sqrt(mu2 + lam * lam)
+        ct = a0 - hs * lam
+        if ct <= 0.0:
+            li = 0.0
+        else:
+            # Implicit derivatives (thrust_ratio): mu f_mu + lc f_lc = -d f / d ln(omega).
+            c1 = 2.0 * li * lam / sq
+            h_li = 2.0 * sq + c1 + hs
+            dli_lc = -(c1 + hs) / h_li
+            mu_dli_mu = -(2.0 * li * mu2 / sq - stp * mu2) / h_li  # mu * d li / d mu
+            c_lc = -hs * (1.0 + dli_lc)
+            mu_c_mu = stp * mu2 - hs * mu_dli_mu
+            f = ct / ct0
+            f_w = -(mu_c_mu + lc * c_lc) / ct0
+            f_v = 0.0 if clamped else c_lc / (ct0 * tip)  # per m/s of the rotor's own
+    st[S_LI] = li
+    st[S_F] = f
+
+    inflow_map = k[K_INFLOW] > 0.0
+    jr_h = k[K_JR_H]
+    fx = fy = fz = tx = ty = tz = 0.0
+    hz = 0.0
+    for i in range(4):
+        px, py, pz, s = rot[i, 0], rot[i, 1], rot[i, 2], rot[i, 3]
+        # Local airspeed at the rotor: + w_b x r_i.
+        vx = bx + q * pz - w * py
+        vy = by + w * px - p * pz
+        g = f + f_v * (p * py - q * px)
+        if g > 1e-6:
+            e = f_w / g
+            e = -1.0 if e < -1.0 else (4.0 if e > 4.0 else e)
+        else:
+            g = 0.0
+            e = 0.0
+        u = ctrl[i]
+        if inflow_map and u > 0.0:
+            # The static command u = sqrt(T / kT) asks for T = kT u^2; the speed that gives
+            # it here: kT g (u' / wm)^e u'^2 = kT u^2.
+            if g > 0.0:
+                x = u / wm
+                u = wm * (x * x / g) ** (1.0 / (2.0 + e))
+            else:
+                u = hi
+            ctrl[i] = u
+        u = lo if u < lo else (hi if u > hi else u)
+        w0 = act[i]
+        if u > w0:
+            tau, en, mf = k[K_UP_TAU], k[K_UP_EN], k[K_UP_MF]
+        else:
+            tau, en, mf = k[K_DN_TAU], k[K_DN_EN], k[K_DN_MF]
+        dynprm[i] = tau
+        om = u + (w0 - u) * mf
+        gainprm[i] = kt * om
+        st[S_W + i] = om
+        fi = g * (om / wm) ** e if g > 0.0 else 0.0
+        gx, gy, gz = -om * kd * vx, -om * kd * vy, kt * om * om * (fi - 1.0)
+        fx, fy, fz = fx + gx, fy + gy, fz + gz
+        tx += py * gz - pz * gy
+        ty += pz * gx - px * gz
+        # Reaction of the rotor's acceleration, mean over the interval: (w_end - w0) / h.
+        tz += px * gy - py * gx + s * jr_h * (u - w0) * (1.0 - en)
+        hz -= s * om
+    hz *= k[K_JR]
+    # Flat-plate drag of the airframe along body z (at the centre of mass).
+    fz -= k[K_PLATE] * math.sqrt(ux * ux + uy * uy + uz * uz) * bz
+    # Gyroscopic torque of the spinning rotors carried by the body: -w_b x (0, 0, hz).
+    tx -= q * hz
+    ty += p * hz
+    xfrc[0] = r0 * fx + r1 * fy + r2 * fz
+    xfrc[1] = r3 * fx + r4 * fy + r5 * fz
+    xfrc[2] = r6 * fx + r7 * fy + r8 * fz
+    xfrc[3] = r0 * tx + r1 * ty + r2 * tz
+    xfrc[4] = r3 * tx + r4 * ty + r5 * tz
+    xfrc[5] = r6 * tx + r7 * ty + r8 * tz
+    vh = k[K_VH]
+    if uz < -0.5 * vh and ux * ux + uy * uy < vh * vh:
+        st[S_VR] = 1.0
+        st[S_VR_TIME] += k[K_H]
+    else:
+        st[S_VR] = 0.0
+
+
+_COMPILED = None
+
+
+def compiled():
+    """:func:`interval_update` compiled by numba (once per process; cached on disk)."""
+    global _COMPILED
+    if _COMPILED is None:
+        import numba  # here, not at import: numba's import costs ~0.3 s
+
+        _COMPILED = numba.njit(cache=True, nogil=True)(interval_update)
+    return _COMPILED
