@@ -8,7 +8,6 @@ Run: ``PYTHONPATH=. python -m benchmarks.rotors_and_air``; prints Markdown table
 from __future__ import annotations
 
 import math
-import statistics
 import time
 
 import numpy as np
@@ -88,24 +87,43 @@ def saturation(name: str, overrides=()) -> dict:
             "vortex_ring_samples": int(r.log.arrays["vortex_ring"].sum())}  # fmt: skip
 
 
-def speed_cost(reps: int = 3, duration: float = 100.0) -> dict:
-    """Wall time of paper-2d-moving: force-lag, rotor-speed, rotor-speed + turbulence,
-    interleaved rep by rep (ratios in one run)."""
+def speed_cost(reps: int = 3, duration: float = 100.0, chunk_s: float = 0.5) -> dict:
+    """Real-time factor of paper-2d-moving: force-lag, rotor-speed, rotor-speed + moderate
+    turbulence, and each against force-lag (ratios in one run).
+
+    The variants run in lockstep: each is advanced ``chunk_s`` of simulated time in turn,
+    so the VM's drift (tens of percent within seconds here) falls on all of them alike;
+    interleaving whole runs left paired ratios spread from 0.55 to 1.28. Construction
+    (and the rotor kernel's build) is excluded. Every run must fly its full duration.
+    """
     variants = {
         "force_lag": [f"duration={duration}"],
         "speed": [f"duration={duration}", 'rotors.model="speed"'],
         "speed+moderate": [f"duration={duration}", 'rotors.model="speed"',
                            'wind.turbulence="moderate"'],
     }  # fmt: skip
-    times = {k: [] for k in variants}
+    acc = {k: 0.0 for k in variants}
+    pc = time.perf_counter
     for _ in range(reps):
-        for k, ov in variants.items():
-            ro = build_rollout(standoff_mj.load_scenario("paper-2d-moving", ov))
-            t = time.perf_counter()
-            ro.run()
-            times[k].append(time.perf_counter() - t)
-    med = {k: statistics.median(v) for k, v in times.items()}
-    return {k: (duration / v, med["force_lag"] / v) for k, v in med.items()}
+        ros = {k: build_rollout(standoff_mj.load_scenario("paper-2d-moving", ov))
+               for k, ov in variants.items()}  # fmt: skip
+        total = int(round(duration / ros["force_lag"].sim.dt))
+        chunk = max(1, int(round(chunk_s / ros["force_lag"].sim.dt)))
+        for ro in ros.values():
+            ro.start()
+        done = 0
+        while done < total:
+            for k, ro in ros.items():
+                t = pc()
+                ro.advance(chunk)
+                acc[k] += pc() - t
+            done += chunk
+        for k, ro in ros.items():
+            ro.finish()
+            if ro.steps != total or ro.stopped is not None:
+                raise RuntimeError(f"{k}: the run stopped early ({ro.stopped}, "
+                                   f"{ro.steps} of {total} steps)")  # fmt: skip
+    return {k: (reps * duration / v, acc["force_lag"] / v) for k, v in acc.items()}
 
 
 def main() -> None:

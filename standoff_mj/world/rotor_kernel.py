@@ -189,10 +189,16 @@ _COMPILED = None
 
 
 def compiled():
-    """:func:`interval_update` compiled by numba (once per process; cached on disk)."""
+    """:func:`interval_update` compiled by numba, once per process and here, not at the first
+    call: the signature is given (any 1-D float64 layout, as MuJoCo's strided ``dynprm`` /
+    ``gainprm`` columns), so the build or its on-disk cache load (~0.2 s) happens when the
+    model is constructed, never in the loop's first tick (a paced real-time run would stall).
+    """
     global _COMPILED
     if _COMPILED is None:
         import numba  # here, not at import: numba's import costs ~0.3 s
 
-        _COMPILED = numba.njit(cache=True, nogil=True)(interval_update)
+        v, m = numba.float64[:], numba.float64[:, :]
+        sig = numba.void(v, v, v, v, v, v, v, v, v, m, v)
+        _COMPILED = numba.njit(sig, cache=True, nogil=True)(interval_update)
     return _COMPILED
