@@ -200,5 +200,8 @@ def compiled():
 
         v, m = numba.float64[:], numba.float64[:, :]
         sig = numba.void(v, v, v, v, v, v, v, v, v, m, v)
-        _COMPILED = numba.njit(sig, cache=True, nogil=True)(interval_update)
+        try:
+            _COMPILED = numba.njit(sig, cache=True, nogil=True)(interval_update)
+        except RuntimeError:  # "no locator available": nowhere writable to cache (~1 s a build)
+            _COMPILED = numba.njit(sig, cache=False, nogil=True)(interval_update)
     return _COMPILED
