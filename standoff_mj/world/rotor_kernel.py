@@ -6,8 +6,8 @@ and the rotors' speeds from MuJoCo's arrays and writes the speed commands, time 
 thrust gains and the aerodynamic wrench back into them. It is plain Python on floats and
 arrays, so the same source runs interpreted (``NUMBA_DISABLE_JIT=1``, or
 :func:`interval_update` itself) and compiled (:func:`compiled`); tests/test_rotors.py checks
-that both give the same bits. Compiled, one call costs ~1 us (dispatch of 11 array
-arguments) instead of ~10 us of interpreted float arithmetic, 250 times per simulated
+that both give the same bits. Compiled, one call costs ~1.5 us (mostly the dispatch of 11
+array arguments) instead of ~10 us of interpreted float arithmetic, 250 times per simulated
 second (BENCHMARKS.md).
 
 Layout of the two vectors the model owns:

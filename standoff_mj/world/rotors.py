@@ -258,9 +258,7 @@ class RotorSpeedModel:
         self._up, self._down = factors(self.tau_up), factors(self.tau_down)
         m, d = sim.model, sim.data
         a0 = sim._ctrl_slice.start
-        self._a = slice(a0, a0 + 4)
-        self._act_adr = [int(m.actuator_actadr[a]) for a in sim.actuator_ids]
-        ad = self._act_adr
+        ad = [int(m.actuator_actadr[a]) for a in sim.actuator_ids]
         if ad != list(range(ad[0], ad[0] + 4)):
             raise ValueError(f"rotor activations must be consecutive, got addresses {ad}")
         # Views into MuJoCo's arrays, fetched once: the kernel reads and writes them in place.
