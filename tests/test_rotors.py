@@ -327,3 +327,36 @@ def test_compiled_kernel_gives_the_interpreted_bits(rsim):
             hits["vortex"] += st_out[rk.S_VR] == 1.0
             hits["flying"] += st_out[rk.S_F] > 0.0
     assert all(n > 0 for n in hits.values()), hits  # every branch was reached
+
+
+def test_kernel_compiles_where_no_cache_can_be_written(monkeypatch):
+    """With no writable cache location numba refuses ``cache=True`` ("no locator available",
+    a RuntimeError at decoration); rotor_kernel.compiled() then builds without the cache,
+    and the build gives the interpreted bits."""
+    import numba.core.caching as caching
+
+    from standoff_mj.world import rotor_kernel as rk
+
+    monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
+    monkeypatch.setattr(rk, "_COMPILED", None)
+    with pytest.raises(RuntimeError, match="no locator"):  # the failure the fallback is for
+        import numba
+
+        numba.njit(cache=True)(lambda x: x)(1.0)
+    jit = rk.compiled()
+    assert not jit._cache_hits and jit._cache.__class__.__name__ == "NullCache"
+    k = np.zeros(rk.K_SIZE)
+    k[rk.K_KT], k[rk.K_LO], k[rk.K_HI], k[rk.K_RADIUS] = 1e-5, 100.0, 900.0, 0.12
+    k[rk.K_ST], k[rk.K_HS], k[rk.K_CT0], k[rk.K_VAX_MIN] = 0.05, 0.5, 0.01, -3.0
+    k[rk.K_UP_TAU : rk.K_DN_MF + 1] = (0.0125, 0.7, 0.8, 0.025, 0.85, 0.9)
+    rot = np.array([[0.2, -0.2, 0.0, 1.0], [-0.2, 0.2, 0.0, 1.0],
+                    [0.2, 0.2, 0.0, -1.0], [-0.2, -0.2, 0.0, -1.0]])  # fmt: skip
+    ins = (np.full(4, 500.0), np.full(4, 480.0), np.eye(3).ravel(),
+           np.array([5.0, 0.0, 0.0, 0.1, 0.0, 0.0]), np.zeros(3), np.zeros(4), np.zeros(4),
+           np.zeros(6))  # fmt: skip
+    a = [x.copy() for x in ins] + [k, rot, np.zeros(rk.S_SIZE)]
+    b = [x.copy() for x in ins] + [k, rot, np.zeros(rk.S_SIZE)]
+    rk.interval_update(*a)
+    jit(*b)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert a[-1][rk.S_F] > 0.0  # a state that flies: the comparison covers the whole path

@@ -6,9 +6,9 @@ and the rotors' speeds from MuJoCo's arrays and writes the speed commands, time 
 thrust gains and the aerodynamic wrench back into them. It is plain Python on floats and
 arrays, so the same source runs interpreted (``NUMBA_DISABLE_JIT=1``, or
 :func:`interval_update` itself) and compiled (:func:`compiled`); tests/test_rotors.py checks
-that both give the same bits. Compiled, one call costs ~1.5 us (mostly the dispatch of 11
-array arguments) instead of ~10 us of interpreted float arithmetic, 250 times per simulated
-second (BENCHMARKS.md).
+that both give the same bits. Compiled, one call costs ~1.4 us (about 0.8 us of it numba's
+dispatch of 11 array arguments) instead of ~9.5 us of interpreted float arithmetic, 250
+times per simulated second (BENCHMARKS.md).
 
 Layout of the two vectors the model owns:
 
@@ -191,17 +191,17 @@ _COMPILED = None
 def compiled():
     """:func:`interval_update` compiled by numba, once per process and here, not at the first
     call: the signature is given (any 1-D float64 layout, as MuJoCo's strided ``dynprm`` /
-    ``gainprm`` columns), so the build or its on-disk cache load (~0.2 s) happens when the
-    model is constructed, never in the loop's first tick (a paced real-time run would stall).
+    ``gainprm`` columns), so the build (~2 s) or its on-disk cache load (~0.6 s) happens when
+    the model is constructed, never in the loop's first tick (a paced run would stall).
     """
     global _COMPILED
     if _COMPILED is None:
-        import numba  # here, not at import: numba's import costs ~0.3 s
+        import numba  # here, not at import: numba's import costs ~0.4 s
 
         v, m = numba.float64[:], numba.float64[:, :]
         sig = numba.void(v, v, v, v, v, v, v, v, v, m, v)
         try:
             _COMPILED = numba.njit(sig, cache=True, nogil=True)(interval_update)
-        except RuntimeError:  # "no locator available": nowhere writable to cache (~1 s a build)
+        except RuntimeError:  # "no locator available": nowhere writable to cache (builds each time)
             _COMPILED = numba.njit(sig, cache=False, nogil=True)(interval_update)
     return _COMPILED

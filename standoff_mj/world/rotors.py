@@ -39,6 +39,7 @@ applies to the mixer's output.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -291,7 +292,11 @@ class RotorSpeedModel:
             [(*r, s) for r, s in zip(c.positions_b, c.spin, strict=True)], dtype=float
         )
         self._st = np.zeros(rk.S_SIZE)
-        self._kernel = rk.compiled()
+        # The kernel bound to its arrays once: a tick is one call, no attribute lookups.
+        self._call = functools.partial(
+            rk.compiled(), self._ctrl_v, self._act_v, self._xmat, self._qvel_v, self._wind,
+            self._dyn_v, self._gain_v, self._xfrc, self._k, self._rot, self._st,
+        )  # fmt: skip
         self.reset()
 
     def reset(self) -> None:
@@ -320,10 +325,7 @@ class RotorSpeedModel:
     def update(self, t: float | None = None) -> None:
         """Set the filters, gains and the aerodynamic wrench for the next command interval
         (:func:`standoff_mj.world.rotor_kernel.interval_update`, compiled)."""
-        self._kernel(
-            self._ctrl_v, self._act_v, self._xmat, self._qvel_v, self._wind, self._dyn_v,
-            self._gain_v, self._xfrc, self._k, self._rot, self._st,
-        )  # fmt: skip
+        self._call()
 
     @property
     def speed(self) -> tuple[float, float, float, float]:
