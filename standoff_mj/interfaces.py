@@ -128,6 +128,12 @@ class FlightController(Protocol):
     rates FLU [rad/s]). Anything between (attitude, rate, mixer) is the controller's own
     business: a fused attitude+rate controller is one inner loop. ``reset(yaw)`` starts
     at level hover facing ``yaw`` [rad].
+
+    Optional fast path: ``bind_inner(quat_wb, rate_b, thrust_out)`` -> a callable with no
+    arguments that does what ``update_inner`` does on live arrays (quat (4,), rates (3,)
+    read; thrusts (4,) [N] written), or ``None``. The loop uses it where the rotors take
+    thrust commands and ``bind_inner`` and ``update_inner`` are methods of the same object
+    (a wrapper that intercepts ``update_inner`` keeps the plain path).
     """
 
     velocity_rate_hz: float

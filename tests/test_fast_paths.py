@@ -70,7 +70,7 @@ def test_ekf_gated_update_equals_update_then_restore():
 
 def _mix_loop(mx: Mixer, t, torque):
     """Mixer.mix with its yaw-headroom search written as the loop it was before unrolling."""
-    c0, c1, c2, c3 = mx._c
+    c0, c1, c2, c3 = (tuple(float(v) for v in mx.inverse[:, j]) for j in range(4))
     tx, ty, tz = torque
     umax = mx.thrust_max
     d = [tx * c1[i] + ty * c2[i] for i in range(4)]

@@ -8,8 +8,13 @@ gain, as in PX4's ``mc_att_control``, because yaw authority is small.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
+import numpy as np
+
+from standoff_mj.control.inner_kernel import make_params
+from standoff_mj.control.inner_kernel import rate_command as _kernel_rate_command
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
 from standoff_mj.frames import Quat, Vec3
 from standoff_mj.validate import positive
@@ -46,27 +51,17 @@ def rate_command(quat_wb: Quat, quat_sp: Quat, yaw_rate_ff: float, g: AttitudeGa
     """Body-rate setpoint [rad/s, FLU]: P on the quaternion error, limited per axis.
 
     ``quat_wb``, ``quat_sp``: current and desired attitude (wxyz); ``yaw_rate_ff``:
-    heading-rate feed-forward [rad/s]. Plain floats: this runs at the attitude rate.
+    heading-rate feed-forward [rad/s]. The maths: :func:`standoff_mj.control.inner_kernel.
+    rate_command` (the compiled inner loop's).
     """
-    # attitude_error() inlined.
     w, x, y, z = quat_wb
     sw, sx, sy, sz = quat_sp
-    ew = w * sw + x * sx + y * sy + z * sz
-    s = 2.0 if ew >= 0.0 else -2.0
-    ex = s * (w * sx - x * sw - y * sz + z * sy)
-    ey = s * (w * sy + x * sz - y * sw - z * sx)
-    ez = s * (w * sz - x * sy + y * sx - z * sw)
-    rm, ry = g.rate_max_rp, g.rate_max_yaw
-    wx = g.kp_rp * ex
-    wy = g.kp_rp * ey
-    # Heading-rate feed-forward is about world z; map it to the body z (cos tilt factor
-    # ignored: the orbit tilts are below 35 deg and the P term corrects the rest).
-    wz = g.kp_yaw * ez + yaw_rate_ff
-    # Clamps as conditional expressions: cheaper than min()/max() calls at 250 Hz.
-    wx = rm if wx > rm else (-rm if wx < -rm else wx)
-    wy = rm if wy > rm else (-rm if wy < -rm else wy)
-    wz = ry if wz > ry else (-ry if wz < -ry else wz)
-    return (wx, wy, wz)
+    return _kernel_rate_command(w, x, y, z, sw, sx, sy, sz, yaw_rate_ff, _params(g))
+
+
+@functools.lru_cache(maxsize=64)
+def _params(g: AttitudeGains) -> np.ndarray:
+    return make_params(g, None, (0.0, 0.0, 0.0), 1.0, None, 0.0)
 
 
 class AttitudeController:

@@ -11,12 +11,15 @@ step, and passes the output of one loop to the next. It is a
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from standoff_mj.control.attitude import AttitudeController, AttitudeGains, rate_command
+from standoff_mj.control import inner_kernel as ik
+from standoff_mj.control.attitude import AttitudeController, AttitudeGains
 from standoff_mj.control.mixer import Mixer
 from standoff_mj.control.rate import RateController, RateGains
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
@@ -75,15 +78,24 @@ class Cascade:
         self.velocity = VelocityController(
             params.velocity, vehicle, self.velocity_steps * physics_dt
         )
-        self.attitude = AttitudeController(params.attitude)
-        self.rate = RateController(params.rate, inertia_b, self.rate_steps * physics_dt)
-        self.mixer = Mixer(allocation, rotor_thrust_max)
-        if params.rate.freeze_on_saturation:
-            self.rate.mixer = self.mixer
         self._att_every = self.attitude_steps // self.rate_steps
-        self._att_gains = params.attitude
-        self._torque = self.rate.torque
-        self._mix = self.mixer.mix
+        rate_dt = self.rate_steps * physics_dt
+        freeze = params.rate.freeze_on_saturation
+        # One state vector for the rate loop, the mixer and the compiled inner tick (the
+        # inner_kernel module's st), so every path sees the same integrators and flags.
+        self._st = np.zeros(ik.S_SIZE)
+        self.attitude = AttitudeController(params.attitude)
+        self.rate = RateController(params.rate, inertia_b, rate_dt, state=self._st)
+        self.mixer = Mixer(allocation, rotor_thrust_max, state=self._st)
+        if freeze:
+            self.rate.mixer = self.mixer
+        self._prm = ik.make_params(
+            params.attitude, params.rate, self.rate.inertia_b, rate_dt, self.mixer.inverse,
+            self.mixer.thrust_max, self._att_every, freeze,
+        )  # fmt: skip
+        kernel = ik.compiled()
+        self._tick = kernel.inner_tick
+        self._tick_views = kernel.inner_tick_views
         self._hover = vehicle.mass * vehicle.gravity
         self.reset()
 
@@ -122,9 +134,40 @@ class Cascade:
         self.rate.reset()
         self.mixer.reset()
         self.attitude_sp = AttitudeSetpoint(quat_from_yaw(yaw), self._hover)
-        self._k_inner = 0
+        self._st[ik.S_K] = 0.0
         self.rate_sp = RateSetpoint((0.0, 0.0, 0.0), self._hover)
-        self.rotor_thrusts = (self._hover / 4,) * 4
+        self._st[ik.S_F : ik.S_F + 4] = self._hover / 4
+
+    @property
+    def attitude_sp(self) -> AttitudeSetpoint:
+        """The velocity loop's latest output (the attitude loop's input)."""
+        return self._attitude_sp
+
+    @attitude_sp.setter
+    def attitude_sp(self, sp: AttitudeSetpoint) -> None:
+        self._attitude_sp = sp
+        st = self._st
+        q = sp.quat_wb
+        st[ik.S_QSP], st[ik.S_QSP + 1], st[ik.S_QSP + 2], st[ik.S_QSP + 3] = q
+        st[ik.S_YAWFF] = sp.yaw_rate_ff
+        st[ik.S_THRUST] = sp.thrust
+
+    @property
+    def rate_sp(self) -> RateSetpoint:
+        """The attitude loop's latest output (the rate loop's input)."""
+        st = self._st
+        return RateSetpoint(tuple(st[ik.S_WSP : ik.S_WSP + 3].tolist()), float(st[ik.S_TSP]))
+
+    @rate_sp.setter
+    def rate_sp(self, sp: RateSetpoint) -> None:
+        st = self._st
+        st[ik.S_WSP], st[ik.S_WSP + 1], st[ik.S_WSP + 2] = sp.rate_b
+        st[ik.S_TSP] = sp.thrust
+
+    @property
+    def rotor_thrusts(self) -> tuple[float, float, float, float]:
+        """The latest rotor thrust commands [N], in rotor order."""
+        return tuple(self._st[ik.S_F : ik.S_F + 4].tolist())
 
     def set_wind_estimate(self, wind_w: Vec3) -> None:
         """Wind estimate [m/s, world ENU] for the velocity loop's airspeed drag feed-forward
@@ -133,33 +176,40 @@ class Cascade:
 
     def update_velocity(self, state: VehicleState, sp: VelocitySetpoint) -> AttitudeSetpoint:
         """Velocity loop (at ``velocity_hz``)."""
-        self.attitude_sp = self.velocity.update(state, sp)
-        return self.attitude_sp
+        self.attitude_sp = sp = self.velocity.update(state, sp)
+        return sp
 
     def update_attitude(self, quat_wb: Quat) -> RateSetpoint:
         """Attitude loop (at ``attitude_hz``)."""
-        self.rate_sp = self.attitude.update(quat_wb, self.attitude_sp)
-        return self.rate_sp
+        sp = self.attitude.update(quat_wb, self._attitude_sp)
+        self.rate_sp = sp
+        return sp
 
     def update_rate(self, rate_b: Vec3) -> tuple[float, float, float, float]:
         """Rate loop and mixer (at ``rate_hz``): rotor thrusts [N]."""
-        self.rotor_thrusts = self.mixer.update(self.rate.update(rate_b, self.rate_sp))
-        return self.rotor_thrusts
+        f = self.mixer.update(self.rate.update(rate_b, self.rate_sp))
+        self._st[ik.S_F : ik.S_F + 4] = f
+        return f
 
     def update_inner(self, quat_wb: Quat, rate_b: Vec3) -> tuple[float, float, float, float]:
-        """Attitude loop, rate loop and mixer in one call (when they share a rate).
+        """Attitude loop (on every ``attitude_steps / rate_steps``-th call), rate loop and
+        mixer in one compiled call (:func:`standoff_mj.control.inner_kernel.inner_tick`):
+        the same maths as :meth:`update_attitude` then :meth:`update_rate`, to the bit."""
+        w, x, y, z = quat_wb
+        p, q, r = rate_b
+        st = self._st
+        self._tick(w, x, y, z, p, q, r, self._prm, st)
+        return tuple(st[ik.S_F : ik.S_F + 4].tolist())
 
-        The same maths as :meth:`update_attitude` then :meth:`update_rate`, passed
-        as plain tuples: no intermediate signal objects at 250 Hz (~1 us a tick). When
-        the attitude loop is slower than the rate loop it runs on every k-th call.
-        """
-        if self._att_every > 1:
-            k = self._k_inner
-            self._k_inner = k + 1
-            if k % self._att_every == 0:
-                self.update_attitude(quat_wb)
-            return self.update_rate(rate_b)
-        sp = self.attitude_sp
-        w_sp = rate_command(quat_wb, sp.quat_wb, sp.yaw_rate_ff, self._att_gains)
-        self.rotor_thrusts = self._mix(sp.thrust, self._torque(rate_b, w_sp))
-        return self.rotor_thrusts
+    def bind_inner(
+        self, quat_wb: np.ndarray, rate_b: np.ndarray, thrust_out: np.ndarray
+    ) -> Callable[[], None]:
+        """:meth:`update_inner` bound to live arrays: ``quat_wb`` (4,) wxyz and ``rate_b`` (3,)
+        [rad/s, FLU] read, ``thrust_out`` (4,) [N] written (a view of MuJoCo's ``ctrl`` for
+        thrust actuators) at each call of the returned function, with no Python objects in
+        between (~0.5 us a tick: the loop's fast path). ``None`` in a subclass that
+        overrides :meth:`update_inner` (the binding would bypass it)."""
+        if type(self).update_inner is not Cascade.update_inner:
+            return None
+        return functools.partial(self._tick_views, quat_wb, rate_b, self._prm, self._st,
+                                 thrust_out)  # fmt: skip

@@ -7,9 +7,11 @@ not change with the vehicle's size.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from standoff_mj.control import inner_kernel as ik
 from standoff_mj.control.setpoints import RateSetpoint, TorqueSetpoint
 from standoff_mj.frames import Vec3
 from standoff_mj.validate import non_negative, positive
@@ -52,27 +54,41 @@ class RateGains:
 
 
 class RateController:
-    """``update(rate_b, setpoint) -> TorqueSetpoint`` at a fixed period ``dt`` [s]."""
+    """``update(rate_b, setpoint) -> TorqueSetpoint`` at a fixed period ``dt`` [s].
 
-    def __init__(self, gains: RateGains, inertia_b: Vec3, dt: float) -> None:
+    The maths is :func:`standoff_mj.control.inner_kernel.rate_torque` (compiled); its state
+    (integrals, last rates, filtered derivative) lives in ``state``, the kernel's ``st``
+    vector (a cascade passes the one its compiled inner loop uses; default: its own).
+    """
+
+    def __init__(
+        self, gains: RateGains, inertia_b: Vec3, dt: float, state: np.ndarray | None = None
+    ) -> None:
         positive("RateController", "dt", dt)
         for i, j in enumerate(inertia_b):
             positive("RateController", f"inertia_b[{i}]", j)
         self.gains = gains
         self.inertia_b = tuple(float(j) for j in inertia_b)
         self.dt = dt
-        self._lim_z = min(gains.integrator_limit, gains.integrator_limit_yaw)
-        fc = gains.d_cutoff_hz
-        # Discrete first-order low-pass on the derivative: a = dt / (dt + 1 / (2 pi fc)).
-        self._d_alpha = dt / (dt + 1.0 / (2.0 * math.pi * fc)) if math.isfinite(fc) else 1.0
+        self._prm = ik.make_params(None, gains, self.inertia_b, dt, None, 0.0)
+        self._st = np.zeros(ik.S_SIZE) if state is None else state
+        self._torque = ik.compiled().rate_torque
         self.mixer = None  # set by the cascade for freeze_on_saturation
         self.reset()
 
     def reset(self) -> None:
         """Zero the integrators and the derivative memory."""
-        self.integral = (0.0, 0.0, 0.0)
-        self._prev = None
-        self._d = (0.0, 0.0, 0.0)
+        self._st[ik.S_I : ik.S_D + 3] = 0.0
+
+    @property
+    def integral(self) -> Vec3:
+        """Integral terms [rad/s^2], body FLU."""
+        i = ik.S_I
+        return tuple(self._st[i : i + 3].tolist())
+
+    @integral.setter
+    def integral(self, value: Vec3) -> None:
+        self._st[ik.S_I : ik.S_I + 3] = value
 
     def update(self, rate_b: Vec3, sp: RateSetpoint) -> TorqueSetpoint:
         """One rate-loop step; ``rate_b`` is the measured body rate [rad/s]."""
@@ -80,40 +96,7 @@ class RateController:
 
     def torque(self, rate_b: Vec3, rate_sp_b: Vec3) -> Vec3:
         """One rate-loop step on plain tuples: body torque [N m, FLU] (updates the state)."""
-        g = self.gains
-        dt = self.dt
-        p, q, r = rate_b
-        sx, sy, sz = rate_sp_b
-        ex, ey, ez = sx - p, sy - q, sz - r
-        prev = self._prev if self._prev is not None else rate_b
-        dp, dq, dr = (p - prev[0]) / dt, (q - prev[1]) / dt, (r - prev[2]) / dt
-        self._prev = rate_b
-        a = self._d_alpha
-        if a < 1.0:
-            fp, fq, fr = self._d
-            dp, dq, dr = fp + a * (dp - fp), fq + a * (dq - fq), fr + a * (dr - fr)
-            self._d = (dp, dq, dr)
-        lim = g.integrator_limit
-        limz = self._lim_z
-        ix, iy, iz = self.integral
         mx = self.mixer
-        if mx is None or not mx.saturated_rp:
-            ix += g.ki_rp * ex * dt
-            iy += g.ki_rp * ey * dt
-        if mx is None or not mx.saturated_yaw:
-            iz += g.ki_yaw * ez * dt
-        # Clamps as conditional expressions: cheaper than min()/max() calls at 250 Hz.
-        ix = lim if ix > lim else (-lim if ix < -lim else ix)
-        iy = lim if iy > lim else (-lim if iy < -lim else iy)
-        iz = limz if iz > limz else (-limz if iz < -limz else iz)
-        self.integral = (ix, iy, iz)
-        jx, jy, jz = self.inertia_b
-        ax = g.kp_rp * ex + ix - g.kd_rp * dp
-        ay = g.kp_rp * ey + iy - g.kd_rp * dq
-        az = g.kp_yaw * ez + iz - g.kd_yaw * dr
-        # Gyroscopic term omega x J omega cancels the coupling between axes.
-        return (
-            jx * ax + (jz - jy) * q * r,
-            jy * ay + (jx - jz) * p * r,
-            jz * az + (jy - jx) * p * q,
-        )
+        hold_rp = mx is not None and mx.saturated_rp
+        hold_yaw = mx is not None and mx.saturated_yaw
+        return self._torque(*rate_b, *rate_sp_b, hold_rp, hold_yaw, self._prm, self._st)

@@ -30,9 +30,11 @@ activations). Output: the wind estimate [m/s, world ENU].
 from __future__ import annotations
 
 import math
+import types
 from dataclasses import dataclass
 
 from standoff_mj.frames import Vec3, quat_to_mat
+from standoff_mj.jit import compile_kernels
 from standoff_mj.signals import VehicleConstants, VehicleState
 from standoff_mj.validate import positive
 
@@ -74,7 +76,15 @@ def airspeed_from_drag(
     increasing and convex for s >= 0, and the root with a_z = 0 bounds it from above, so
     Newton from there converges monotonically.
     """
-    F = math.hypot(f_x, f_y)
+    return airspeed_given_norm(f_x, f_y, math.hypot(f_x, f_y), a_z, k_m, c_m)
+
+
+def airspeed_given_norm(
+    f_x: float, f_y: float, F: float, a_z: float, k_m: float, c_m: float
+) -> tuple[float, float]:
+    """:func:`airspeed_from_drag` with |f_xy| = ``F`` [m/s^2] given (a kernel: Python's
+    ``math.hypot`` and numba's differ in the last bit of ~0.6 % of inputs, so the hypot
+    stays in Python, outside the compiled loop)."""
     if F == 0.0:
         return (0.0, 0.0)
     if k_m == 0.0:
@@ -90,6 +100,48 @@ def airspeed_from_drag(
                 if step < 1e-12 * (1.0 + s):
                     break
     return (-s * f_x / F, -s * f_y / F)
+
+
+def solve_wind(
+    r0: float, r1: float, r2: float, r3: float, r4: float, r5: float, r6: float, r7: float,
+    r8: float, vx: float, vy: float, vz: float, ux: float, uy: float, fx: float, fy: float,
+    F: float, k_m: float, c_m: float,
+) -> tuple[float, float]:  # fmt: skip
+    """:meth:`WindObserver.solve`'s fixed point (a kernel): the horizontal wind (w_x, w_y)
+    [m/s, world ENU] from the body -> world rotation ``r0..r8`` (row-major), the velocity
+    (vx, vy, vz) [m/s, world], the start (ux, uy) of v_h - w_h [m/s], the specific force's
+    body x, y (fx, fy) and their norm ``F`` [m/s^2], k_m [1/m] and c_m [1/s]."""
+    for _ in range(30):
+        a_z = r2 * ux + r5 * uy + r8 * vz
+        a_x, a_y = airspeed_given_norm(fx, fy, F, a_z, k_m, c_m)
+        bx, by = a_x - r6 * vz, a_y - r7 * vz
+        ux_new = (r4 * bx - r3 * by) / r8
+        uy_new = (r0 * by - r1 * bx) / r8
+        # 1e-6 m/s: four orders below the accelerometer's resolution of the wind
+        # (~0.01-0.1 m/s, tests/test_wind_observer.py).
+        done = abs(ux_new - ux) + abs(uy_new - uy) < 1e-6
+        ux, uy = ux_new, uy_new
+        if done:
+            break
+    return (vx - ux, vy - uy)
+
+
+_COMPILED = None
+
+
+def compiled() -> types.SimpleNamespace:
+    """:func:`airspeed_given_norm` and :func:`solve_wind` compiled by numba (once per
+    process, at a :class:`WindObserver`'s construction; :mod:`standoff_mj.jit`)."""
+    global _COMPILED
+    if _COMPILED is None:
+
+        def sigs(numba) -> dict:
+            f = numba.float64
+            t2 = numba.types.UniTuple(f, 2)
+            return {airspeed_given_norm: t2(f, f, f, f, f, f), solve_wind: t2(*(f,) * 19)}
+
+        _COMPILED = compile_kernels(sigs)
+    return _COMPILED
 
 
 class WindObserver:
@@ -121,6 +173,7 @@ class WindObserver:
         # Exact discretisation of the first-order low-pass at the update period: a step in
         # the solved wind reaches 1 - exp(-t / tau) at every update.
         self._alpha = 1.0 - math.exp(-1.0 / (params.rate_hz * params.time_constant_s))
+        self._solve = compiled().solve_wind
         self.reset()
 
     def reset(self) -> None:
@@ -142,25 +195,15 @@ class WindObserver:
         """
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = quat_to_mat(state.quat_wb)
         vx, vy, vz = state.velocity_w
-        # Warm start from the last solution (not the low-passed estimate): the wind moves
-        # little in one update, so one or two iterations meet the tolerance.
-        ux, uy = vx - self.raw[0], vy - self.raw[1]
-        k_m = self._k_m
         c_m = self._c_m if rotor_drag is None else rotor_drag / self._mass
         fx, fy = f_b[0], f_b[1]
-        for _ in range(30):
-            a_z = r2 * ux + r5 * uy + r8 * vz
-            a_x, a_y = airspeed_from_drag(fx, fy, a_z, k_m, c_m)
-            bx, by = a_x - r6 * vz, a_y - r7 * vz
-            ux_new = (r4 * bx - r3 * by) / r8
-            uy_new = (r0 * by - r1 * bx) / r8
-            # 1e-6 m/s: four orders below the accelerometer's resolution of the wind
-            # (~0.01-0.1 m/s, tests/test_wind_observer.py).
-            done = abs(ux_new - ux) + abs(uy_new - uy) < 1e-6
-            ux, uy = ux_new, uy_new
-            if done:
-                break
-        return (vx - ux, vy - uy, 0.0)
+        # Warm start from the last solution (not the low-passed estimate): the wind moves
+        # little in one update, so one or two iterations meet the tolerance.
+        wx, wy = self._solve(
+            r0, r1, r2, r3, r4, r5, r6, r7, r8, vx, vy, vz, vx - self.raw[0], vy - self.raw[1],
+            fx, fy, math.hypot(fx, fy), self._k_m, c_m,
+        )  # fmt: skip
+        return (wx, wy, 0.0)
 
     def update(self, state: VehicleState, f_b: Vec3, rotor_drag: float | None = None) -> Vec3:
         """One update: solve (:meth:`solve`) and low-pass; returns the estimate.

@@ -130,8 +130,17 @@ class VehicleChain:
         # The inner loop's inputs and output, bound once: it runs every few physics steps.
         qv, wv = self.sim.attitude_views()
         self._read_q, self._read_w = qv.tolist, wv.tolist
-        self._update_inner = self.controller.update_inner
+        self._update_inner = upd = self.controller.update_inner
         self._set_thrusts = self.sim.set_rotor_thrusts
+        # The controller's compiled fast path (FlightController's bind_inner), if it has one
+        # that is its own update_inner's: no Python signals between MuJoCo's arrays.
+        bind = getattr(self.controller, "bind_inner", None)
+        out = self.sim.thrust_ctrl_view()
+        self._inner_fast = None
+        if bind is not None and out is not None:
+            owner = getattr(bind, "__self__", None)
+            if owner is not None and getattr(upd, "__self__", None) is owner:
+                self._inner_fast = bind(qv, wv, out)
         self._state_t = -1.0
         self.vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=yaw)
         self.dropped = False
@@ -235,6 +244,10 @@ class VehicleChain:
         self.controller.update_velocity(self.nav_state(), self.vel_sp)
 
     def _task_inner(self) -> None:
+        fast = self._inner_fast
+        if fast is not None:
+            fast()
+            return
         # sim.attitude() and set_rotor_thrusts(update_inner(...)) with the lookups hoisted.
         self._set_thrusts(self._update_inner(tuple(self._read_q()), tuple(self._read_w())))
 

@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from standoff_mj.jit import compile_kernels
+
 __all__ = ["compiled", "interval_update"]
 
 (
@@ -196,12 +198,10 @@ def compiled():
     """
     global _COMPILED
     if _COMPILED is None:
-        import numba  # here, not at import: numba's import costs ~0.4 s
 
-        v, m = numba.float64[:], numba.float64[:, :]
-        sig = numba.void(v, v, v, v, v, v, v, v, v, m, v)
-        try:
-            _COMPILED = numba.njit(sig, cache=True, nogil=True)(interval_update)
-        except RuntimeError:  # "no locator available": nowhere writable to cache (builds each time)
-            _COMPILED = numba.njit(sig, cache=False, nogil=True)(interval_update)
+        def sigs(numba) -> dict:
+            v, m = numba.float64[:], numba.float64[:, :]
+            return {interval_update: numba.void(v, v, v, v, v, v, v, v, v, m, v)}
+
+        _COMPILED = compile_kernels(sigs).interval_update
     return _COMPILED

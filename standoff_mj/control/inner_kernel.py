@@ -1,0 +1,315 @@
+"""The inner loop (attitude P -> rate PID -> mixer) on flat arrays, interpreted or compiled.
+
+The maths of :mod:`standoff_mj.control.attitude`, :mod:`~standoff_mj.control.rate` and
+:mod:`~standoff_mj.control.mixer` lives here once, as plain Python on floats and float64
+arrays: those classes call these functions, and :class:`standoff_mj.control.cascade.Cascade`
+runs :func:`inner_tick_views` compiled by numba (:func:`compiled`) at the inner-loop rate
+(250 Hz). The same source runs interpreted (the functions themselves) and compiled; no
+fastmath, so both give the same bits (tests/test_inner_kernel.py checks it on random states
+that reach every branch). Compiled, one tick costs ~0.5 us, nearly all of it numba's
+dispatch, against ~6-8 us interpreted (BENCHMARKS.md).
+
+Parameters ``prm`` (float64, constant after construction), by section:
+
+* attitude ``A_*``: kp_rp, kp_yaw [1/s], rate_max_rp, rate_max_yaw [rad/s];
+* rate ``R_*``: kp_rp [1/s], ki_rp [1/s^2], kd_rp [-], kp_yaw, ki_yaw, kd_yaw, integrator
+  limits (roll/pitch, yaw) [rad/s^2], the D low-pass factor [-] (1: unfiltered), dt [s],
+  inertia Jx, Jy, Jz [kg m^2];
+* mixer ``M_*``: thrust_max [N], then the inverse allocation B^-1 column by column
+  (``M_C + 4 j + i``: rotor i's thrust per unit of input j = T, tau_x, tau_y, tau_z);
+* cascade ``C_*``: attitude every k-th tick [-], freeze on saturation (1/0).
+
+State ``st`` (float64, mutable), by section:
+
+* rate ``S_I`` integrals (3) [rad/s^2], ``S_PREV`` last body rates (3) [rad/s],
+  ``S_HAS_PREV`` (1/0), ``S_D`` filtered derivative (3) [rad/s^2];
+* mixer ``S_SAT_RP``, ``S_SAT_YAW``: the last mix saturated roll/pitch/collective, yaw (1/0);
+* cascade ``S_K`` inner ticks so far, ``S_WSP`` rate setpoint (3) [rad/s, body FLU] and
+  ``S_TSP`` its collective thrust [N] (the attitude loop's last output), ``S_QSP`` attitude
+  setpoint (4, wxyz body FLU -> world ENU), ``S_YAWFF`` heading-rate feed-forward [rad/s],
+  ``S_THRUST`` the setpoint's collective thrust [N] (the velocity loop's last output),
+  ``S_F`` rotor thrust commands (4) [N].
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+
+from standoff_mj.jit import compile_kernels
+
+__all__ = [
+    "compiled",
+    "inner_tick",
+    "inner_tick_views",
+    "make_params",
+    "mix",
+    "rate_command",
+    "rate_torque",
+]
+
+A_KP_RP, A_KP_YAW, A_RMAX_RP, A_RMAX_YAW = 0, 1, 2, 3
+R0 = 4
+(
+    R_KP_RP, R_KI_RP, R_KD_RP, R_KP_YAW, R_KI_YAW, R_KD_YAW, R_LIM, R_LIM_Z, R_ALPHA, R_DT,
+    R_JX, R_JY, R_JZ,
+) = range(R0, R0 + 13)  # fmt: skip
+M_UMAX = R0 + 13
+M_C = M_UMAX + 1
+C_ATT_EVERY = M_C + 16
+C_FREEZE = C_ATT_EVERY + 1
+P_SIZE = C_FREEZE + 1
+
+S_I, S_PREV, S_HAS_PREV, S_D = 0, 3, 6, 7
+S_SAT_RP, S_SAT_YAW = 10, 11
+S_K, S_WSP, S_TSP, S_QSP, S_YAWFF, S_THRUST, S_F = 12, 13, 16, 17, 21, 22, 23
+S_SIZE = 27
+
+
+def make_params(attitude, rate, inertia_b, dt: float, inv_allocation, thrust_max: float,
+                att_every: int = 1, freeze: bool = False) -> np.ndarray:  # fmt: skip
+    """The ``prm`` vector from :class:`~standoff_mj.control.attitude.AttitudeGains`
+    ``attitude`` (or ``None``: zeros), :class:`~standoff_mj.control.rate.RateGains` ``rate``
+    (or ``None``), inertia [kg m^2], the rate loop's period ``dt`` [s], B^-1 (4 x 4, or
+    ``None``) and ``thrust_max`` [N]."""
+    p = np.zeros(P_SIZE)
+    if attitude is not None:
+        p[A_KP_RP:A_RMAX_YAW + 1] = (attitude.kp_rp, attitude.kp_yaw, attitude.rate_max_rp,
+                                     attitude.rate_max_yaw)  # fmt: skip
+    if rate is not None:
+        fc = rate.d_cutoff_hz
+        # Discrete first-order low-pass on the derivative: a = dt / (dt + 1 / (2 pi fc)).
+        alpha = dt / (dt + 1.0 / (2.0 * math.pi * fc)) if math.isfinite(fc) else 1.0
+        p[R_KP_RP:R_JZ + 1] = (
+            rate.kp_rp, rate.ki_rp, rate.kd_rp, rate.kp_yaw, rate.ki_yaw, rate.kd_yaw,
+            rate.integrator_limit, min(rate.integrator_limit, rate.integrator_limit_yaw),
+            alpha, dt, *inertia_b,
+        )  # fmt: skip
+    p[M_UMAX] = thrust_max
+    if inv_allocation is not None:
+        p[M_C : M_C + 16] = np.asarray(inv_allocation, dtype=float).T.ravel()
+    p[C_ATT_EVERY] = att_every
+    p[C_FREEZE] = 1.0 if freeze else 0.0
+    return p
+
+
+def rate_command(
+    w: float, x: float, y: float, z: float,
+    sw: float, sx: float, sy: float, sz: float,
+    yaw_rate_ff: float, prm: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Attitude loop: body-rate setpoint [rad/s, FLU] from attitude (w, x, y, z) to the
+    setpoint (sw, sx, sy, sz) (wxyz, body FLU -> world ENU), P on the quaternion error's
+    rotation vector (the shorter way), limited per axis, plus the heading-rate feed-forward
+    [rad/s] on body z (cos tilt ignored: orbit tilts stay under 35 deg and P corrects it)."""
+    ew = w * sw + x * sx + y * sy + z * sz
+    s = 2.0 if ew >= 0.0 else -2.0
+    ex = s * (w * sx - x * sw - y * sz + z * sy)
+    ey = s * (w * sy + x * sz - y * sw - z * sx)
+    ez = s * (w * sz - x * sy + y * sx - z * sw)
+    rm, ry = prm[A_RMAX_RP], prm[A_RMAX_YAW]
+    kp = prm[A_KP_RP]
+    wx = kp * ex
+    wy = kp * ey
+    wz = prm[A_KP_YAW] * ez + yaw_rate_ff
+    wx = rm if wx > rm else (-rm if wx < -rm else wx)
+    wy = rm if wy > rm else (-rm if wy < -rm else wy)
+    wz = ry if wz > ry else (-ry if wz < -ry else wz)
+    return (wx, wy, wz)
+
+
+def rate_torque(
+    p: float, q: float, r: float, sx: float, sy: float, sz: float,
+    hold_rp: bool, hold_yaw: bool, prm: np.ndarray, st: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Rate loop: body torque [N m, FLU] from the body rates (p, q, r) and their setpoint
+    (sx, sy, sz) [rad/s]: ``J (kp e + ki int e - kd d omega/dt) + omega x J omega``, the
+    derivative on the measurement, low-passed; ``hold_rp`` / ``hold_yaw`` freeze the
+    integrators (the mixer saturated those axes last tick). Updates ``st``'s rate section."""
+    dt = prm[R_DT]
+    ex, ey, ez = sx - p, sy - q, sz - r
+    if st[S_HAS_PREV] != 0.0:
+        pp, pq, pr = st[S_PREV], st[S_PREV + 1], st[S_PREV + 2]
+    else:
+        pp, pq, pr = p, q, r
+    dp, dq, dr = (p - pp) / dt, (q - pq) / dt, (r - pr) / dt
+    st[S_PREV], st[S_PREV + 1], st[S_PREV + 2] = p, q, r
+    st[S_HAS_PREV] = 1.0
+    a = prm[R_ALPHA]
+    if a < 1.0:
+        fp, fq, fr = st[S_D], st[S_D + 1], st[S_D + 2]
+        dp, dq, dr = fp + a * (dp - fp), fq + a * (dq - fq), fr + a * (dr - fr)
+        st[S_D], st[S_D + 1], st[S_D + 2] = dp, dq, dr
+    lim = prm[R_LIM]
+    limz = prm[R_LIM_Z]
+    ix, iy, iz = st[S_I], st[S_I + 1], st[S_I + 2]
+    if not hold_rp:
+        ix += prm[R_KI_RP] * ex * dt
+        iy += prm[R_KI_RP] * ey * dt
+    if not hold_yaw:
+        iz += prm[R_KI_YAW] * ez * dt
+    ix = lim if ix > lim else (-lim if ix < -lim else ix)
+    iy = lim if iy > lim else (-lim if iy < -lim else iy)
+    iz = limz if iz > limz else (-limz if iz < -limz else iz)
+    st[S_I], st[S_I + 1], st[S_I + 2] = ix, iy, iz
+    jx, jy, jz = prm[R_JX], prm[R_JY], prm[R_JZ]
+    kp, kd = prm[R_KP_RP], prm[R_KD_RP]
+    ax = kp * ex + ix - kd * dp
+    ay = kp * ey + iy - kd * dq
+    az = prm[R_KP_YAW] * ez + iz - prm[R_KD_YAW] * dr
+    # Gyroscopic term omega x J omega cancels the coupling between axes.
+    return (
+        jx * ax + (jz - jy) * q * r,
+        jy * ay + (jx - jz) * p * r,
+        jz * az + (jy - jx) * p * q,
+    )
+
+
+def mix(
+    t: float, tx: float, ty: float, tz: float, prm: np.ndarray
+) -> tuple[float, float, float, float, bool, bool]:
+    """Mixer: rotor thrusts [N] in [0, thrust_max] for collective thrust ``t`` [N] and body
+    torque (tx, ty, tz) [N m, FLU], roll/pitch first, then collective, then yaw with the
+    headroom left; and whether roll/pitch/collective and yaw were saturated."""
+    c = M_C
+    umax = prm[M_UMAX]
+    # Rotor i's share of input j is prm[M_C + 4 j + i] (B^-1 column j).
+    d0 = tx * prm[c + 4] + ty * prm[c + 8]
+    d1 = tx * prm[c + 5] + ty * prm[c + 9]
+    d2 = tx * prm[c + 6] + ty * prm[c + 10]
+    d3 = tx * prm[c + 7] + ty * prm[c + 11]
+    u0, u1, u2, u3 = t * prm[c] + d0, t * prm[c + 1] + d1, t * prm[c + 2] + d2, t * prm[c + 3] + d3
+    lo = u0 if u0 < u1 else u1
+    lo = lo if lo < u2 else u2
+    lo = lo if lo < u3 else u3
+    hi = u0 if u0 > u1 else u1
+    hi = hi if hi > u2 else u2
+    hi = hi if hi > u3 else u3
+    sat_rp = lo < 0.0 or hi > umax
+    if sat_rp:
+        # min()/max() semantics: the first extreme is kept on ties.
+        dmin = d0
+        if d1 < dmin:
+            dmin = d1
+        if d2 < dmin:
+            dmin = d2
+        if d3 < dmin:
+            dmin = d3
+        dmax = d0
+        if d1 > dmax:
+            dmax = d1
+        if d2 > dmax:
+            dmax = d2
+        if d3 > dmax:
+            dmax = d3
+        spread = dmax - dmin
+        if spread > umax:
+            # Roll/pitch alone exceed the range: scale them and centre in the range.
+            s = umax / spread
+            u0, u1, u2, u3 = (d0 - dmin) * s, (d1 - dmin) * s, (d2 - dmin) * s, (d3 - dmin) * s
+        else:
+            # Keep roll/pitch, give up collective thrust: shift all rotors together.
+            shift = -lo if lo < 0.0 else umax - hi
+            u0, u1, u2, u3 = u0 + shift, u1 + shift, u2 + shift, u3 + shift
+    # Yaw with what headroom is left on every rotor.
+    y0, y1, y2, y3 = tz * prm[c + 12], tz * prm[c + 13], tz * prm[c + 14], tz * prm[c + 15]
+    lam = 1.0
+    if y0 > 0.0:
+        if umax - u0 < lam * y0:
+            lam = (umax - u0) / y0
+    elif y0 < 0.0 and u0 < -lam * y0:
+        lam = -u0 / y0
+    if y1 > 0.0:
+        if umax - u1 < lam * y1:
+            lam = (umax - u1) / y1
+    elif y1 < 0.0 and u1 < -lam * y1:
+        lam = -u1 / y1
+    if y2 > 0.0:
+        if umax - u2 < lam * y2:
+            lam = (umax - u2) / y2
+    elif y2 < 0.0 and u2 < -lam * y2:
+        lam = -u2 / y2
+    if y3 > 0.0:
+        if umax - u3 < lam * y3:
+            lam = (umax - u3) / y3
+    elif y3 < 0.0 and u3 < -lam * y3:
+        lam = -u3 / y3
+    if lam < 0.0:
+        lam = 0.0
+    f0, f1, f2, f3 = u0 + lam * y0, u1 + lam * y1, u2 + lam * y2, u3 + lam * y3
+    # Clamp against rounding only: the branches above keep every rotor in range.
+    return (
+        0.0 if f0 < 0.0 else (umax if f0 > umax else f0),
+        0.0 if f1 < 0.0 else (umax if f1 > umax else f1),
+        0.0 if f2 < 0.0 else (umax if f2 > umax else f2),
+        0.0 if f3 < 0.0 else (umax if f3 > umax else f3),
+        sat_rp,
+        lam < 1.0,
+    )
+
+
+def inner_tick(
+    w: float, x: float, y: float, z: float, p: float, q: float, r: float,
+    prm: np.ndarray, st: np.ndarray,
+) -> None:  # fmt: skip
+    """One inner tick of the cascade from attitude (w, x, y, z) (wxyz) and body rates
+    (p, q, r) [rad/s, FLU]: the attitude loop (on every ``C_ATT_EVERY``-th tick; its rate
+    setpoint and thrust held in between), the rate loop and the mixer; the rotor thrusts [N]
+    go to ``st[S_F:S_F + 4]``."""
+    k = st[S_K]
+    st[S_K] = k + 1.0
+    every = prm[C_ATT_EVERY]
+    if every <= 1.0 or k % every == 0.0:
+        wx, wy, wz = rate_command(
+            w, x, y, z, st[S_QSP], st[S_QSP + 1], st[S_QSP + 2], st[S_QSP + 3],
+            st[S_YAWFF], prm,
+        )  # fmt: skip
+        st[S_WSP], st[S_WSP + 1], st[S_WSP + 2] = wx, wy, wz
+        st[S_TSP] = st[S_THRUST]
+    freeze = prm[C_FREEZE] != 0.0
+    tx, ty, tz = rate_torque(
+        p, q, r, st[S_WSP], st[S_WSP + 1], st[S_WSP + 2],
+        freeze and st[S_SAT_RP] != 0.0, freeze and st[S_SAT_YAW] != 0.0, prm, st,
+    )  # fmt: skip
+    f0, f1, f2, f3, sat_rp, sat_yaw = mix(st[S_TSP], tx, ty, tz, prm)
+    st[S_SAT_RP] = 1.0 if sat_rp else 0.0
+    st[S_SAT_YAW] = 1.0 if sat_yaw else 0.0
+    st[S_F], st[S_F + 1], st[S_F + 2], st[S_F + 3] = f0, f1, f2, f3
+
+
+def inner_tick_views(
+    quat: np.ndarray, rate: np.ndarray, prm: np.ndarray, st: np.ndarray, out: np.ndarray
+) -> None:
+    """:func:`inner_tick` reading the attitude ``quat`` (4,) and body rates ``rate`` (3,)
+    from (live views of) MuJoCo's ``qpos`` / ``qvel`` and writing the four thrusts [N] to
+    ``out`` (a view of ``ctrl`` for thrust actuators) as well as to ``st``."""
+    inner_tick(quat[0], quat[1], quat[2], quat[3], rate[0], rate[1], rate[2], prm, st)
+    out[0], out[1], out[2], out[3] = st[S_F], st[S_F + 1], st[S_F + 2], st[S_F + 3]
+
+
+_COMPILED = None
+
+
+def compiled() -> types.SimpleNamespace:
+    """This module's functions compiled by numba (attributes of the same names), once per
+    process, with their signatures given (any 1-D float64 layout), so the build (~2 s) or
+    its on-disk cache load happens when a cascade is constructed, never in a loop's first
+    tick."""
+    global _COMPILED
+    if _COMPILED is None:
+
+        def sigs(numba) -> dict:
+            f, v, b = numba.float64, numba.float64[:], numba.boolean
+            t3 = numba.types.UniTuple(f, 3)
+            return {
+                rate_command: t3(f, f, f, f, f, f, f, f, f, v),
+                rate_torque: t3(f, f, f, f, f, f, b, b, v, v),
+                mix: numba.types.Tuple((f, f, f, f, b, b))(f, f, f, f, v),
+                inner_tick: numba.void(f, f, f, f, f, f, f, v, v),
+                inner_tick_views: numba.void(v, v, v, v, v),
+            }
+
+        _COMPILED = compile_kernels(sigs)
+    return _COMPILED

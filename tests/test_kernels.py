@@ -1,0 +1,152 @@
+"""The compiled kernels (numba) give the interpreted kernels' bits, and the loop uses the
+inner loop's compiled fast path exactly where it may (standoff_mj.jit)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from standoff_mj.config import scenario as sc
+from standoff_mj.control import Cascade, ControlParams, RateGains
+from standoff_mj.control import inner_kernel as ik
+from standoff_mj.control.attitude import AttitudeGains
+from standoff_mj.estimation import wind as wk
+from standoff_mj.jit import compile_kernels
+from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
+from standoff_mj.sim.rollout import build_rollout
+from standoff_mj.world.physics import Simulation
+
+VEH = VehicleConstants(mass=2.0, gravity=9.81, thrust_max=50.0, drag_coefficient=0.025)
+B = np.array([[1, 1, 1, 1], [-0.18, 0.18, 0.18, -0.18], [-0.18, 0.18, -0.18, 0.18],
+              [-0.016, -0.016, 0.016, 0.016]])  # fmt: skip
+J = (0.02, 0.02, 0.04)
+
+
+def _unit(rng, n=4):
+    q = rng.normal(size=n)
+    return q / np.linalg.norm(q)
+
+
+def test_inner_kernel_compiled_equals_interpreted():
+    """inner_tick compiled and interpreted, bit for bit, on random states that reach every
+    branch: attitude every tick and every 2nd, freeze on and off, D filtered and not, the
+    quaternion error's sign flip, integrator clamps, both mixer saturation cases and the yaw
+    headroom cut."""
+    jit = ik.compiled()
+    rng = np.random.default_rng(11)
+    hits = dict.fromkeys(("flip", "clamp", "sat_rp", "spread", "sat_yaw", "held"), 0)
+    for every, freeze, fc in ((1, True, 30.0), (2, True, math.inf), (1, False, 30.0)):
+        g = RateGains(d_cutoff_hz=fc, freeze_on_saturation=freeze)
+        prm = ik.make_params(AttitudeGains(), g, J, 0.004, np.linalg.inv(B), 12.5, every, freeze)
+        for _ in range(600):
+            st = np.zeros(ik.S_SIZE)
+            st[ik.S_I : ik.S_I + 3] = rng.uniform(-25.0, 25.0, 3)
+            st[ik.S_PREV : ik.S_PREV + 3] = rng.normal(0.0, 1.0, 3)
+            st[ik.S_HAS_PREV] = float(rng.random() < 0.8)
+            st[ik.S_D : ik.S_D + 3] = rng.normal(0.0, 50.0, 3)
+            st[ik.S_SAT_RP], st[ik.S_SAT_YAW] = rng.random(2) < 0.3
+            st[ik.S_K] = float(rng.integers(0, 5))
+            st[ik.S_WSP : ik.S_WSP + 3] = rng.normal(0.0, 2.0, 3)
+            st[ik.S_TSP] = st[ik.S_THRUST] = rng.uniform(0.0, 60.0)
+            st[ik.S_QSP : ik.S_QSP + 4] = _unit(rng)
+            st[ik.S_YAWFF] = rng.normal(0.0, 0.5)
+            q, w = _unit(rng), rng.normal(0.0, 3.0, 3)
+            a, b = st.copy(), st.copy()
+            ik.inner_tick(*q, *w, prm, a)
+            out = np.zeros(4)
+            jit.inner_tick_views(q, w, prm, b, out)
+            assert np.array_equal(a, b), a - b
+            assert np.array_equal(out, b[ik.S_F : ik.S_F + 4])
+            hits["flip"] += float(np.dot(q, st[ik.S_QSP : ik.S_QSP + 4]) < 0.0)
+            hits["clamp"] += bool(np.any(np.abs(a[ik.S_I : ik.S_I + 3]) == 20.0))
+            hits["sat_rp"] += bool(a[ik.S_SAT_RP])
+            hits["sat_yaw"] += bool(a[ik.S_SAT_YAW])
+            hits["held"] += bool(freeze and st[ik.S_SAT_RP])
+            d = np.linalg.inv(B)[:, 1:3] @ rate_torque_xy(a, st, w, prm)
+            hits["spread"] += bool(d.max() - d.min() > 12.5)
+    assert min(hits.values()) > 20, hits
+
+
+def rate_torque_xy(a, st, w, prm):
+    """The roll/pitch torque of the tick that produced ``a`` from ``st`` (interpreted)."""
+    s = st.copy()
+    hold = prm[ik.C_FREEZE] != 0.0
+    tq = ik.rate_torque(*w, *a[ik.S_WSP : ik.S_WSP + 3], hold and st[ik.S_SAT_RP] != 0.0,
+                        hold and st[ik.S_SAT_YAW] != 0.0, prm, s)  # fmt: skip
+    return np.array(tq[:2])
+
+
+def test_cascade_fast_path_equals_update_inner():
+    """bind_inner on live arrays and update_inner on tuples: the same thrusts and state, to
+    the bit, through velocity-loop updates in between (attitude every 2nd tick here)."""
+    p = dataclasses.replace(ControlParams(), velocity_hz=25.0, attitude_hz=125.0)
+    a, b = Cascade(p, VEH, J, B, 12.5, 0.001), Cascade(p, VEH, J, B, 12.5, 0.001)
+    qv, wv, out = np.zeros(4), np.zeros(3), np.zeros(4)
+    fast = b.bind_inner(qv, wv, out)
+    rng = np.random.default_rng(5)
+    for i in range(400):
+        q, w = _unit(rng), rng.normal(0.0, 0.5, 3)
+        if i % 10 == 0:
+            st = VehicleState(0.0, (0.0, 0.0, 10.0), (1.0, 0.0, 0.0), tuple(q), tuple(w))
+            sp = VelocitySetpoint(tuple(rng.normal(0, 5, 3)), yaw=float(rng.uniform(-3, 3)))
+            a.update_velocity(st, sp)
+            b.update_velocity(st, sp)
+        qv[:], wv[:] = q, w
+        f = a.update_inner(tuple(q.tolist()), tuple(w.tolist()))
+        fast()
+        assert f == tuple(out.tolist()) == b.rotor_thrusts
+        assert np.array_equal(a._st, b._st)
+
+
+def test_the_loop_takes_the_fast_path_only_where_it_may():
+    s = sc.apply_overrides(sc.load("paper-2d-static"), ["duration=0.1"])
+    ro = build_rollout(s)
+    ro.start()
+    assert ro.chains[0]._inner_fast is not None  # our cascade, thrust actuators
+
+    class Counted(Cascade):  # overrides update_inner: the binding would bypass it
+        calls = 0
+
+        def update_inner(self, quat_wb, rate_b):
+            Counted.calls += 1
+            return super().update_inner(quat_wb, rate_b)
+
+    sim = Simulation()
+    ro = build_rollout(s, controller=Counted.for_simulation(ControlParams(), sim), sim=sim)
+    ro.run()
+    assert ro.chains[0]._inner_fast is None and Counted.calls == 25  # 0.1 s at 250 Hz
+    speed = build_rollout(sc.apply_overrides(s, ['rotors.model="speed"']))
+    speed.start()
+    assert speed.chains[0]._inner_fast is None  # speed commands: the thrust-to-speed map
+
+
+def test_wind_kernel_compiled_equals_interpreted():
+    """solve_wind compiled and interpreted, bit for bit, on random attitudes, velocities and
+    drag forces (the Newton on |a_z| > 0 and the quadratic start on a_z = 0 both reached)."""
+    jit = wk.compiled()
+    rng = np.random.default_rng(3)
+    for i in range(2000):
+        q = _unit(rng) if i % 4 else np.array([1.0, 0.0, 0.0, 0.0])
+        r = _quat_to_mat(q)
+        v = rng.normal(0.0, 8.0, 3) * (i % 4 != 1)
+        u = rng.normal(0.0, 5.0, 2)
+        fx, fy = rng.normal(0.0, 1.5, 2) * (i % 7 != 0)
+        k_m, c_m = (0.0125, 0.05) if i % 3 else (0.0, 0.08)
+        args = (*r, *v, *u, fx, fy, math.hypot(fx, fy), k_m, c_m)
+        assert wk.solve_wind(*args) == jit.solve_wind(*args)
+
+
+def _quat_to_mat(q):
+    from standoff_mj.frames import quat_to_mat
+
+    return quat_to_mat(tuple(q.tolist()))
+
+
+def test_compile_kernels_takes_one_module_only():
+    def sigs(numba):
+        f = numba.float64
+        return {ik.rate_command: f(f), wk.solve_wind: f(f)}
+
+    with pytest.raises(ValueError, match="one module"):
+        compile_kernels(sigs)
