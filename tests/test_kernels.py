@@ -150,3 +150,55 @@ def test_compile_kernels_takes_one_module_only():
 
     with pytest.raises(ValueError, match="one module"):
         compile_kernels(sigs)
+
+
+def _spd(rng, n):
+    a = rng.normal(size=(n, n))
+    return a @ a.T + n * np.eye(n)
+
+
+@pytest.mark.parametrize("n, m", [(4, 3), (6, 3), (29, 3), (4, 1), (6, 2)])
+def test_kalman_kernel_compiled_equals_interpreted_and_numpy(n, m):
+    """predict and gated_update: compiled and interpreted bit for bit; against the numpy
+    expressions (filterpy's equations) within rounding: loops and BLAS sum in different
+    orders, ~1e-16 relative per operation over a few dozen terms, so 1e-12 relative leaves
+    a wide margin while a wrong equation misses it by orders."""
+    from standoff_mj.estimation import kalman_kernel as kk
+
+    jit = kk.compiled()
+    rng = np.random.default_rng(n * 10 + m)
+    n_rejected = 0
+    for _ in range(60):
+        F = np.eye(n) + 0.04 * rng.normal(size=(n, n))
+        x, P, Q = rng.normal(size=(n, 1)), _spd(rng, n) / n, 0.01 * _spd(rng, n)
+        H, R = rng.normal(size=(m, n)), _spd(rng, m)
+        z = rng.normal(size=(m, 1))
+        hx = H @ x + rng.normal(size=(m, 1)) * rng.choice([0.1, 10.0])
+        a, b = kk.predict(F, x, P, Q), jit.predict(F, x, P, Q)
+        assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
+        np.testing.assert_allclose(b[0], F @ x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b[1], F @ P @ F.T + Q, rtol=1e-12,
+                                   atol=1e-12 * n * np.abs(b[1]).max())  # fmt: skip
+        gate = 7.81
+        ua, ub = kk.gated_update(x, P, H, z, hx, R, gate), jit.gated_update(x, P, H, z, hx, R, gate)
+        assert ua[:2] == ub[:2]
+        assert all(np.array_equal(u, v) for u, v in zip(ua[2:], ub[2:], strict=True))
+        nis, ok, S, SI, y, K, x1, P1 = ub
+        S_ref = H @ P @ H.T + R
+        SI_ref = np.linalg.inv(S_ref)
+        # Rounding of an n-term sum scales with its terms, not its result (cancellation in
+        # the off-diagonals): the absolute bound follows the largest entry.
+        np.testing.assert_allclose(S, S_ref, rtol=1e-12, atol=1e-12 * n * np.abs(S_ref).max())
+        np.testing.assert_allclose(SI, SI_ref, rtol=1e-10, atol=1e-12 * np.abs(SI_ref).max())
+        yr = (z - hx).ravel()
+        assert nis == pytest.approx(float(yr @ SI_ref @ yr), rel=1e-10)
+        if not ok:
+            n_rejected += 1
+            assert nis > gate and x1 is x and P1 is P
+            continue
+        K_ref = P @ H.T @ SI_ref
+        A = np.eye(n) - K_ref @ H
+        np.testing.assert_allclose(x1, x + K_ref @ (z - hx), rtol=1e-10, atol=1e-10)
+        P_ref = A @ P @ A.T + K_ref @ R @ K_ref.T
+        np.testing.assert_allclose(P1, P_ref, rtol=1e-10, atol=1e-10 * np.abs(P_ref).max())
+    assert 0 < n_rejected < 60  # both branches

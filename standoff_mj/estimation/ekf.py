@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
-from numpy.linalg import _umath_linalg
 
+from standoff_mj.estimation import kalman_kernel
 from standoff_mj.frames import Vec3
 from standoff_mj.sensing.camera import CameraIntrinsics, CameraParams
 from standoff_mj.sensing.geometry import ray_plane_distance
@@ -219,49 +219,39 @@ class EKFParams:
         )
 
 
-_inv = _umath_linalg.inv  # the gufunc numpy.linalg.inv calls (the same LAPACK result)
-
-
 class _EKF(ExtendedKalmanFilter):
     """filterpy's ``ExtendedKalmanFilter`` with its predict and update done the cheap way.
 
     The equations are filterpy's own (``x = F x``, ``P = F P F^T + Q``; Joseph-form
-    update), with the same attributes (``y``, ``S``, ``SI``, ``K``); what is left
-    out is work nobody reads on the camera's hot path (25 Hz):
+    update), with the same attributes (``y``, ``S``, ``SI``, ``K``), computed by the compiled
+    kernels of :mod:`standoff_mj.estimation.kalman_kernel` (loops instead of ~15 numpy calls
+    on 4-vectors: ~45-50 us a camera frame before). What is left out is work nobody reads
+    on the camera's hot path (25 Hz):
 
     * ``predict``: no ``B u`` (there is no control input) and no ``x_prior`` / ``P_prior``
       copies;
     * :meth:`gated_update`: the innovation and its NIS first, and the state touched only if
       the NIS passes the gate (filterpy's ``update`` then a restore on rejection did the
       whole update twice over for a rejected frame and copied x and P for every frame);
-      no ``x_post`` / ``P_post`` copies;
-    * the 3 x 3 inverse is numpy's LAPACK kernel (the gufunc behind
-      ``numpy.linalg.inv``, called directly) instead of ``scipy.linalg.inv``, whose
-      per-call overhead (~35 us with scipy 1.17's batched linalg, measured) was half the
-      cost of a camera frame.
+      no ``x_post`` / ``P_post`` copies.
     """
 
+    def __init__(self, dim_x: int, dim_z: int, dim_u: int = 0) -> None:
+        super().__init__(dim_x, dim_z, dim_u)
+        k = kalman_kernel.compiled()
+        self._predict, self._update = k.predict, k.gated_update
+
     def predict(self, u=0):
-        self.x = self.F @ self.x
-        self.P = self.F @ self.P @ self.F.T + self.Q
+        self.x, self.P = self._predict(self.F, self.x, self.P, self.Q)
 
     def gated_update(self, z, H, hx, R, gate: float) -> float:
         """Innovation ``z - hx`` through ``H`` with noise ``R``; the state is updated only if
         its NIS is <= ``gate``. Returns the NIS."""
-        PHT = self.P @ H.T
-        self.S = H @ PHT + R
-        # numpy.linalg.inv's own kernel without its wrapper's checks (~5 us of ~8): S is
-        # H P H^T + R with R positive definite, so square, float64 and invertible.
-        self.SI = _inv(self.S, signature="d->d")
-        self.y = z - hx
-        y = self.y.ravel()
-        nis = float(y @ self.SI @ y)
-        if nis > gate:
-            return nis
-        self.K = PHT @ self.SI
-        self.x = self.x + self.K @ self.y
-        I_KH = self._I - self.K @ H
-        self.P = I_KH @ self.P @ I_KH.T + self.K @ R @ self.K.T
+        nis, ok, self.S, self.SI, self.y, K, x, P = self._update(
+            self.x, self.P, H, z, hx, R, float(gate)
+        )
+        if ok:
+            self.K, self.x, self.P = K, x, P
         return nis
 
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
