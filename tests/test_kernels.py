@@ -12,7 +12,6 @@ from standoff_mj.control import Cascade, ControlParams, RateGains
 from standoff_mj.control import inner_kernel as ik
 from standoff_mj.control.attitude import AttitudeGains
 from standoff_mj.estimation import wind as wk
-from standoff_mj.jit import compile_kernels
 from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
 from standoff_mj.sim.rollout import build_rollout
 from standoff_mj.world.physics import Simulation
@@ -143,13 +142,66 @@ def _quat_to_mat(q):
     return quat_to_mat(tuple(q.tolist()))
 
 
-def test_compile_kernels_takes_one_module_only():
-    def sigs(numba):
-        f = numba.float64
-        return {ik.rate_command: f(f), wk.solve_wind: f(f)}
+def test_velocity_kernel_compiled_equals_interpreted():
+    """velocity_command (with frames' mat_to_quat and body_z_axis compiled into it) bit for
+    bit on random states, setpoints and winds that saturate the thrust up and down, the tilt
+    and the integrators, with and without the airspeed drag and the rotor drag."""
+    from standoff_mj.control import velocity as vk
 
-    with pytest.raises(ValueError, match="one module"):
-        compile_kernels(sigs)
+    jit = vk.compiled()
+    rng = np.random.default_rng(2)
+    hits = dict.fromkeys(("sat", "free", "clamp"), 0)
+    for air, rotor_drag in ((True, 0.0), (False, 0.12)):
+        veh = dataclasses.replace(VEH, rotor_drag=rotor_drag)
+        g = dataclasses.replace(vk.VelocityGains(), drag_airspeed=air, descent_rate_max=3.0)
+        c = vk.VelocityController(g, veh, 0.02)
+        for i in range(1500):
+            st = rng.uniform(-4.5, 4.5, vk.S_SIZE)
+            v = rng.normal(0, 8, 3)
+            sp = v + rng.normal(0, 1.0 if i % 3 else 15.0, 3)  # near the setpoint, or far
+            args = (*v, *_unit(rng), *sp, *rng.normal(0, 1.0, 3), float(rng.uniform(-4, 4)))
+            a, b = st.copy(), st.copy()
+            ra = vk.velocity_command(*args, c._prm, a)
+            rb = jit.velocity_command(*args, c._prm, b)
+            assert ra == rb and np.array_equal(a, b)
+            hits["sat" if ra[5] else "free"] += 1
+            hits["clamp"] += bool(np.any(np.abs(a[:3]) == 4.0))
+    assert min(hits.values()) > 50, hits
+
+
+def test_guidance_kernel_compiled_equals_interpreted():
+    """guidance_update (eq. 26/33, with fields' analytic feed-forward compiled into it) bit
+    for bit in 2-D and 3-D, both feed-forwards, target estimates over the speed margin and
+    the UAV right above the target (the yaw held)."""
+    from standoff_mj.guidance import law as gk
+    from standoff_mj.guidance.law import GuidanceLaw, GuidanceParams
+
+    jit = gk.compiled()
+    rng = np.random.default_rng(8)
+    for dim in (2, 3):
+        for ff in ("difference", "analytic"):
+            law = GuidanceLaw(GuidanceParams(dimension=dim, feedforward=ff, direction=-1))
+            for i in range(500):
+                uav = rng.normal(0, 400, 3) if i % 10 else np.array([5.0, 3.0, 120.0])
+                tgt = rng.normal(0, 50, 3) if i % 10 else np.array([5.2, 3.1, 0.0])
+                vt = rng.normal(0, 10, 3)
+                st = np.array([rng.uniform(-3, 3), rng.uniform(15, 25)])
+                a, b = st.copy(), st.copy()
+                args = (*uav, *tgt, *vt, law._prm)
+                assert gk.guidance_update(*args, a) == jit.guidance_update(*args, b)
+                assert np.array_equal(a, b)
+
+
+def test_compile_kernels_across_modules_carries_their_sources():
+    """A kernel set that spans modules gets a hash of their sources in its cache names (numba
+    keys its cache on the caller's file only): a callee's edit rebuilds it."""
+    from standoff_mj.control import velocity as vk
+    from standoff_mj.jit import _sources_tag
+
+    k = vk.compiled()
+    tag = _sources_tag({"standoff_mj.control.velocity", "standoff_mj.frames"})
+    assert k.velocity_command.py_func.__qualname__ == "velocity_command__" + tag
+    assert ik.compiled().inner_tick.py_func.__qualname__ == "inner_tick"  # one module: none
 
 
 def _spd(rng, n):

@@ -8,10 +8,14 @@ tilt limit (in the spirit of PX4's ``mc_pos_control`` velocity controller).
 from __future__ import annotations
 
 import math
+import types
 from dataclasses import dataclass
+
+import numpy as np
 
 from standoff_mj.control.setpoints import AttitudeSetpoint
 from standoff_mj.frames import Vec3, body_z_axis, mat_to_quat
+from standoff_mj.jit import compile_kernels
 from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
 from standoff_mj.validate import in_range, non_negative, positive
 
@@ -86,10 +90,100 @@ def thrust_vector_to_attitude(f_w: Vec3, yaw: float) -> tuple[float, float, floa
     return mat_to_quat((b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z))
 
 
+# Parameters (``prm``) and state (``st``) of :func:`velocity_command`.
+(
+    P_KP_XY, P_KI_XY, P_KP_Z, P_KI_Z, P_LIM, P_DESCENT, P_DRAG_AIR, P_K, P_C, P_M, P_G,
+    P_TMAX, P_TMIN, P_TAN, P_DT, P_SIZE,
+) = range(16)  # fmt: skip
+S_I, S_WIND, S_SIZE = 0, 3, 6
+
+
+def velocity_command(
+    vx: float, vy: float, vz: float, qw: float, qx: float, qy: float, qz: float,
+    sx: float, sy: float, sz: float, ffx: float, ffy: float, ffz: float, yaw: float,
+    prm: np.ndarray, st: np.ndarray,
+) -> tuple[float, float, float, float, float, bool]:  # fmt: skip
+    """One velocity-loop step (a kernel): velocity (vx, vy, vz) [m/s, world ENU] and attitude
+    (qw, qx, qy, qz) (wxyz) of the vehicle, setpoint velocity (sx, sy, sz) [m/s, world],
+    acceleration feed-forward (ffx, ffy, ffz) [m/s^2] and yaw [rad]; ``prm``: the ``P_*``
+    gains and vehicle constants, ``st``: the integrators ``S_I`` (3) [m/s^2, world] and the
+    wind estimate ``S_WIND`` (3) [m/s, world] (updated). Returns the attitude setpoint
+    (wxyz), the collective thrust [N] and whether the output saturated."""
+    ex = sx - vx
+    ey = sy - vy
+    vz_sp = sz
+    if vz_sp < -prm[P_DESCENT]:
+        vz_sp = -prm[P_DESCENT]
+    ez = vz_sp - vz
+    ix, iy, iz = st[S_I], st[S_I + 1], st[S_I + 2]
+    # Drag on the measured velocity (still-air estimate; wind is left to the integrator),
+    # or with drag_airspeed on the airspeed from the wind estimate.
+    k = prm[P_K]
+    if prm[P_DRAG_AIR] != 0.0:
+        vx, vy, vz = vx - st[S_WIND], vy - st[S_WIND + 1], vz - st[S_WIND + 2]
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    kp_xy = prm[P_KP_XY]
+    ax = ffx + kp_xy * ex + ix + k * speed * vx
+    ay = ffy + kp_xy * ey + iy + k * speed * vy
+    az = ffz + prm[P_KP_Z] * ez + iz + k * speed * vz
+    c = prm[P_C]
+    if c:
+        # The rotors' linear drag (rotor-speed model), at hover speed: without it the
+        # integrator chases a drag that turns with the orbit and lags it (1.3 % R).
+        ax, ay, az = ax + c * vx, ay + c * vy, az + c * vz
+    m = prm[P_M]
+    fx, fy, fz = m * ax, m * ay, m * (az + prm[P_G])
+
+    # Vertical priority: the vertical force is served first, the horizontal gets the rest.
+    t_max = prm[P_TMAX]
+    t_min = prm[P_TMIN]
+    sat_z = 0
+    if fz > t_max:
+        fz, sat_z = t_max, 1
+    elif fz < t_min:
+        fz, sat_z = t_min, -1
+    # min()/max() written out with their semantics (the first argument kept on ties).
+    room = t_max * t_max - fz * fz
+    room = 0.0 if 0.0 > room else room
+    a, b = fz * prm[P_TAN], math.sqrt(room)
+    fxy_max = b if b < a else a
+    fxy = math.sqrt(fx * fx + fy * fy)
+    sat_xy = fxy > fxy_max
+    if sat_xy:
+        s = fxy_max / fxy
+        fx, fy = fx * s, fy * s
+
+    # Conditional integration: freeze an integrator while its output is saturated
+    # in the direction the error pushes (prevents wind-up during large steps).
+    dt = prm[P_DT]
+    lim = prm[P_LIM]
+    if not sat_xy:
+        ix = _clamp(ix + prm[P_KI_XY] * ex * dt, lim)
+        iy = _clamp(iy + prm[P_KI_XY] * ey * dt, lim)
+    if not (sat_z > 0 and ez > 0) and not (sat_z < 0 and ez < 0):
+        iz = _clamp(iz + prm[P_KI_Z] * ez * dt, lim)
+    st[S_I], st[S_I + 1], st[S_I + 2] = ix, iy, iz
+
+    q0, q1, q2, q3 = thrust_vector_to_attitude((fx, fy, fz), yaw)
+    # Thrust projected on the current body z: do not over-thrust while the tilt lags.
+    bz0, bz1, bz2 = body_z_axis((qw, qx, qy, qz))
+    thrust = fx * bz0 + fy * bz1 + fz * bz2
+    thrust = thrust if thrust > t_min else t_min
+    thrust = t_max if t_max < thrust else thrust
+    return q0, q1, q2, q3, thrust, sat_xy or sat_z != 0
+
+
+def _clamp(v: float, lim: float) -> float:
+    """``min(lim, max(-lim, v))`` with the builtins' semantics."""
+    v = v if v > -lim else -lim
+    return v if v < lim else lim
+
+
 class VelocityController:
     """PI velocity loop with feed-forward, anti-windup, vertical priority and tilt limit.
 
-    ``update(state, setpoint) -> AttitudeSetpoint`` runs once per period ``dt`` [s].
+    ``update(state, setpoint) -> AttitudeSetpoint`` runs once per period ``dt`` [s]; the
+    maths is :func:`velocity_command`, compiled (:func:`compiled`).
     """
 
     def __init__(self, gains: VelocityGains, vehicle: VehicleConstants, dt: float) -> None:
@@ -97,81 +191,83 @@ class VelocityController:
         self.gains = gains
         self.vehicle = vehicle
         self.dt = dt
-        self._tan_tilt = math.tan(gains.tilt_max)
-        self._t_min = gains.thrust_min_fraction * vehicle.thrust_max
-        self._c_rotor = vehicle.rotor_drag / vehicle.mass  # [1/s]
+        p = np.zeros(P_SIZE)
+        p[P_KP_XY], p[P_KI_XY], p[P_KP_Z], p[P_KI_Z] = (
+            gains.kp_xy,
+            gains.ki_xy,
+            gains.kp_z,
+            gains.ki_z,
+        )
+        p[P_LIM], p[P_DESCENT] = gains.integrator_limit, gains.descent_rate_max
+        p[P_DRAG_AIR] = 1.0 if gains.drag_airspeed else 0.0
+        p[P_K] = vehicle.drag_coefficient / vehicle.mass
+        p[P_C] = vehicle.rotor_drag / vehicle.mass  # [1/s]
+        p[P_M], p[P_G], p[P_TMAX] = vehicle.mass, vehicle.gravity, vehicle.thrust_max
+        p[P_TMIN] = gains.thrust_min_fraction * vehicle.thrust_max
+        p[P_TAN], p[P_DT] = math.tan(gains.tilt_max), dt
+        self._prm = p
+        self._st = np.zeros(S_SIZE)
+        self._command = compiled().velocity_command
         self.reset()
 
     def reset(self) -> None:
         """Zero the integrators."""
-        self.integral = [0.0, 0.0, 0.0]  # [m/s^2], world ENU
+        self._st[:] = 0.0
         self.saturated = False
-        self.wind_estimate_w = (0.0, 0.0, 0.0)
+
+    @property
+    def integral(self) -> list[float]:
+        """Integrators [m/s^2], world ENU (a copy)."""
+        return self._st[S_I : S_I + 3].tolist()
+
+    @integral.setter
+    def integral(self, value) -> None:
+        self._st[S_I : S_I + 3] = value
+
+    @property
+    def wind_estimate_w(self) -> Vec3:
+        """The wind estimate [m/s, world ENU] the airspeed drag feed-forward uses."""
+        return tuple(self._st[S_WIND : S_WIND + 3].tolist())
 
     def set_wind_estimate(self, wind_w: Vec3) -> None:
         """Wind estimate [m/s, world ENU] for the airspeed drag feed-forward."""
-        self.wind_estimate_w = (float(wind_w[0]), float(wind_w[1]), float(wind_w[2]))
+        st = self._st
+        st[S_WIND], st[S_WIND + 1], st[S_WIND + 2] = wind_w[0], wind_w[1], wind_w[2]
 
     def update(self, state: VehicleState, sp: VelocitySetpoint) -> AttitudeSetpoint:
         """One velocity-loop step: returns the attitude and collective-thrust setpoint."""
-        g = self.gains
-        veh = self.vehicle
-        m = veh.mass
         vx, vy, vz = state.velocity_w
-        ex = sp.velocity_w[0] - vx
-        ey = sp.velocity_w[1] - vy
-        vz_sp = sp.velocity_w[2]
-        if vz_sp < -g.descent_rate_max:
-            vz_sp = -g.descent_rate_max
-        ez = vz_sp - vz
-        ix, iy, iz = self.integral
-        # Drag on the measured velocity (still-air estimate; wind is left to the integrator),
-        # or with drag_airspeed on the airspeed from the wind estimate.
-        k = veh.drag_coefficient / m
-        if g.drag_airspeed:
-            wx, wy, wz = self.wind_estimate_w
-            vx, vy, vz = vx - wx, vy - wy, vz - wz
-        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        ff = sp.accel_ff_w
-        ax = ff[0] + g.kp_xy * ex + ix + k * speed * vx
-        ay = ff[1] + g.kp_xy * ey + iy + k * speed * vy
-        az = ff[2] + g.kp_z * ez + iz + k * speed * vz
-        if self._c_rotor:
-            # The rotors' linear drag (rotor-speed model), at hover speed: without it the
-            # integrator chases a drag that turns with the orbit and lags it (1.3 % R).
-            c = self._c_rotor
-            ax, ay, az = ax + c * vx, ay + c * vy, az + c * vz
-        fx, fy, fz = m * ax, m * ay, m * (az + veh.gravity)
+        qw, qx, qy, qz = state.quat_wb
+        sx, sy, sz = sp.velocity_w
+        fx, fy, fz = sp.accel_ff_w
+        q0, q1, q2, q3, thrust, sat = self._command(
+            vx, vy, vz, qw, qx, qy, qz, sx, sy, sz, fx, fy, fz, sp.yaw, self._prm, self._st
+        )
+        self.saturated = sat
+        return AttitudeSetpoint((q0, q1, q2, q3), thrust, sp.yaw_rate_ff)
 
-        # Vertical priority: the vertical force is served first, the horizontal gets the rest.
-        t_max = veh.thrust_max
-        sat_z = 0
-        if fz > t_max:
-            fz, sat_z = t_max, 1
-        elif fz < self._t_min:
-            fz, sat_z = self._t_min, -1
-        fxy_max = min(fz * self._tan_tilt, math.sqrt(max(t_max * t_max - fz * fz, 0.0)))
-        fxy = math.sqrt(fx * fx + fy * fy)
-        sat_xy = fxy > fxy_max
-        if sat_xy:
-            s = fxy_max / fxy
-            fx, fy = fx * s, fy * s
-        self.saturated = sat_xy or sat_z != 0
 
-        # Conditional integration: freeze an integrator while its output is saturated
-        # in the direction the error pushes (prevents wind-up during large steps).
-        dt = self.dt
-        lim = g.integrator_limit
-        if not sat_xy:
-            ix = min(lim, max(-lim, ix + g.ki_xy * ex * dt))
-            iy = min(lim, max(-lim, iy + g.ki_xy * ey * dt))
-        if not (sat_z > 0 and ez > 0) and not (sat_z < 0 and ez < 0):
-            iz = min(lim, max(-lim, iz + g.ki_z * ez * dt))
-        self.integral = [ix, iy, iz]
+_COMPILED = None
 
-        f_w = (fx, fy, fz)
-        q_sp = thrust_vector_to_attitude(f_w, sp.yaw)
-        # Thrust projected on the current body z: do not over-thrust while the tilt lags.
-        bz = body_z_axis(state.quat_wb)
-        thrust = max(self._t_min, fx * bz[0] + fy * bz[1] + fz * bz[2])
-        return AttitudeSetpoint(q_sp, min(thrust, t_max), sp.yaw_rate_ff)
+
+def compiled() -> types.SimpleNamespace:
+    """:func:`velocity_command` compiled by numba with its callees (``frames``'
+    :func:`~standoff_mj.frames.mat_to_quat` and :func:`~standoff_mj.frames.body_z_axis`),
+    once per process (:mod:`standoff_mj.jit`)."""
+    global _COMPILED
+    if _COMPILED is None:
+
+        def sigs(numba) -> dict:
+            f, v, b = numba.float64, numba.float64[:], numba.boolean
+            t3, t4 = numba.types.UniTuple(f, 3), numba.types.UniTuple(f, 4)
+            t9 = numba.types.UniTuple(f, 9)
+            return {
+                mat_to_quat: t4(t9),
+                body_z_axis: t3(t4),
+                thrust_vector_to_attitude: t4(t3, f),
+                _clamp: f(f, f),
+                velocity_command: numba.types.Tuple((f, f, f, f, f, b))(*(f,) * 14, v, v),
+            }
+
+        _COMPILED = compile_kernels(sigs)
+    return _COMPILED

@@ -10,9 +10,13 @@ setpoint facing the target.
 from __future__ import annotations
 
 import math
+import types
 from dataclasses import dataclass
 
+import numpy as np
+
 from standoff_mj.guidance.fields import _check_positive, corrected_command_acceleration
+from standoff_mj.jit import compile_kernels
 from standoff_mj.signals import VelocitySetpoint
 
 
@@ -82,90 +86,169 @@ class GuidanceLaw:
 
     def __init__(self, params: GuidanceParams) -> None:
         self.params = params
+        p = np.zeros(P_SIZE)
+        p[P_RADIUS], p[P_HEIGHT], p[P_KAPPA] = params.radius, params.height, params.kappa
+        p[P_DIRECTION], p[P_DIMENSION] = params.direction, params.dimension
+        p[P_ALTITUDE], p[P_ALT_GAIN] = params.altitude, params.altitude_gain
+        p[P_CLIMB_MAX], p[P_FF_DT] = params.climb_rate_max, params.feedforward_dt
+        p[P_MARGIN] = params.target_speed_margin
+        p[P_ANALYTIC] = 1.0 if params.feedforward == "analytic" else 0.0
+        self._prm = p
+        self._st = np.zeros(S_SIZE)
+        self._update = compiled().guidance_update
         self.reset()
 
     def reset(self) -> None:
         """Forget the last yaw (used while the UAV is right above the target); the speed
         back to ``params.speed``."""
-        self._yaw = 0.0
+        self._st[S_YAW] = 0.0
         # The speed v0 of eqs. 19/29/31 [m/s]: a fleet's phase coordinator sets it per
         # vehicle (standoff_mj.guidance.coordination); alone it is params.speed.
         self.speed = self.params.speed
 
+    @property
+    def speed(self) -> float:
+        """The speed v0 of eqs. 19/29/31 [m/s] this block flies."""
+        return float(self._st[S_SPEED])
+
+    @speed.setter
+    def speed(self, v0: float) -> None:
+        self._st[S_SPEED] = v0
+
     def command(self, rx: float, ry: float, rz: float, vtx: float, vty: float, vtz: float):
         """Corrected command (eq. 26/33) [m/s] for a relative position [m] and target velocity."""
         p = self.params
-        big_r = p.radius
-        v0 = self.speed
-        r2 = rx * rx + ry * ry
-        r = math.sqrt(r2)
-        if r > 0.0:
-            ux, uy = rx / r, ry / r
-        else:
-            ux, uy = 1.0, 0.0
-        rr2 = big_r * big_r
-        k = v0 / (r2 + rr2)
-        a = r2 - rr2
-        b = 2.0 * big_r * p.direction * r
-        gx = k * (-ux * a - uy * b)
-        gy = k * (-uy * a + ux * b)
-        if p.dimension == 3:
-            gz = -p.kappa * v0 * (rz * rz - p.height * p.height) / (r2 + rr2)  # ERRATA #4
-        else:
-            gz = vtz = 0.0
-        # eq. (29) with |g|^2 leading (ERRATA #5); |v_t| < v0 is enforced by the caller.
-        ga = gx * gx + gy * gy + gz * gz
-        gb = gx * vtx + gy * vty + gz * vtz
-        gc = vtx * vtx + vty * vty + vtz * vtz - v0 * v0
-        s = math.sqrt(gb * gb - ga * gc)
-        alpha = -gc / (gb + s) if gb > 0 else (s - gb) / ga
-        return alpha * gx + vtx, alpha * gy + vty, alpha * gz + vtz
+        return corrected_command(rx, ry, rz, vtx, vty, vtz, p.radius, self.speed,
+                                 p.direction, p.dimension, p.height, p.kappa)  # fmt: skip
 
     def update(self, uav_pos_w, target_pos_w, target_vel_w) -> VelocitySetpoint:
         """Velocity setpoint for the UAV at ``uav_pos_w`` and the (estimated) target state."""
-        p = self.params
-        rx = uav_pos_w[0] - target_pos_w[0]
-        ry = uav_pos_w[1] - target_pos_w[1]
-        rz = uav_pos_w[2] - target_pos_w[2]
-        vtx, vty, vtz = target_vel_w
-        if p.dimension == 2:
-            vtz = 0.0
-        vt = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
-        vmax = p.target_speed_margin * self.speed
-        if vt > vmax:  # a noisy estimate must not leave eq. (29) without a root
-            s = vmax / vt
-            vtx, vty, vtz = vtx * s, vty * s, vtz * s
-        cx, cy, cz = self.command(rx, ry, rz, vtx, vty, vtz)
+        cx, cy, cz, ax, ay, az, yaw, yaw_rate = self._update(
+            uav_pos_w[0], uav_pos_w[1], uav_pos_w[2], target_pos_w[0], target_pos_w[1],
+            target_pos_w[2], target_vel_w[0], target_vel_w[1], target_vel_w[2], self._prm,
+            self._st,
+        )  # fmt: skip
+        return VelocitySetpoint((cx, cy, cz), (ax, ay, az), yaw, yaw_rate)
 
-        ax = ay = az = 0.0
-        h = p.feedforward_dt
-        if h > 0 and p.feedforward == "analytic":
-            ax, ay, az = corrected_command_acceleration(
-                rx, ry, rz, vtx, vty, vtz, p.radius, self.speed, p.direction, p.dimension,
-                p.height, p.kappa,
-            )  # fmt: skip
-        elif h > 0:
-            # Flow of the relative position under the command: d rel/dt = v_d - v_t. A
-            # forward difference over h: relative error ~ h w / 2 (w = the command's turn
-            # rate, <= 0.2 rad/s), 0.2 % at the default 20 ms, for one extra evaluation.
-            wx, wy, wz = cx - vtx, cy - vty, cz - vtz
-            fx, fy, fz = self.command(rx + h * wx, ry + h * wy, rz + h * wz, vtx, vty, vtz)
-            inv = 1.0 / h
-            ax, ay, az = (fx - cx) * inv, (fy - cy) * inv, (fz - cz) * inv
 
-        if p.dimension == 2:
-            # Constant altitude (section 4): hold it with a bounded proportional climb rate.
-            lim = p.climb_rate_max
-            cz = min(lim, max(-lim, p.altitude_gain * (p.altitude - uav_pos_w[2])))
-            az = 0.0
+# Parameters (``prm``) and state (``st``) of :func:`guidance_update`.
+(
+    P_RADIUS, P_HEIGHT, P_KAPPA, P_DIRECTION, P_DIMENSION, P_ALTITUDE, P_ALT_GAIN, P_CLIMB_MAX,
+    P_FF_DT, P_MARGIN, P_ANALYTIC, P_SIZE,
+) = range(12)  # fmt: skip
+S_YAW, S_SPEED, S_SIZE = 0, 1, 2
 
-        # Face the target; bearing rate of the line of sight as feed-forward.
-        dx, dy = -rx, -ry
-        d2 = dx * dx + dy * dy
-        if d2 > 1.0:
-            self._yaw = math.atan2(dy, dx)
-            dvx, dvy = target_vel_w[0] - cx, target_vel_w[1] - cy
-            yaw_rate = (dx * dvy - dy * dvx) / d2
-        else:
-            yaw_rate = 0.0
-        return VelocitySetpoint((cx, cy, cz), (ax, ay, az), self._yaw, yaw_rate)
+
+def corrected_command(
+    rx: float, ry: float, rz: float, vtx: float, vty: float, vtz: float, big_r: float,
+    v0: float, direction: float, dimension: float, height: float, kappa: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Corrected command (eq. 26/33) [m/s, world] for a relative position (rx, ry, rz) [m]
+    and target velocity (vtx, vty, vtz) [m/s] (|v_t| < v0): the field of eq. 19 (2-D) or 31
+    (3-D) with radius ``big_r`` [m], speed ``v0`` [m/s], ``direction`` +-1, ``height`` [m]
+    and ``kappa`` [-], scaled by eq. 29 (a kernel)."""
+    r2 = rx * rx + ry * ry
+    r = math.sqrt(r2)
+    if r > 0.0:
+        ux, uy = rx / r, ry / r
+    else:
+        ux, uy = 1.0, 0.0
+    rr2 = big_r * big_r
+    k = v0 / (r2 + rr2)
+    a = r2 - rr2
+    b = 2.0 * big_r * direction * r
+    gx = k * (-ux * a - uy * b)
+    gy = k * (-uy * a + ux * b)
+    if dimension == 3:
+        gz = -kappa * v0 * (rz * rz - height * height) / (r2 + rr2)  # ERRATA #4
+    else:
+        gz = vtz = 0.0
+    # eq. (29) with |g|^2 leading (ERRATA #5); |v_t| < v0 is enforced by the caller.
+    ga = gx * gx + gy * gy + gz * gz
+    gb = gx * vtx + gy * vty + gz * vtz
+    gc = vtx * vtx + vty * vty + vtz * vtz - v0 * v0
+    s = math.sqrt(gb * gb - ga * gc)
+    alpha = -gc / (gb + s) if gb > 0 else (s - gb) / ga
+    return alpha * gx + vtx, alpha * gy + vty, alpha * gz + vtz
+
+
+def guidance_update(
+    ux: float, uy: float, uz: float, tx: float, ty: float, tz: float,
+    tvx: float, tvy: float, tvz: float, prm: np.ndarray, st: np.ndarray,
+) -> tuple[float, float, float, float, float, float, float, float]:  # fmt: skip
+    """:meth:`GuidanceLaw.update` (a kernel): UAV position (ux, uy, uz) [m, world ENU],
+    target estimate position (tx, ty, tz) [m] and velocity (tvx, tvy, tvz) [m/s]; ``prm``
+    the ``P_*`` parameters, ``st`` the last yaw and v0 (updated). Returns the velocity
+    command [m/s], its acceleration feed-forward [m/s^2], yaw [rad] and yaw rate [rad/s]."""
+    rx, ry, rz = ux - tx, uy - ty, uz - tz
+    vtx, vty, vtz = tvx, tvy, tvz
+    dim = prm[P_DIMENSION]
+    if dim == 2:
+        vtz = 0.0
+    v0 = st[S_SPEED]
+    big_r, d, hgt, kap = prm[P_RADIUS], prm[P_DIRECTION], prm[P_HEIGHT], prm[P_KAPPA]
+    vt = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
+    vmax = prm[P_MARGIN] * v0
+    if vt > vmax:  # a noisy estimate must not leave eq. (29) without a root
+        s = vmax / vt
+        vtx, vty, vtz = vtx * s, vty * s, vtz * s
+    cx, cy, cz = corrected_command(rx, ry, rz, vtx, vty, vtz, big_r, v0, d, dim, hgt, kap)
+
+    ax = ay = az = 0.0
+    h = prm[P_FF_DT]
+    if h > 0 and prm[P_ANALYTIC] != 0.0:
+        ax, ay, az = corrected_command_acceleration(
+            rx, ry, rz, vtx, vty, vtz, big_r, v0, d, dim, hgt, kap
+        )
+    elif h > 0:
+        # Flow of the relative position under the command: d rel/dt = v_d - v_t. A
+        # forward difference over h: relative error ~ h w / 2 (w = the command's turn
+        # rate, <= 0.2 rad/s), 0.2 % at the default 20 ms, for one extra evaluation.
+        wx, wy, wz = cx - vtx, cy - vty, cz - vtz
+        fx, fy, fz = corrected_command(
+            rx + h * wx, ry + h * wy, rz + h * wz, vtx, vty, vtz, big_r, v0, d, dim, hgt, kap
+        )
+        inv = 1.0 / h
+        ax, ay, az = (fx - cx) * inv, (fy - cy) * inv, (fz - cz) * inv
+
+    if dim == 2:
+        # Constant altitude (section 4): hold it with a bounded proportional climb rate.
+        lim = prm[P_CLIMB_MAX]
+        cz = prm[P_ALT_GAIN] * (prm[P_ALTITUDE] - uz)
+        cz = cz if cz > -lim else -lim  # min(lim, max(-lim, .)) with the builtins' semantics
+        cz = cz if cz < lim else lim
+        az = 0.0
+
+    # Face the target; bearing rate of the line of sight as feed-forward.
+    dx, dy = -rx, -ry
+    d2 = dx * dx + dy * dy
+    if d2 > 1.0:
+        st[S_YAW] = math.atan2(dy, dx)
+        dvx, dvy = tvx - cx, tvy - cy
+        yaw_rate = (dx * dvy - dy * dvx) / d2
+    else:
+        yaw_rate = 0.0
+    return cx, cy, cz, ax, ay, az, st[S_YAW], yaw_rate
+
+
+_COMPILED = None
+
+
+def compiled() -> types.SimpleNamespace:
+    """:func:`guidance_update` compiled by numba with its callees (this module's
+    :func:`corrected_command`, ``fields``' :func:`~standoff_mj.guidance.fields.
+    corrected_command_acceleration`), once per process (:mod:`standoff_mj.jit`)."""
+    global _COMPILED
+    if _COMPILED is None:
+
+        def sigs(numba) -> dict:
+            f, v = numba.float64, numba.float64[:]
+            t3 = numba.types.UniTuple(f, 3)
+            return {
+                corrected_command_acceleration: t3(*(f,) * 12),
+                corrected_command: t3(*(f,) * 12),
+                guidance_update: numba.types.UniTuple(f, 8)(*(f,) * 9, v, v),
+            }
+
+        _COMPILED = compile_kernels(sigs)
+    return _COMPILED
