@@ -250,6 +250,23 @@ def stage_profile(name: str, duration: float) -> dict:
             acc[stage] = acc.get(stage, 0.0) + pc() - t
 
         setattr(owner, f"_task_{stage}", timed)
+    # The inner loop's compiled fast path is bound at start() and is the task itself: time it.
+    chain = ro.chains[0]
+    raw_start = chain.start
+
+    def start(yaw, raw_start=raw_start):
+        raw_start(yaw)
+        fast = chain._inner_fast
+        if fast is not None:
+
+            def timed_fast(fast=fast):
+                t = pc()
+                fast()
+                acc["inner"] = acc.get("inner", 0.0) + pc() - t
+
+            chain._inner_fast = timed_fast
+
+    chain.start = start
     raw_step = mujoco.mj_step
 
     def timed_step(m, d, n, raw_step=raw_step):

@@ -127,19 +127,12 @@ def test_wind_kernel_compiled_equals_interpreted():
     rng = np.random.default_rng(3)
     for i in range(2000):
         q = _unit(rng) if i % 4 else np.array([1.0, 0.0, 0.0, 0.0])
-        r = _quat_to_mat(q)
         v = rng.normal(0.0, 8.0, 3) * (i % 4 != 1)
         u = rng.normal(0.0, 5.0, 2)
         fx, fy = rng.normal(0.0, 1.5, 2) * (i % 7 != 0)
         k_m, c_m = (0.0125, 0.05) if i % 3 else (0.0, 0.08)
-        args = (*r, *v, *u, fx, fy, math.hypot(fx, fy), k_m, c_m)
+        args = (*q, *v, *u, fx, fy, math.hypot(fx, fy), k_m, c_m)
         assert wk.solve_wind(*args) == jit.solve_wind(*args)
-
-
-def _quat_to_mat(q):
-    from standoff_mj.frames import quat_to_mat
-
-    return quat_to_mat(tuple(q.tolist()))
 
 
 def test_velocity_kernel_compiled_equals_interpreted():
@@ -209,6 +202,18 @@ def _spd(rng, n):
     return a @ a.T + n * np.eye(n)
 
 
+def _predict(fn, F, x, P, Q):
+    xo, Po = np.full(x.shape, np.nan), np.full(P.shape, np.nan)
+    fn(F, x, P, Q, xo, Po)
+    return xo, Po
+
+
+def _update(fn, x, P, H, z, hx, R, gate):
+    m, n = H.shape
+    out = [np.full(s, np.nan) for s in ((m, m), (m, m), (m, 1), (n, m), x.shape, P.shape)]
+    return (*fn(x, P, H, z, hx, R, gate, *out), *out)
+
+
 @pytest.mark.parametrize("n, m", [(4, 3), (6, 3), (29, 3), (4, 1), (6, 2)])
 def test_kalman_kernel_compiled_equals_interpreted_and_numpy(n, m):
     """predict and gated_update: compiled and interpreted bit for bit; against the numpy
@@ -226,15 +231,18 @@ def test_kalman_kernel_compiled_equals_interpreted_and_numpy(n, m):
         H, R = rng.normal(size=(m, n)), _spd(rng, m)
         z = rng.normal(size=(m, 1))
         hx = H @ x + rng.normal(size=(m, 1)) * rng.choice([0.1, 10.0])
-        a, b = kk.predict(F, x, P, Q), jit.predict(F, x, P, Q)
+        a, b = _predict(kk.predict, F, x, P, Q), _predict(jit.predict, F, x, P, Q)
         assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
         np.testing.assert_allclose(b[0], F @ x, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(b[1], F @ P @ F.T + Q, rtol=1e-12,
                                    atol=1e-12 * n * np.abs(b[1]).max())  # fmt: skip
         gate = 7.81
-        ua, ub = kk.gated_update(x, P, H, z, hx, R, gate), jit.gated_update(x, P, H, z, hx, R, gate)
+        ua = _update(kk.gated_update, x, P, H, z, hx, R, gate)
+        ub = _update(jit.gated_update, x, P, H, z, hx, R, gate)
         assert ua[:2] == ub[:2]
-        assert all(np.array_equal(u, v) for u, v in zip(ua[2:], ub[2:], strict=True))
+        assert all(
+            np.array_equal(u, v, equal_nan=True) for u, v in zip(ua[2:], ub[2:], strict=True)
+        )
         nis, ok, S, SI, y, K, x1, P1 = ub
         S_ref = H @ P @ H.T + R
         SI_ref = np.linalg.inv(S_ref)
@@ -246,7 +254,7 @@ def test_kalman_kernel_compiled_equals_interpreted_and_numpy(n, m):
         assert nis == pytest.approx(float(yr @ SI_ref @ yr), rel=1e-10)
         if not ok:
             n_rejected += 1
-            assert nis > gate and x1 is x and P1 is P
+            assert nis > gate and np.isnan(x1).all() and np.isnan(P1).all()  # outputs untouched
             continue
         K_ref = P @ H.T @ SI_ref
         A = np.eye(n) - K_ref @ H

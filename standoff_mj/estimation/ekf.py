@@ -242,16 +242,22 @@ class _EKF(ExtendedKalmanFilter):
         self._predict, self._update = k.predict, k.gated_update
 
     def predict(self, u=0):
-        self.x, self.P = self._predict(self.F, self.x, self.P, self.Q)
+        x, P = self.x, self.P
+        xo, Po = np.empty(x.shape), np.empty(P.shape)
+        self._predict(self.F, x, P, self.Q, xo, Po)
+        self.x, self.P = xo, Po
 
     def gated_update(self, z, H, hx, R, gate: float) -> float:
         """Innovation ``z - hx`` through ``H`` with noise ``R``; the state is updated only if
         its NIS is <= ``gate``. Returns the NIS."""
-        nis, ok, self.S, self.SI, self.y, K, x, P = self._update(
-            self.x, self.P, H, z, hx, R, float(gate)
-        )
+        x, P = self.x, self.P
+        m, n = H.shape
+        S, SI, y = np.empty((m, m)), np.empty((m, m)), np.empty((m, 1))
+        K, xo, Po = np.empty((n, m)), np.empty(x.shape), np.empty(P.shape)
+        nis, ok = self._update(x, P, H, z, hx, R, float(gate), S, SI, y, K, xo, Po)
+        self.S, self.SI, self.y = S, SI, y
         if ok:
-            self.K, self.x, self.P = K, x, P
+            self.K, self.x, self.P = K, xo, Po
         return nis
 
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):

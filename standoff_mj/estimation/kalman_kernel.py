@@ -7,7 +7,7 @@ update), as explicit loops in a fixed order, with ``S^-1`` by Gauss-Jordan elimi
 partial pivoting (LAPACK's ``dgesv`` behind ``numpy.linalg.inv`` pivots the same way). The
 loops sum in another order than numpy's BLAS calls, so the results differ from the numpy
 expressions by rounding (~1e-16 relative; tests/test_kernels.py bounds it) while compiled and
-interpreted give the same bits. Compiled, a camera frame's predict and update cost ~2-4 us
+interpreted give the same bits. Compiled, a camera frame's predict and update cost ~3 us
 against ~45-50 us of numpy calls on 4-vectors (BENCHMARKS.md).
 
 Arrays are float64: x (n, 1), P and F and Q (n, n), H (m, n), z and hx (m, 1), R (m, m).
@@ -24,12 +24,13 @@ from standoff_mj.jit import compile_kernels
 __all__ = ["compiled", "gated_update", "inverse", "predict"]
 
 
-def predict(F: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray):
-    """(F x, F P F^T + Q), new arrays."""
+def predict(
+    F: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray, xo: np.ndarray, Po: np.ndarray
+) -> None:
+    """``xo = F x`` and ``Po = F P F^T + Q`` (outputs passed in: numba's boxing of a returned
+    array costs ~1 us, an ``np.empty`` ~0.2 us)."""
     n = x.shape[0]
-    xo = np.empty((n, 1))
     FP = np.empty((n, n))
-    Po = np.empty((n, n))
     for i in range(n):
         s = 0.0
         for k in range(n):
@@ -46,7 +47,6 @@ def predict(F: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray):
             for k in range(n):
                 s += FP[i, k] * F[j, k]
             Po[i, j] = s + Q[i, j]
-    return xo, Po
 
 
 def inverse(S: np.ndarray) -> np.ndarray:
@@ -82,11 +82,12 @@ def inverse(S: np.ndarray) -> np.ndarray:
 
 def gated_update(
     x: np.ndarray, P: np.ndarray, H: np.ndarray, z: np.ndarray, hx: np.ndarray,
-    R: np.ndarray, gate: float,
-):  # fmt: skip
+    R: np.ndarray, gate: float, S: np.ndarray, SI: np.ndarray, y: np.ndarray, K: np.ndarray,
+    xo: np.ndarray, Po: np.ndarray,
+) -> tuple[float, bool]:  # fmt: skip
     """The innovation ``y = z - hx`` and its NIS ``y^T S^-1 y`` first; the state only if the
-    NIS is <= ``gate``. Returns ``(nis, accepted, S, SI, y, K, x, P)``: new arrays; when
-    rejected ``K`` is empty (0, 0) and ``x``, ``P`` are the inputs."""
+    NIS is <= ``gate``. Writes ``S`` (m, m), ``SI`` (m, m), ``y`` (m, 1) and, when accepted,
+    ``K`` (n, m) and the updated ``xo`` (n, 1), ``Po`` (n, n); returns ``(nis, accepted)``."""
     n = x.shape[0]
     m = z.shape[0]
     PHT = np.empty((n, m))
@@ -96,15 +97,13 @@ def gated_update(
             for k in range(n):
                 s += P[i, k] * H[j, k]
             PHT[i, j] = s
-    S = np.empty((m, m))
     for i in range(m):
         for j in range(m):
             s = 0.0
             for k in range(n):
                 s += H[i, k] * PHT[k, j]
             S[i, j] = s + R[i, j]
-    SI = inverse(S)
-    y = np.empty((m, 1))
+    SI[:, :] = inverse(S)
     for i in range(m):
         y[i, 0] = z[i, 0] - hx[i, 0]
     nis = 0.0
@@ -114,15 +113,13 @@ def gated_update(
             s += SI[i, j] * y[j, 0]
         nis += y[i, 0] * s
     if not nis <= gate:  # NaN is rejected too
-        return nis, False, S, SI, y, np.empty((0, 0)), x, P
-    K = np.empty((n, m))
+        return nis, False
     for i in range(n):
         for j in range(m):
             s = 0.0
             for k in range(m):
                 s += PHT[i, k] * SI[k, j]
             K[i, j] = s
-    xo = np.empty((n, 1))
     for i in range(n):
         s = 0.0
         for k in range(m):
@@ -150,7 +147,6 @@ def gated_update(
             for k in range(m):
                 s += K[i, k] * R[k, j]
             KR[i, j] = s
-    Po = np.empty((n, n))
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -160,7 +156,7 @@ def gated_update(
             for k in range(m):
                 t += KR[i, k] * K[j, k]
             Po[i, j] = s + t
-    return nis, True, S, SI, y, K, xo, Po
+    return nis, True
 
 
 _COMPILED = None
@@ -177,9 +173,9 @@ def compiled() -> types.SimpleNamespace:
             c = numba.float64[:, ::1]  # what the kernels allocate
             t = numba.types.Tuple
             return {
-                predict: t((c, c))(a, a, a, a),
+                predict: numba.void(a, a, a, a, a, a),
                 inverse: c(a),
-                gated_update: t((f, numba.boolean, c, c, c, c, a, a))(a, a, a, a, a, a, f),
+                gated_update: t((f, numba.boolean))(a, a, a, a, a, a, f, a, a, a, a, a, a),
             }
 
         _COMPILED = compile_kernels(sigs)

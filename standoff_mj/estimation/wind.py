@@ -103,14 +103,14 @@ def airspeed_given_norm(
 
 
 def solve_wind(
-    r0: float, r1: float, r2: float, r3: float, r4: float, r5: float, r6: float, r7: float,
-    r8: float, vx: float, vy: float, vz: float, ux: float, uy: float, fx: float, fy: float,
-    F: float, k_m: float, c_m: float,
+    qw: float, qx: float, qy: float, qz: float, vx: float, vy: float, vz: float, ux: float,
+    uy: float, fx: float, fy: float, F: float, k_m: float, c_m: float,
 ) -> tuple[float, float]:  # fmt: skip
     """:meth:`WindObserver.solve`'s fixed point (a kernel): the horizontal wind (w_x, w_y)
-    [m/s, world ENU] from the body -> world rotation ``r0..r8`` (row-major), the velocity
-    (vx, vy, vz) [m/s, world], the start (ux, uy) of v_h - w_h [m/s], the specific force's
-    body x, y (fx, fy) and their norm ``F`` [m/s^2], k_m [1/m] and c_m [1/s]."""
+    [m/s, world ENU] from the attitude (qw, qx, qy, qz) (wxyz, body FLU -> world ENU), the
+    velocity (vx, vy, vz) [m/s, world], the start (ux, uy) of v_h - w_h [m/s], the specific
+    force's body x, y (fx, fy) and their norm ``F`` [m/s^2], k_m [1/m] and c_m [1/s]."""
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = quat_to_mat((qw, qx, qy, qz))
     for _ in range(30):
         a_z = r2 * ux + r5 * uy + r8 * vz
         a_x, a_y = airspeed_given_norm(fx, fy, F, a_z, k_m, c_m)
@@ -130,15 +130,21 @@ _COMPILED = None
 
 
 def compiled() -> types.SimpleNamespace:
-    """:func:`airspeed_given_norm` and :func:`solve_wind` compiled by numba (once per
-    process, at a :class:`WindObserver`'s construction; :mod:`standoff_mj.jit`)."""
+    """:func:`airspeed_given_norm` and :func:`solve_wind` (with ``frames``'
+    :func:`~standoff_mj.frames.quat_to_mat`) compiled by numba, once per process, at a
+    :class:`WindObserver`'s construction (:mod:`standoff_mj.jit`)."""
     global _COMPILED
     if _COMPILED is None:
 
         def sigs(numba) -> dict:
             f = numba.float64
             t2 = numba.types.UniTuple(f, 2)
-            return {airspeed_given_norm: t2(f, f, f, f, f, f), solve_wind: t2(*(f,) * 19)}
+            t4, t9 = numba.types.UniTuple(f, 4), numba.types.UniTuple(f, 9)
+            return {
+                quat_to_mat: t9(t4),
+                airspeed_given_norm: t2(f, f, f, f, f, f),
+                solve_wind: t2(*(f,) * 14),
+            }
 
         _COMPILED = compile_kernels(sigs)
     return _COMPILED
@@ -193,15 +199,15 @@ class WindObserver:
         inversion needs depends on w: a fixed point from the current estimate (its gain is
         about a_z s / (2 s^2 + a_z^2) sin(tilt) < 0.3 per iteration).
         """
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = quat_to_mat(state.quat_wb)
+        qw, qx, qy, qz = state.quat_wb
         vx, vy, vz = state.velocity_w
         c_m = self._c_m if rotor_drag is None else rotor_drag / self._mass
         fx, fy = f_b[0], f_b[1]
         # Warm start from the last solution (not the low-passed estimate): the wind moves
         # little in one update, so one or two iterations meet the tolerance.
         wx, wy = self._solve(
-            r0, r1, r2, r3, r4, r5, r6, r7, r8, vx, vy, vz, vx - self.raw[0], vy - self.raw[1],
-            fx, fy, math.hypot(fx, fy), self._k_m, c_m,
+            qw, qx, qy, qz, vx, vy, vz, vx - self.raw[0], vy - self.raw[1], fx, fy,
+            math.hypot(fx, fy), self._k_m, c_m,
         )  # fmt: skip
         return (wx, wy, 0.0)
 

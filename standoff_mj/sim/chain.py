@@ -75,6 +75,7 @@ class VehicleChain:
         self.sink: Callable | None = None
         self.dropped = False  # its camera failed / it left the ring (coop.drop_*)
         self.latest_det = None  # (Detection, accepted) of the newest frame with one
+        self._inner_fast = None  # the controller's bind_inner, bound by start()
         dt = sim.dt
         n = {
             "sensor": f"{type(sensor).__name__}.rate_hz",
@@ -244,10 +245,6 @@ class VehicleChain:
         self.controller.update_velocity(self.nav_state(), self.vel_sp)
 
     def _task_inner(self) -> None:
-        fast = self._inner_fast
-        if fast is not None:
-            fast()
-            return
         # sim.attitude() and set_rotor_thrusts(update_inner(...)) with the lookups hoisted.
         self._set_thrusts(self._update_inner(tuple(self._read_q()), tuple(self._read_w())))
 
@@ -271,7 +268,8 @@ class VehicleChain:
         return out
 
     def control_tasks(self) -> list[Task]:
-        """Guidance, velocity loop and inner loop."""
+        """Guidance, velocity loop and inner loop (after :meth:`start`: the inner loop's
+        compiled fast path where the controller has one)."""
         p = self.periods
         sfx = "" if self.index == 0 else f"[{self.index}]"
         out = []
@@ -280,6 +278,11 @@ class VehicleChain:
         else:
             out.append(Task("guidance" + sfx, p["guidance"], self._task_guidance))
             out.append(Task("velocity" + sfx, p["velocity"], self._task_velocity))
-        inner = self._task_inner if self.navigator is None else self._task_inner_nav
+        if self.navigator is not None:
+            inner = self._task_inner_nav
+        else:
+            # The compiled fast path itself when there is one (start() binds it): no Python
+            # frame of ours per tick.
+            inner = self._inner_fast or self._task_inner
         out.append(Task("inner" + sfx, p["inner"], inner))
         return out
