@@ -138,7 +138,8 @@ class VehicleChain:
         bind = getattr(self.controller, "bind_inner", None)
         out = self.sim.thrust_ctrl_view()
         self._inner_fast = None
-        if bind is not None and out is not None:
+        # Not with a navigator: the fast path reads MuJoCo's true attitude and rates.
+        if bind is not None and out is not None and self.navigator is None:
             owner = getattr(bind, "__self__", None)
             if owner is not None and getattr(upd, "__self__", None) is owner:
                 self._inner_fast = bind(qv, wv, out)
