@@ -91,47 +91,40 @@ def closed_loop_comparison(name: str, duration: float, reps: int) -> dict:
     }
 
 
-def closed_loop_lockstep(name: str, duration: float, chunk_s: float = 0.5) -> dict:
-    """Bare physics and the closed loop on the EKF and on truth, in lockstep: each advanced
-    ``chunk_s`` of simulated time in turn through the whole ``duration`` (construction
-    excluded), so all three see the same phases of this VM, whose speed drifts by tens of
-    percent within seconds (a rep-by-rep interleaving of whole 400 s runs still carries
-    that drift into each ratio). Each rollout must fly its whole duration."""
-    base = sc.apply_overrides(sc.load(name), [f"duration={duration}"])
+def closed_loop_lockstep(name: str, duration: float, source: str = "ekf",
+                         chunk_s: float = 0.5) -> dict:  # fmt: skip
+    """Bare physics and the closed loop (``estimation.source`` = ``source``) in lockstep: each
+    advanced ``chunk_s`` of simulated time in turn through the whole ``duration``
+    (construction excluded), so both see the same phases of this VM, whose speed drifts by
+    tens of percent within seconds (a rep-by-rep interleaving of whole 400 s runs carries
+    that drift into each ratio). Only the two take turns: a third run between them would
+    evict their caches. The rollout must fly its whole duration."""
+    s = sc.apply_overrides(sc.load(name), [f"duration={duration}",
+                                           f'estimation.source="{source}"'])  # fmt: skip
     m = load_model()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
     steps = int(round(duration / m.opt.timestep))
     chunk = int(round(chunk_s / m.opt.timestep))
-    ros = {k: build_rollout(sc.apply_overrides(base, [f'estimation.source="{k}"']))
-           for k in ("ekf", "truth")}  # fmt: skip
-    for ro in ros.values():
-        ro.start()
-    acc = {"bare": 0.0, "ekf": 0.0, "truth": 0.0}
+    ro = build_rollout(s)
+    ro.start()
+    t_bare = t_loop = 0.0
     pc = time.perf_counter
     done = 0
     while done < steps:
         n = min(chunk, steps - done)
         t = pc()
         mujoco.mj_step(m, d, n)
-        acc["bare"] += pc() - t
-        for k, ro in ros.items():
-            t = pc()
-            ro.advance(n)
-            acc[k] += pc() - t
+        t_bare += pc() - t
+        t = pc()
+        ro.advance(n)
+        t_loop += pc() - t
         done += n
-    for k, ro in ros.items():
-        ro.finish()
-        if ro.steps != steps or ro.stopped is not None:
-            raise RuntimeError(f"lockstep {k}: the run stopped early ({ro.stopped}, "
-                               f"{ro.steps} of {steps} steps)")  # fmt: skip
-    return {
-        "bare_us": 1e6 * acc["bare"] / steps,
-        "ekf_ratio": acc["bare"] / acc["ekf"],
-        "truth_ratio": acc["bare"] / acc["truth"],
-        "ekf_rtf": duration / acc["ekf"],
-        "truth_rtf": duration / acc["truth"],
-    }
+    ro.finish()
+    if ro.steps != steps or ro.stopped is not None:
+        raise RuntimeError(f"lockstep {source}: the run stopped early ({ro.stopped}, "
+                           f"{ro.steps} of {steps} steps)")  # fmt: skip
+    return {"bare_us": 1e6 * t_bare / steps, "ratio": t_bare / t_loop, "rtf": duration / t_loop}
 
 
 FEATURES = (
@@ -514,9 +507,10 @@ def main(argv=None) -> int:
     if "lockstep" not in skip:
         for _ in range(1 if a.quick else 3):
             c = closed_loop_lockstep("paper-2d-moving", dur)
+            tr = closed_loop_lockstep("paper-2d-moving", dur, "truth")
             add(f"lockstep ({dur:.0f} s, 0.5 s chunks): closed loop camera+EKF / bare",
-                f"{c['ekf_ratio']:.3f} (RTF {c['ekf_rtf']:.0f}; bare {c['bare_us']:.2f} "
-                f"us/step); truth-fed / bare {c['truth_ratio']:.3f}")  # fmt: skip
+                f"{c['ratio']:.3f} (RTF {c['rtf']:.0f}; bare {c['bare_us']:.2f} us/step); "
+                f"truth-fed / bare {tr['ratio']:.3f}")  # fmt: skip
     if "features" not in skip:
         for label, f in feature_ratios(dur, reps).items():
             add(

@@ -262,3 +262,24 @@ def test_kalman_kernel_compiled_equals_interpreted_and_numpy(n, m):
         P_ref = A @ P @ A.T + K_ref @ R @ K_ref.T
         np.testing.assert_allclose(P1, P_ref, rtol=1e-10, atol=1e-10 * np.abs(P_ref).max())
     assert 0 < n_rejected < 60  # both branches
+
+
+def test_compiled_blocks_fix_their_parameters_at_construction():
+    """The compiled steps read their parameter vectors: assigning gains afterwards would be
+    silently ignored, so it raises; GuidanceLaw.params may be replaced (the search guidance
+    widens its orbit so) and takes effect."""
+    from standoff_mj.control import Mixer, RateController, VelocityController, VelocityGains
+    from standoff_mj.guidance.law import GuidanceLaw, GuidanceParams
+
+    for obj, name in ((VelocityController(VelocityGains(), VEH, 0.02), "gains"),
+                      (RateController(RateGains(), J, 0.004), "gains"),
+                      (Mixer(B, 12.5), "thrust_max"),
+                      (Cascade(ControlParams(), VEH, J, B, 12.5, 0.001), "params")):  # fmt: skip
+        with pytest.raises(AttributeError):
+            setattr(obj, name, getattr(obj, name))
+    law = GuidanceLaw(GuidanceParams(radius=200.0))
+    law.params = GuidanceParams(radius=220.0)
+    uav, tgt, vt = (300.0, 0.0, 100.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    assert law.update(uav, tgt, vt) == GuidanceLaw(GuidanceParams(radius=220.0)).update(
+        uav, tgt, vt
+    )

@@ -61,7 +61,7 @@ class Cascade:
         rotor_thrust_max: float,
         physics_dt: float,
     ) -> None:
-        self.params = params
+        self._params = params
         self.velocity_steps = steps_per_period(
             "control.velocity_hz", params.velocity_hz, physics_dt
         )
@@ -112,6 +112,10 @@ class Cascade:
         )
 
     log_columns = {"rotor_cmd": (4,)}
+
+    # Fixed at construction (the compiled inner tick reads them from its parameter vector):
+    # other gains or rates make a new cascade.
+    params = property(lambda self: self._params, doc="The gains and rates (read-only).")
 
     @property
     def velocity_rate_hz(self) -> float:

@@ -37,13 +37,18 @@ class Mixer:
             )
         if not thrust_max > 0:
             raise ValueError(f"Mixer: thrust_max must be > 0, got {thrust_max!r}")
-        self.allocation = b
-        self.inverse = np.linalg.inv(b)
-        self.thrust_max = float(thrust_max)
-        self._prm = ik.make_params(None, None, (0.0, 0.0, 0.0), 1.0, self.inverse, self.thrust_max)
+        self._allocation, self._inverse, self._thrust_max = b, np.linalg.inv(b), float(thrust_max)
+        self._prm = ik.make_params(
+            None, None, (0.0, 0.0, 0.0), 1.0, self._inverse, self._thrust_max
+        )
         self._st = np.zeros(ik.S_SIZE) if state is None else state
         self._mix = ik.compiled().mix
         self.reset()
+
+    # Fixed at construction (the compiled mix reads them from its parameter vector).
+    allocation = property(lambda self: self._allocation, doc="B (4 x 4), read-only.")
+    inverse = property(lambda self: self._inverse, doc="B^-1 (4 x 4), read-only.")
+    thrust_max = property(lambda self: self._thrust_max, doc="Rotor thrust limit [N], read-only.")
 
     def reset(self) -> None:
         """Clear the saturation flags (``saturated_rp``: roll/pitch/collective clipped;

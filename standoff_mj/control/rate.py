@@ -67,14 +67,17 @@ class RateController:
         positive("RateController", "dt", dt)
         for i, j in enumerate(inertia_b):
             positive("RateController", f"inertia_b[{i}]", j)
-        self.gains = gains
-        self.inertia_b = tuple(float(j) for j in inertia_b)
-        self.dt = dt
-        self._prm = ik.make_params(None, gains, self.inertia_b, dt, None, 0.0)
+        self._gains, self._inertia_b, self._dt = gains, tuple(float(j) for j in inertia_b), dt
+        self._prm = ik.make_params(None, gains, self._inertia_b, dt, None, 0.0)
         self._st = np.zeros(ik.S_SIZE) if state is None else state
         self._torque = ik.compiled().rate_torque
         self.mixer = None  # set by the cascade for freeze_on_saturation
         self.reset()
+
+    # Fixed at construction (the compiled step reads them from its parameter vector).
+    gains = property(lambda self: self._gains, doc="The PID gains (read-only).")
+    inertia_b = property(lambda self: self._inertia_b, doc="Inertia [kg m^2], body (read-only).")
+    dt = property(lambda self: self._dt, doc="The loop period [s] (read-only).")
 
     def reset(self) -> None:
         """Zero the integrators and the derivative memory."""

@@ -188,9 +188,7 @@ class VelocityController:
 
     def __init__(self, gains: VelocityGains, vehicle: VehicleConstants, dt: float) -> None:
         positive("VelocityController", "dt", dt)
-        self.gains = gains
-        self.vehicle = vehicle
-        self.dt = dt
+        self._gains, self._vehicle, self._dt = gains, vehicle, dt
         p = np.zeros(P_SIZE)
         p[P_KP_XY], p[P_KI_XY], p[P_KP_Z], p[P_KI_Z] = (
             gains.kp_xy,
@@ -209,6 +207,12 @@ class VelocityController:
         self._st = np.zeros(S_SIZE)
         self._command = compiled().velocity_command
         self.reset()
+
+    # Fixed at construction (the compiled step reads them from its parameter vector): a
+    # controller with other gains is a new controller.
+    gains = property(lambda self: self._gains, doc="The gains (read-only).")
+    vehicle = property(lambda self: self._vehicle, doc="The vehicle constants (read-only).")
+    dt = property(lambda self: self._dt, doc="The loop period [s] (read-only).")
 
     def reset(self) -> None:
         """Zero the integrators."""

@@ -85,7 +85,20 @@ class GuidanceLaw:
     rate_hz = None  # runs with the flight controller's velocity loop (the Guidance contract)
 
     def __init__(self, params: GuidanceParams) -> None:
+        self._st = np.zeros(S_SIZE)
         self.params = params
+        self._update = compiled().guidance_update
+        self.reset()
+
+    @property
+    def params(self) -> GuidanceParams:
+        """The parameters; assigning new ones takes effect at the next update (the speed v0
+        stays as set)."""
+        return self._params
+
+    @params.setter
+    def params(self, params: GuidanceParams) -> None:
+        self._params = params
         p = np.zeros(P_SIZE)
         p[P_RADIUS], p[P_HEIGHT], p[P_KAPPA] = params.radius, params.height, params.kappa
         p[P_DIRECTION], p[P_DIMENSION] = params.direction, params.dimension
@@ -94,9 +107,6 @@ class GuidanceLaw:
         p[P_MARGIN] = params.target_speed_margin
         p[P_ANALYTIC] = 1.0 if params.feedforward == "analytic" else 0.0
         self._prm = p
-        self._st = np.zeros(S_SIZE)
-        self._update = compiled().guidance_update
-        self.reset()
 
     def reset(self) -> None:
         """Forget the last yaw (used while the UAV is right above the target); the speed
