@@ -113,6 +113,10 @@ def closed_loop_lockstep(name: str, duration: float, source: str = "ekf",
     done = 0
     while done < steps:
         n = min(chunk, steps - done)
+        # Bare physics without the rollout's in-step control callback (standoff_mj.sim.instep,
+        # process-wide while the rollout is open: ~1 % on a bare step); its next span puts it
+        # back, on the rollout's clock.
+        mujoco.set_mjcb_control(None)
         t = pc()
         mujoco.mj_step(m, d, n)
         t_bare += pc() - t
@@ -243,23 +247,8 @@ def stage_profile(name: str, duration: float) -> dict:
             acc[stage] = acc.get(stage, 0.0) + pc() - t
 
         setattr(owner, f"_task_{stage}", timed)
-    # The inner loop's compiled fast path is bound at start() and is the task itself: time it.
-    chain = ro.chains[0]
-    raw_start = chain.start
-
-    def start(yaw, raw_start=raw_start):
-        raw_start(yaw)
-        fast = chain._inner_fast
-        if fast is not None:
-
-            def timed_fast(fast=fast):
-                t = pc()
-                fast()
-                acc["inner"] = acc.get("inner", 0.0) + pc() - t
-
-            chain._inner_fast = timed_fast
-
-    chain.start = start
+    # With the in-step path (standoff_mj.sim.instep) the inner loop runs inside mj_step: its
+    # cost is in "physics".
     raw_step = mujoco.mj_step
 
     def timed_step(m, d, n, raw_step=raw_step):

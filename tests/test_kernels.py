@@ -2,6 +2,7 @@
 inner loop's compiled fast path exactly where it may (standoff_mj.jit)."""
 
 import dataclasses
+import gc
 import math
 
 import numpy as np
@@ -283,3 +284,80 @@ def test_compiled_blocks_fix_their_parameters_at_construction():
     assert law.update(uav, tgt, vt) == GuidanceLaw(GuidanceParams(radius=220.0)).update(
         uav, tgt, vt
     )
+
+
+def _arrays(res):
+    return {k: v for k, v in res.log.arrays.items()}
+
+
+def _same_logs(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+def test_in_step_inner_loop_gives_the_task_paths_bits():
+    """paper-2d-moving with the inner loop inside mj_step (standoff_mj.sim.instep) and as a
+    scheduler task (forced by a foreign control callback): the same log, bit for bit; and
+    the callback is gone after the run."""
+    import ctypes
+
+    import mujoco
+
+    from standoff_mj.sim.instep import InStepPhysics
+
+    gc.collect()  # rollouts of earlier tests left unfinished hold the callback until collected
+    s = sc.apply_overrides(sc.load("paper-2d-moving"), ["duration=20"])
+    ro = build_rollout(s)
+    ro.start()
+    assert isinstance(ro._physics, InStepPhysics)
+    assert "inner" not in [t.name for t in ro._scheduler.tasks]
+    ro.advance(ro.n_steps)
+    fast = _arrays(ro.finish())
+    assert mujoco.get_mjcb_control() is None
+    foreign = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(lambda m, d: None)
+    mujoco.set_mjcb_control(foreign)
+    try:
+        ro = build_rollout(s)
+        ro.start()
+        assert ro._physics is None and "inner" in [t.name for t in ro._scheduler.tasks]
+        ro.advance(ro.n_steps)
+        tasks = _arrays(ro.finish())
+        assert mujoco.get_mjcb_control() is foreign  # left in place
+    finally:
+        mujoco.set_mjcb_control(None)
+    _same_logs(fast, tasks)
+
+
+def test_in_step_falls_back_when_its_callback_is_displaced_and_spares_other_data():
+    """A foreign callback installed mid-run: the rollout ticks from Python from then on (the
+    same bits as an undisturbed run) and leaves it in place; another MjData stepped while a
+    rollout is open steps as with no rollout."""
+    import ctypes
+
+    import mujoco
+
+    from standoff_mj.world.physics import load_model
+
+    s = sc.apply_overrides(sc.load("paper-2d-static"), ["duration=10"])
+    ref = _arrays(build_rollout(s).run())
+    m = load_model()
+    d0, d1 = mujoco.MjData(m), mujoco.MjData(m)
+    for d in (d0, d1):
+        mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+        d.ctrl[:] = (5.0, 4.0, 5.0, 4.0)
+    mujoco.mj_step(m, d0, 300)
+    ro = build_rollout(s)
+    ro.start()
+    ro.advance(4000)
+    mujoco.mj_step(m, d1, 300)  # the rollout's callback is installed now
+    assert np.array_equal(d0.qpos, d1.qpos) and np.array_equal(d0.ctrl, d1.ctrl)
+    foreign = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(lambda m, d: None)
+    mujoco.set_mjcb_control(foreign)
+    try:
+        ro.advance(ro.n_steps)
+        got = _arrays(ro.finish())
+        assert mujoco.get_mjcb_control() is foreign
+    finally:
+        mujoco.set_mjcb_control(None)
+    _same_logs(ref, got)

@@ -20,6 +20,7 @@ those of a single chain, as before the fleet.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -29,6 +30,7 @@ from functools import reduce
 import mujoco
 import numpy as np
 
+from standoff_mj.control import inner_kernel
 from standoff_mj.control.cascade import Cascade
 from standoff_mj.estimation.ekf import TargetEKF
 from standoff_mj.estimation.fusion import CentralFusion, CIFusion
@@ -53,11 +55,12 @@ from standoff_mj.sensing.build import build_sensor
 from standoff_mj.sensing.camera import CameraIntrinsics, back_project_to_plane, camera_pose
 from standoff_mj.sensing.imu import Imu, sensor_slice
 from standoff_mj.signals import Detection, Frame, TrackStatus, extrapolate
-from standoff_mj.sim import kinematic
+from standoff_mj.sim import instep, kinematic
 from standoff_mj.sim import result as _result
 from standoff_mj.sim.chain import VehicleChain
 from standoff_mj.sim.fleet_metrics import min_pair_distance
 from standoff_mj.sim.health import HealthMonitor
+from standoff_mj.sim.instep import InStepPhysics
 from standoff_mj.sim.log import SERIES, Log, LogBuffer
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.scheduler import Scheduler, Task, period_steps
@@ -452,7 +455,27 @@ class Rollout:
         if self._fusion is not None:
             self._fusion.reset()
             self._fusion.start(sim.data.time)
-        self._scheduler = Scheduler(sim.model, sim.data, self.tasks())
+        tasks, self._physics = self._in_step(self.tasks())
+        self._scheduler = Scheduler(sim.model, sim.data, tasks, self._physics)
+
+    def _in_step(self, tasks: list[Task]) -> tuple[list[Task], InStepPhysics | None]:
+        """The inner loops moved into ``mj_step`` (:mod:`standoff_mj.sim.instep`) where they
+        may be: every vehicle on our compiled fast path, no world block, the inner period
+        dividing every other task's; else the tasks as they are."""
+        kernel = inner_kernel.compiled().inner_tick_views
+        fasts = [c._inner_fast for c in self.chains]
+        if self._world or not all(
+            isinstance(f, functools.partial) and f.func is kernel for f in fasts
+        ):
+            return tasks, None
+        period = self.periods["inner"]
+        inner = {"inner" if c.index == 0 else f"inner[{c.index}]" for c in self.chains}
+        rest = [t for t in tasks if t.name not in inner]
+        if any(t.period % period for t in rest) or not instep.available(self.sim.model, len(fasts)):
+            return tasks, None
+        physics = InStepPhysics(self.sim.model, self.sim.data, [f.args for f in fasts],
+                                period, fasts)  # fmt: skip
+        return rest, physics
 
     @property
     def stopped(self) -> tuple[str, str] | None:
@@ -480,6 +503,8 @@ class Rollout:
         if self._c0.sensor is not None:
             self._finish_events()
         self._finish_phases()
+        if self._physics is not None:
+            self._physics.close()
         log = self.buf.finish(self.meta())
         return _result.finish(self.scenario, log, self._t_wall, self._stop)
 

@@ -4,12 +4,14 @@ It knows no block by name. Each :class:`Task` has a period in physics steps and 
 callable; over one hyper-period (the least common multiple of the periods) the
 scheduler precomputes which tasks are due at which step, and runs
 ``mj_step(m, d, n)`` for the ``n`` steps to the next event, so the physics step never
-forces any Python to run. Tasks due at the same step run in the order they were given
+forces any Python to run. ``physics(n)`` may replace that call (the rollout's in-step inner
+loops, :mod:`standoff_mj.sim.instep`). Tasks due at the same step run in the order they were given
 (the data flow: truth, log, sensing and estimation, guidance, control).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -70,10 +72,19 @@ class Scheduler:
     ``steps`` counts them over all calls.
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, tasks: Sequence[Task]):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        tasks: Sequence[Task],
+        physics: Callable[[int], None] | None = None,
+    ):
         if not tasks:
             raise ValueError("Scheduler needs at least one task")
         self.model, self.data = model, data
+        # physics(n): n physics steps; default mj_step(model, data, n). A replacement may run
+        # compiled blocks inside the steps (standoff_mj.sim.instep).
+        self._physics = physics
         self.tasks = tuple(tasks)
         self.pattern = [
             (tuple(self.tasks[j].fn for j in due), n)
@@ -84,9 +95,15 @@ class Scheduler:
         self._i = 0  # the event (pattern entry) the next step belongs to
         self._into = 0  # steps already taken after that event (its tasks ran if > 0)
 
+    def _stepper(self) -> Callable[[int], None]:
+        if self._physics is not None:
+            return self._physics
+        # mujoco.mj_step looked up per run (a profiler may wrap it).
+        return functools.partial(mujoco.mj_step, self.model, self.data)
+
     def _partial(self, budget: int, stop: Callable[[], bool]) -> int:
         """Event by event, at most ``budget`` steps, until the cycle's end."""
-        m, d = self.model, self.data
+        step = self._stepper()
         pattern = self.pattern
         done = 0
         while done < budget:
@@ -95,7 +112,7 @@ class Scheduler:
                 for fn in fns:
                     fn()
             k = min(n - self._into, budget - done)
-            mujoco.mj_step(m, d, k)
+            step(k)
             done += k
             self._into += k
             if self._into == n:
@@ -113,7 +130,7 @@ class Scheduler:
         progress: Callable[[float], None] | None = None,
     ) -> int:
         m, d = self.model, self.data
-        mj_step = mujoco.mj_step
+        step = self._stepper()
         pattern, cycle = self.pattern, self.cycle
         every = max(1, round(1.0 / m.opt.timestep))  # steps per simulated second
         done = 0
@@ -124,7 +141,7 @@ class Scheduler:
             for fns, n in pattern:
                 for fn in fns:
                     fn()
-                mj_step(m, d, n)
+                step(n)
             done += cycle
             self.steps += cycle
             if progress is not None and self.steps % every < cycle:
