@@ -265,7 +265,9 @@ class _EKF(ExtendedKalmanFilter):
         if R is None:
             R = self.R
         H = HJacobian(self.x, *args)
-        self.gated_update(np.asarray(z, dtype=float), H, Hx(self.x, *hx_args), R, math.inf)
+        c = np.ascontiguousarray  # the kernels take C-contiguous float64 (a caller's may not be)
+        self.gated_update(c(z, dtype=float), c(H, dtype=float), c(Hx(self.x, *hx_args),
+                          dtype=float), c(R, dtype=float), math.inf)  # fmt: skip
         self.z = np.array(z, copy=True)
         self._log_likelihood = self._likelihood = self._mahalanobis = None
 

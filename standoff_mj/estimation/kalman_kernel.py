@@ -10,7 +10,8 @@ expressions by rounding (~1e-16 relative; tests/test_kernels.py bounds it) while
 interpreted give the same bits. Compiled, a camera frame's predict and update cost ~3 us
 against ~45-50 us of numpy calls on 4-vectors (BENCHMARKS.md).
 
-Arrays are float64: x (n, 1), P and F and Q (n, n), H (m, n), z and hx (m, 1), R (m, m).
+Arrays are C-contiguous float64: x (n, 1), P and F and Q (n, n), H (m, n), z and hx (m, 1),
+R (m, m).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 
 from standoff_mj.jit import compile_kernels
 
-__all__ = ["compiled", "gated_update", "inverse", "predict"]
+__all__ = ["compiled", "gated_update", "inverse", "mul", "mul_t", "predict"]
 
 
 def predict(
@@ -80,6 +81,26 @@ def inverse(S: np.ndarray) -> np.ndarray:
     return B
 
 
+def mul(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """``out = A @ B``, summed in index order."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            s = 0.0
+            for k in range(A.shape[1]):
+                s += A[i, k] * B[k, j]
+            out[i, j] = s
+
+
+def mul_t(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """``out = A @ B^T``, summed in index order."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[0]):
+            s = 0.0
+            for k in range(A.shape[1]):
+                s += A[i, k] * B[j, k]
+            out[i, j] = s
+
+
 def gated_update(
     x: np.ndarray, P: np.ndarray, H: np.ndarray, z: np.ndarray, hx: np.ndarray,
     R: np.ndarray, gate: float, S: np.ndarray, SI: np.ndarray, y: np.ndarray, K: np.ndarray,
@@ -91,71 +112,45 @@ def gated_update(
     n = x.shape[0]
     m = z.shape[0]
     PHT = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(n):
-                s += P[i, k] * H[j, k]
-            PHT[i, j] = s
+    mul_t(P, H, PHT)
+    mul(H, PHT, S)
     for i in range(m):
         for j in range(m):
-            s = 0.0
-            for k in range(n):
-                s += H[i, k] * PHT[k, j]
-            S[i, j] = s + R[i, j]
-    SI[:, :] = inverse(S)
+            S[i, j] += R[i, j]
+    inv = inverse(S)
+    for i in range(m):
+        for j in range(m):
+            SI[i, j] = inv[i, j]
     for i in range(m):
         y[i, 0] = z[i, 0] - hx[i, 0]
+    SIy = np.empty((m, 1))
+    mul(SI, y, SIy)
     nis = 0.0
     for i in range(m):
-        s = 0.0
-        for j in range(m):
-            s += SI[i, j] * y[j, 0]
-        nis += y[i, 0] * s
+        nis += y[i, 0] * SIy[i, 0]
     if not nis <= gate:  # NaN is rejected too
         return nis, False
+    mul(PHT, SI, K)
+    Ky = np.empty((n, 1))
+    mul(K, y, Ky)
     for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(m):
-                s += PHT[i, k] * SI[k, j]
-            K[i, j] = s
-    for i in range(n):
-        s = 0.0
-        for k in range(m):
-            s += K[i, k] * y[k, 0]
-        xo[i, 0] = x[i, 0] + s
+        xo[i, 0] = x[i, 0] + Ky[i, 0]
     # Joseph form: (I - K H) P (I - K H)^T + K R K^T.
     A = np.empty((n, n))
+    mul(K, H, A)
     for i in range(n):
         for j in range(n):
-            s = 0.0
-            for k in range(m):
-                s += K[i, k] * H[k, j]
-            A[i, j] = (1.0 if i == j else 0.0) - s
+            A[i, j] = (1.0 if i == j else 0.0) - A[i, j]
     AP = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for k in range(n):
-                s += A[i, k] * P[k, j]
-            AP[i, j] = s
+    mul(A, P, AP)
+    mul_t(AP, A, Po)
     KR = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(m):
-                s += K[i, k] * R[k, j]
-            KR[i, j] = s
+    mul(K, R, KR)
+    KRK = np.empty((n, n))
+    mul_t(KR, K, KRK)
     for i in range(n):
         for j in range(n):
-            s = 0.0
-            for k in range(n):
-                s += AP[i, k] * A[j, k]
-            t = 0.0
-            for k in range(m):
-                t += KR[i, k] * K[j, k]
-            Po[i, j] = s + t
+            Po[i, j] += KRK[i, j]
     return nis, True
 
 
@@ -169,13 +164,16 @@ def compiled() -> types.SimpleNamespace:
     if _COMPILED is None:
 
         def sigs(numba) -> dict:
-            f, a = numba.float64, numba.float64[:, :]
-            c = numba.float64[:, ::1]  # what the kernels allocate
+            # C-contiguous 2-D arrays only (what filterpy and the EKF allocate): with any
+            # layout ('A') the build took ~9 s instead of ~1 s.
+            f, c = numba.float64, numba.float64[:, ::1]
             t = numba.types.Tuple
             return {
-                predict: numba.void(a, a, a, a, a, a),
-                inverse: c(a),
-                gated_update: t((f, numba.boolean))(a, a, a, a, a, a, f, a, a, a, a, a, a),
+                mul: numba.void(c, c, c),
+                mul_t: numba.void(c, c, c),
+                predict: numba.void(c, c, c, c, c, c),
+                inverse: c(c),
+                gated_update: t((f, numba.boolean))(c, c, c, c, c, c, f, c, c, c, c, c, c),
             }
 
         _COMPILED = compile_kernels(sigs)
