@@ -129,11 +129,12 @@ class FlightController(Protocol):
     business: a fused attitude+rate controller is one inner loop. ``reset(yaw)`` starts
     at level hover facing ``yaw`` [rad].
 
-    Optional fast path: ``bind_inner(quat_wb, rate_b, thrust_out)`` -> a callable with no
-    arguments that does what ``update_inner`` does on live arrays (quat (4,), rates (3,)
-    read; thrusts (4,) [N] written), or ``None``. The loop uses it where the rotors take
-    thrust commands and ``bind_inner`` and ``update_inner`` are methods of the same object
-    (a wrapper that intercepts ``update_inner`` keeps the plain path).
+    Optional fast path: ``bind_inner(quat_wb, rate_b, out, kt)`` -> a callable with no
+    arguments that does what ``update_inner`` then ``Simulation.set_rotor_thrusts`` do, on
+    live arrays (quat (4,), rates (3,) read; the rotors' ``ctrl`` (4,) written: thrusts [N],
+    or for ``kt`` > 0 speeds sqrt(T / kt) [rad/s]), or ``None``. The loop uses it where
+    ``bind_inner`` and ``update_inner`` are methods of the same object (a wrapper that
+    intercepts ``update_inner`` keeps the plain path) and no navigator is flown on.
     """
 
     velocity_rate_hz: float

@@ -55,9 +55,12 @@ def test_inner_kernel_compiled_equals_interpreted():
             a, b = st.copy(), st.copy()
             ik.inner_tick(*q, *w, prm, a)
             out = np.zeros(4)
-            jit.inner_tick_views(q, w, prm, b, out)
+            kt = 1.2e-5 if rng.random() < 0.5 else 0.0  # speed commands, or thrusts
+            jit.inner_tick_views(q, w, prm, b, out, kt)
             assert np.array_equal(a, b), a - b
-            assert np.array_equal(out, b[ik.S_F : ik.S_F + 4])
+            f = a[ik.S_F : ik.S_F + 4]
+            want = f if kt == 0.0 else [math.sqrt(v / kt) if v > 0.0 else 0.0 for v in f]
+            assert np.array_equal(out, want)
             hits["flip"] += float(np.dot(q, st[ik.S_QSP : ik.S_QSP + 4]) < 0.0)
             hits["clamp"] += bool(np.any(np.abs(a[ik.S_I : ik.S_I + 3]) == 20.0))
             hits["sat_rp"] += bool(a[ik.S_SAT_RP])
@@ -118,7 +121,9 @@ def test_the_loop_takes_the_fast_path_only_where_it_may():
     assert ro.chains[0]._inner_fast is None and Counted.calls == 25  # 0.1 s at 250 Hz
     speed = build_rollout(sc.apply_overrides(s, ['rotors.model="speed"']))
     speed.start()
-    assert speed.chains[0]._inner_fast is None  # speed commands: the thrust-to-speed map
+    fast = speed.chains[0]._inner_fast  # speed commands through the thrust-to-speed map
+    assert fast is not None and fast.args[5] == speed.sim.rotors.thrust_coefficient
+    assert speed._physics is None  # the rotor-speed model is a world block: ticks stay tasks
 
 
 def test_wind_kernel_compiled_equals_interpreted():

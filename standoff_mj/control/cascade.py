@@ -206,14 +206,15 @@ class Cascade:
         return tuple(st[ik.S_F : ik.S_F + 4].tolist())
 
     def bind_inner(
-        self, quat_wb: np.ndarray, rate_b: np.ndarray, thrust_out: np.ndarray
+        self, quat_wb: np.ndarray, rate_b: np.ndarray, thrust_out: np.ndarray, kt: float = 0.0
     ) -> Callable[[], None]:
         """:meth:`update_inner` bound to live arrays: ``quat_wb`` (4,) wxyz and ``rate_b`` (3,)
-        [rad/s, FLU] read, ``thrust_out`` (4,) [N] written (a view of MuJoCo's ``ctrl`` for
-        thrust actuators) at each call of the returned function, with no Python objects in
-        between (~0.5 us a tick: the loop's fast path). ``None`` in a subclass that
+        [rad/s, FLU] read, ``thrust_out`` (4,) written (a view of MuJoCo's ``ctrl``: thrusts
+        [N], or for ``kt`` > 0 [N/(rad/s)^2] rotor speeds sqrt(T / kt) [rad/s]) at each call
+        of the returned function, with no Python objects in between (~0.6-1.2 us a tick:
+        the loop's fast path). ``None`` in a subclass that
         overrides :meth:`update_inner` (the binding would bypass it)."""
         if type(self).update_inner is not Cascade.update_inner:
             return None
         return functools.partial(self._tick_views, quat_wb, rate_b, self._prm, self._st,
-                                 thrust_out)  # fmt: skip
+                                 thrust_out, float(kt))  # fmt: skip

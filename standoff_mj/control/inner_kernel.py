@@ -280,13 +280,23 @@ def inner_tick(
 
 
 def inner_tick_views(
-    quat: np.ndarray, rate: np.ndarray, prm: np.ndarray, st: np.ndarray, out: np.ndarray
-) -> None:
+    quat: np.ndarray, rate: np.ndarray, prm: np.ndarray, st: np.ndarray, out: np.ndarray,
+    kt: float,
+) -> None:  # fmt: skip
     """:func:`inner_tick` reading the attitude ``quat`` (4,) and body rates ``rate`` (3,)
-    from (live views of) MuJoCo's ``qpos`` / ``qvel`` and writing the four thrusts [N] to
-    ``out`` (a view of ``ctrl`` for thrust actuators) as well as to ``st``."""
+    from (live views of) MuJoCo's ``qpos`` / ``qvel``; the four thrusts [N] go to ``st`` and,
+    as the actuators' commands, to ``out`` (a view of ``ctrl``): the thrusts themselves for
+    ``kt`` = 0, else the rotor speeds sqrt(T / kt) [rad/s] (a rotor-speed model's static
+    map, :meth:`standoff_mj.world.physics.Simulation.set_rotor_thrusts`)."""
     inner_tick(quat[0], quat[1], quat[2], quat[3], rate[0], rate[1], rate[2], prm, st)
-    out[0], out[1], out[2], out[3] = st[S_F], st[S_F + 1], st[S_F + 2], st[S_F + 3]
+    f0, f1, f2, f3 = st[S_F], st[S_F + 1], st[S_F + 2], st[S_F + 3]
+    if kt > 0.0:
+        out[0] = math.sqrt(f0 / kt) if f0 > 0.0 else 0.0
+        out[1] = math.sqrt(f1 / kt) if f1 > 0.0 else 0.0
+        out[2] = math.sqrt(f2 / kt) if f2 > 0.0 else 0.0
+        out[3] = math.sqrt(f3 / kt) if f3 > 0.0 else 0.0
+    else:
+        out[0], out[1], out[2], out[3] = f0, f1, f2, f3
 
 
 _COMPILED = None
@@ -308,7 +318,7 @@ def compiled() -> types.SimpleNamespace:
                 rate_torque: t3(f, f, f, f, f, f, b, b, v, v),
                 mix: numba.types.Tuple((f, f, f, f, b, b))(f, f, f, f, v),
                 inner_tick: numba.void(f, f, f, f, f, f, f, v, v),
-                inner_tick_views: numba.void(v, v, v, v, v),
+                inner_tick_views: numba.void(v, v, v, v, v, f),
             }
 
         _COMPILED = compile_kernels(sigs)

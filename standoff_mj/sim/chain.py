@@ -136,13 +136,13 @@ class VehicleChain:
         # The controller's compiled fast path (FlightController's bind_inner), if it has one
         # that is its own update_inner's: no Python signals between MuJoCo's arrays.
         bind = getattr(self.controller, "bind_inner", None)
-        out = self.sim.thrust_ctrl_view()
         self._inner_fast = None
         # Not with a navigator: the fast path reads MuJoCo's true attitude and rates.
-        if bind is not None and out is not None and self.navigator is None:
+        if bind is not None and self.navigator is None:
             owner = getattr(bind, "__self__", None)
             if owner is not None and getattr(upd, "__self__", None) is owner:
-                self._inner_fast = bind(qv, wv, out)
+                out, kt = self.sim.rotor_ctrl_view()
+                self._inner_fast = bind(qv, wv, out, kt)
         self._state_t = -1.0
         self.vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=yaw)
         self.dropped = False

@@ -90,6 +90,7 @@ def _build_callback():
                         numba.carray(f64(reg[i, R_PRM]), p_size),
                         numba.carray(f64(reg[i, R_ST]), s_size),
                         numba.carray(f64(reg[i, R_OUT]), 4),
+                        0.0,  # thrust actuators (ctrl in newtons)
                     )
 
     fp = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(control.address)

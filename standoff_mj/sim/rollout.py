@@ -465,15 +465,16 @@ class Rollout:
         kernel = inner_kernel.compiled().inner_tick_views
         fasts = [c._inner_fast for c in self.chains]
         if self._world or not all(
-            isinstance(f, functools.partial) and f.func is kernel for f in fasts
-        ):
+            isinstance(f, functools.partial) and f.func is kernel and f.args[5] == 0.0
+            for f in fasts
+        ):  # thrust actuators only (a rotor-speed model is a world block anyway)
             return tasks, None
         period = self.periods["inner"]
         inner = {"inner" if c.index == 0 else f"inner[{c.index}]" for c in self.chains}
         rest = [t for t in tasks if t.name not in inner]
         if any(t.period % period for t in rest) or not instep.available(self.sim.model, len(fasts)):
             return tasks, None
-        physics = InStepPhysics(self.sim.model, self.sim.data, [f.args for f in fasts],
+        physics = InStepPhysics(self.sim.model, self.sim.data, [f.args[:5] for f in fasts],
                                 period, fasts)  # fmt: skip
         return rest, physics
 

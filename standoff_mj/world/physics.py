@@ -344,11 +344,12 @@ class Simulation:
             (v[3], v[4], v[5]),
         )
 
-    def thrust_ctrl_view(self) -> np.ndarray | None:
-        """A live view of the rotors' ``ctrl`` entries when they are thrust commands [N]
-        (the force-lag model: what :meth:`set_rotor_thrusts` writes, for a compiled inner
-        loop to write in place); ``None`` for a rotor-speed model (speed commands)."""
-        return self._ctrl[self._ctrl_slice] if self.rotors is None else None
+    def rotor_ctrl_view(self) -> tuple[np.ndarray, float]:
+        """A live view of the rotors' ``ctrl`` entries and the thrust coefficient kT
+        [N/(rad/s)^2] of the thrust-to-command map :meth:`set_rotor_thrusts` applies: 0 for
+        thrust commands [N] (the force-lag model), kT for speed commands sqrt(T / kT)
+        [rad/s] (a rotor-speed model); for a compiled inner loop to write in place."""
+        return self._ctrl[self._ctrl_slice], (self._kt if self.rotors is not None else 0.0)
 
     def set_rotor_thrusts(self, f: tuple[float, float, float, float]) -> None:
         """Rotor thrust commands [N], in rotor order; the motor lag acts on them."""
