@@ -7,8 +7,8 @@ calls ``mj_step(m, d, n)`` once between the Python tasks, with ``mjcb_control`` 
 numba ``cfunc`` that runs each bound vehicle's compiled tick at the start of every
 ``period``-th step: the same function on the same inputs (``qpos`` / ``qvel`` at the step's
 start, as the task read them; ``ctrl`` written before the actuation stage reads it), so a
-run's bits do not change (tests/test_kernels.py). Measured: 3.64 us per physics step
-against 3.94 for the task path and 3.55 for bare ``mj_step`` (BENCHMARKS.md).
+run's bits do not change (tests/test_kernels.py). Measured: 3.44-3.46 us per physics step
+against 3.71-3.72 for the task path and 3.37 for bare ``mj_step`` (BENCHMARKS.md).
 
 Where it applies (:func:`standoff_mj.sim.rollout.Rollout` checks; otherwise the ticks stay
 tasks): every vehicle on our compiled fast path (``Cascade.bind_inner``, thrust actuators, no
