@@ -2,9 +2,10 @@
 
 A kernel here is plain Python on floats and float64 arrays (no fastmath), so the same source
 runs interpreted and compiled with the same bits; each kernel module's tests check that.
-:func:`compile_kernels` builds them eagerly from their signatures (the build, ~2 s, or its
-on-disk cache load, ~0.1-0.6 s, happens where a block is constructed, never in a loop's
-first tick) and returns them as a namespace; the modules' own functions stay interpreted.
+:func:`compile_kernels` builds them eagerly from their signatures (the build, 0.5-3.2 s per
+set measured, or its on-disk cache load, 0.02-0.3 s, happens where a block is constructed,
+never in a loop's first tick) and returns them as a namespace; the modules' own functions
+stay interpreted.
 
 Kernels may call kernels of other modules (given first, by the name the caller uses). numba's
 on-disk cache is keyed on the caller's own source file only, so a callee changed elsewhere

@@ -122,7 +122,7 @@ def test_the_loop_takes_the_fast_path_only_where_it_may():
     speed = build_rollout(sc.apply_overrides(s, ['rotors.model="speed"']))
     speed.start()
     fast = speed.chains[0]._inner_fast  # speed commands through the thrust-to-speed map
-    assert fast is not None and fast.args[5] == speed.sim.rotors.thrust_coefficient
+    assert fast is not None and fast.kt == speed.sim.rotors.thrust_coefficient
     assert speed._physics is None  # the rotor-speed model is a world block: ticks stay tasks
 
 

@@ -11,8 +11,6 @@ step, and passes the output of one loop to the next. It is a
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -207,7 +205,7 @@ class Cascade:
 
     def bind_inner(
         self, quat_wb: np.ndarray, rate_b: np.ndarray, thrust_out: np.ndarray, kt: float = 0.0
-    ) -> Callable[[], None]:
+    ) -> ik.BoundTick | None:
         """:meth:`update_inner` bound to live arrays: ``quat_wb`` (4,) wxyz and ``rate_b`` (3,)
         [rad/s, FLU] read, ``thrust_out`` (4,) written (a view of MuJoCo's ``ctrl``: thrusts
         [N], or for ``kt`` > 0 [N/(rad/s)^2] rotor speeds sqrt(T / kt) [rad/s]) at each call
@@ -216,5 +214,5 @@ class Cascade:
         overrides :meth:`update_inner` (the binding would bypass it)."""
         if type(self).update_inner is not Cascade.update_inner:
             return None
-        return functools.partial(self._tick_views, quat_wb, rate_b, self._prm, self._st,
-                                 thrust_out, float(kt))  # fmt: skip
+        return ik.BoundTick(self._tick_views, quat_wb, rate_b, self._prm, self._st,
+                            thrust_out, float(kt))  # fmt: skip

@@ -6,8 +6,10 @@ arrays: those classes call these functions, and :class:`standoff_mj.control.casc
 runs :func:`inner_tick_views` compiled by numba (:func:`compiled`) at the inner-loop rate
 (250 Hz). The same source runs interpreted (the functions themselves) and compiled; no
 fastmath, so both give the same bits (tests/test_inner_kernel.py checks it on random states
-that reach every branch). Compiled, one tick costs ~0.5 us, nearly all of it numba's
-dispatch, against ~6-8 us interpreted (BENCHMARKS.md).
+that reach every branch). Compiled and bound to MuJoCo's arrays (:class:`BoundTick`), one tick
+costs 0.6-1.2 us, most of it numba's dispatch, against 3.5-3.6 us for the tuple-based Python
+it replaced (BENCHMARKS.md); inside ``mj_step`` (:mod:`standoff_mj.sim.instep`) no Python
+call at all.
 
 Parameters ``prm`` (float64, constant after construction), by section:
 
@@ -33,6 +35,7 @@ State ``st`` (float64, mutable), by section:
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 
@@ -41,6 +44,7 @@ import numpy as np
 from standoff_mj.jit import compile_kernels
 
 __all__ = [
+    "BoundTick",
     "compiled",
     "inner_tick",
     "inner_tick_views",
@@ -297,6 +301,20 @@ def inner_tick_views(
         out[3] = math.sqrt(f3 / kt) if f3 > 0.0 else 0.0
     else:
         out[0], out[1], out[2], out[3] = f0, f1, f2, f3
+
+
+class BoundTick(functools.partial):
+    """The compiled :func:`inner_tick_views` bound to its arrays: ``tick()`` runs one inner
+    tick (a ``functools.partial``, so a call costs no Python frame). ``arrays``: (quat, rate,
+    prm, st, out); ``kt``: the thrust-to-command map's coefficient (0: thrust commands)."""
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return self.args[:5]
+
+    @property
+    def kt(self) -> float:
+        return self.args[5]
 
 
 _COMPILED = None

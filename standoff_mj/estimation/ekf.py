@@ -225,8 +225,8 @@ class _EKF(ExtendedKalmanFilter):
     The equations are filterpy's own (``x = F x``, ``P = F P F^T + Q``; Joseph-form
     update), with the same attributes (``y``, ``S``, ``SI``, ``K``), computed by the compiled
     kernels of :mod:`standoff_mj.estimation.kalman_kernel` (loops instead of ~15 numpy calls
-    on 4-vectors: ~45-50 us a camera frame before). What is left out is work nobody reads
-    on the camera's hot path (25 Hz):
+    on 4-vectors: ~25 us a camera frame before, 5.4-6.5 us now, ``timeit``). What is left
+    out is work nobody reads on the camera's hot path (25 Hz):
 
     * ``predict``: no ``B u`` (there is no control input) and no ``x_prior`` / ``P_prior``
       copies;

@@ -7,8 +7,8 @@ update), as explicit loops in a fixed order, with ``S^-1`` by Gauss-Jordan elimi
 partial pivoting (LAPACK's ``dgesv`` behind ``numpy.linalg.inv`` pivots the same way). The
 loops sum in another order than numpy's BLAS calls, so the results differ from the numpy
 expressions by rounding (~1e-16 relative; tests/test_kernels.py bounds it) while compiled and
-interpreted give the same bits. Compiled, a camera frame's predict and update cost ~3 us
-against ~45-50 us of numpy calls on 4-vectors (BENCHMARKS.md).
+interpreted give the same bits. Compiled, a camera frame's predict and update cost 5.4-6.5 us
+against ~25 us of numpy calls on 4-vectors (``timeit``; BENCHMARKS.md).
 
 Arrays are C-contiguous float64: x (n, 1), P and F and Q (n, n), H (m, n), z and hx (m, 1),
 R (m, m).
@@ -164,8 +164,9 @@ def compiled() -> types.SimpleNamespace:
     if _COMPILED is None:
 
         def sigs(numba) -> dict:
-            # C-contiguous 2-D arrays only (what filterpy and the EKF allocate): with any
-            # layout ('A') the build took ~9 s instead of ~1 s.
+            # C-contiguous 2-D arrays (what filterpy and the EKF allocate): the tighter type
+            # builds faster (with any layout and a slice assignment, since removed, the set
+            # took 9 s; now ~3 s).
             f, c = numba.float64, numba.float64[:, ::1]
             t = numba.types.Tuple
             return {

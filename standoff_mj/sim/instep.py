@@ -19,7 +19,8 @@ every other task's, and no control callback of anyone else's.
 The callback is process-wide (MuJoCo's callbacks are global): it is installed while at least
 one :class:`InStepPhysics` is open and acts only on the ``mjData`` of a span in progress (a
 registry row holds its address during the ``mj_step`` call only), so any other stepping in
-the process runs as without it, for a scan of 16 registry rows per step (~10 ns). If another
+the process runs as without it, for a scan of 16 registry rows per step (~0.04-0.06 us on
+a 5 us bare step, measured). If another
 callback replaces it, the next span notices and ticks from Python instead (the same bits).
 The callback calls no MuJoCo function, so it raises no MuJoCo error; ``mj_step``'s own errors
 reach Python through the bindings as usual.

@@ -20,7 +20,6 @@ those of a single chain, as before the fleet.
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -462,19 +461,18 @@ class Rollout:
         """The inner loops moved into ``mj_step`` (:mod:`standoff_mj.sim.instep`) where they
         may be: every vehicle on our compiled fast path, no world block, the inner period
         dividing every other task's; else the tasks as they are."""
-        kernel = inner_kernel.compiled().inner_tick_views
         fasts = [c._inner_fast for c in self.chains]
+        # Thrust actuators only (a rotor-speed model is a world block anyway).
         if self._world or not all(
-            isinstance(f, functools.partial) and f.func is kernel and f.args[5] == 0.0
-            for f in fasts
-        ):  # thrust actuators only (a rotor-speed model is a world block anyway)
+            isinstance(f, inner_kernel.BoundTick) and f.kt == 0.0 for f in fasts
+        ):
             return tasks, None
         period = self.periods["inner"]
         inner = {"inner" if c.index == 0 else f"inner[{c.index}]" for c in self.chains}
         rest = [t for t in tasks if t.name not in inner]
         if any(t.period % period for t in rest) or not instep.available(self.sim.model, len(fasts)):
             return tasks, None
-        physics = InStepPhysics(self.sim.model, self.sim.data, [f.args[:5] for f in fasts],
+        physics = InStepPhysics(self.sim.model, self.sim.data, [f.arrays for f in fasts],
                                 period, fasts)  # fmt: skip
         return rest, physics
 
