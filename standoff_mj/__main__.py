@@ -2,6 +2,6 @@
 
 import sys
 
-from standoff_mj.app.cli import main
+from standoff_mj.app.entry import main
 
 sys.exit(main())

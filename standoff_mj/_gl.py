@@ -17,6 +17,29 @@ import sys
 DEFAULT_BACKEND = "egl"
 
 
+# The values MuJoCo's gl_context accepts at import (mujoco/rendering/classic/gl_context.py);
+# any other raises a RuntimeError deep inside the first render's import.
+_VALID = {
+    "Linux": ("glx", "egl", "osmesa"),
+    "Windows": ("wgl",),
+    "Darwin": ("cgl",),
+}
+_ALWAYS = ("disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1")
+
+
+def backend_problem() -> str | None:
+    """One line saying why ``MUJOCO_GL`` is not a value MuJoCo accepts here, or None."""
+    import platform
+
+    value = os.environ.get("MUJOCO_GL", "").lower().strip()
+    valid = ("glfw", "", *_VALID.get(platform.system(), ()))
+    if value in valid or value in _ALWAYS:
+        return None
+    names = ", ".join(v for v in valid if v)
+    value = os.environ["MUJOCO_GL"]
+    return f"MUJOCO_GL={value!r} is not a backend MuJoCo knows (use one of {names})"
+
+
 def choose_backend() -> str:
     """Set ``MUJOCO_GL`` (and PyOpenGL's platform) if unset; return the choice."""
     if "mujoco" in sys.modules:

@@ -18,10 +18,28 @@ from __future__ import annotations
 import hashlib
 import inspect
 import sys
+import time
 import types
 from collections.abc import Callable
 
-__all__ = ["compile_kernels"]
+__all__ = ["compile_kernels", "set_build_reporter", "cold_build_seconds"]
+
+# A cold build (no cache yet: the first run in a fresh checkout) takes ~8-12 s in all; the
+# CLI says so while it happens instead of sitting silent. Library users get no output.
+_reporter: Callable[[str], None] | None = None
+_cold_s = 0.0  # seconds spent building kernels that were not in the cache, this process
+
+
+def set_build_reporter(report: Callable[[str], None] | None) -> None:
+    """``report(line)`` is called once, when the first kernel of this process misses the
+    on-disk cache (so is compiled, not loaded); ``None`` for silence (the default)."""
+    global _reporter
+    _reporter = report
+
+
+def cold_build_seconds() -> float:
+    """Seconds this process spent compiling kernels that were not in the cache [s]."""
+    return _cold_s
 
 
 def _sources_tag(modules: set[str]) -> str:
@@ -42,6 +60,7 @@ def compile_kernels(signatures: Callable[[object], dict]) -> types.SimpleNamespa
     tag = "" if len(modules) == 1 else "__" + _sources_tag(modules)
 
     def build(cache: bool) -> dict:
+        global _cold_s, _reporter
         envs = {name: dict(sys.modules[name].__dict__) for name in modules}
         done = {}
         for fn, sig in sigs.items():
@@ -49,7 +68,19 @@ def compile_kernels(signatures: Callable[[object], dict]) -> types.SimpleNamespa
             env.update(done)
             copy = types.FunctionType(fn.__code__, env, fn.__name__, fn.__defaults__)
             copy.__qualname__ = fn.__qualname__ + tag
-            done[fn.__name__] = numba.njit(sig, cache=cache, nogil=True)(copy)
+            t0 = time.perf_counter()
+            done[fn.__name__] = disp = numba.njit(sig, cache=cache, nogil=True)(copy)
+            if not cache or sum(disp.stats.cache_misses.values()):
+                _cold_s += time.perf_counter() - t0
+                if _reporter is not None:
+                    report, _reporter = _reporter, None  # once a process
+                    report(
+                        "compiling the numba kernels (once: later runs load them from the "
+                        "cache; ~10 s)"
+                        if cache
+                        else "compiling the numba kernels (no writable cache here: every "
+                        "process compiles them, ~10 s)"
+                    )
         return done
 
     try:

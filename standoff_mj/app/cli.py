@@ -19,7 +19,13 @@ from standoff_mj.app.commands.demo import DEMO_PRESETS
 from standoff_mj.app.inputs import PROG
 from standoff_mj.app.text import one_line
 from standoff_mj.config.scenario import ScenarioError
-from standoff_mj.sim.status import EXIT_ARTIFACT_FAILED, EXIT_BAD_INPUT, RunStatus
+from standoff_mj.sim.status import (
+    EXIT_ARTIFACT_FAILED,
+    EXIT_BAD_INPUT,
+    RunStatus,
+    interrupted_exit_code,
+    signal_name,
+)
 
 __all__ = ["DEMO_PRESETS", "VIDEO_FILE", "PROG", "build_parser", "main"]
 
@@ -29,6 +35,7 @@ def _exit_codes_text() -> str:
     by_code: dict[int, list[str]] = {}
     for st in RunStatus:
         by_code.setdefault(st.exit_code, []).append(st.value)
+    by_code[RunStatus.INTERRUPTED.exit_code] = ["interrupted (Ctrl-C; 128 + n for signal n)"]
     by_code[EXIT_BAD_INPUT] = ["bad input (nothing written)"]
     by_code[EXIT_ARTIFACT_FAILED] = ["a requested video/plot failed on a run that exited 0"]
     parts = [f"{c} {', '.join(by_code[c])}" for c in sorted(by_code)]
@@ -43,7 +50,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse that raises instead of exiting, so :func:`main` returns exit code 2."""
 
     def error(self, message: str):  # type: ignore[override]
-        raise UsageError(f"{self.prog}: {message}")
+        # argparse's own form, on one line: "standoff-mj run: error: ..."
+        raise UsageError(f"{self.prog}: error: {message}")
 
 
 class _Common:
@@ -110,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
@@ -122,9 +130,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, SweepError) as exc:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return RunStatus.INTERRUPTED.exit_code
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP through app/entry.py
+        print(f"{PROG}: interrupted ({signal_name(interrupted_exit_code(exc) - 128)})",
+              file=sys.stderr)  # fmt: skip
+        return interrupted_exit_code(exc)
     except BrokenPipeError:
         # The reader went away (e.g. `standoff-mj scenarios | head`): not an error of ours.
         # Point stdout at devnull so the interpreter's final flush does not raise again.

@@ -2,8 +2,9 @@
 
 :func:`run_guarded` is :func:`standoff_mj.sim.rollout.run` for the command line and the
 sweep: an exception inside the loop gives status ``error`` with the log up to the failure,
-a Ctrl-C (if asked) status ``interrupted``; a bad value found while setting the run up is
-bad input and raised as :class:`ScenarioError`.
+a Ctrl-C or a signal turned into :class:`~standoff_mj.sim.status.Interrupted` (if
+asked) status ``interrupted``, both with the metrics of what was flown; a bad value found
+while setting the run up is bad input and raised as :class:`ScenarioError`.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def run_guarded(
         if observers:
             raise ScenarioError("observers need the 6-DOF loop; the kinematic model has none")
         try:
-            return explain_outcome(run_kinematic(scenario))
+            res = explain_outcome(run_kinematic(scenario))
+            return dataclasses.replace(res, wall_time=time.perf_counter() - t0)
         except ScenarioError:
             raise
         except caught as exc:  # the kinematic loop keeps no partial log to save
@@ -72,6 +74,8 @@ def run_guarded(
     except caught as exc:
         return _error_result(scenario, empty_log(scenario, "6dof"), exc, t0)
     try:
-        return explain_outcome(ro.run(progress))
+        res = explain_outcome(ro.run(progress))
     except caught as exc:
         return _error_result(scenario, ro.partial_log(), exc, t0)
+    # One wall time everywhere: the whole run's, the model's build and kernels included.
+    return dataclasses.replace(res, wall_time=time.perf_counter() - t0)

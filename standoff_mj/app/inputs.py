@@ -36,7 +36,7 @@ def build_scenario(
     if model is not None:
         overrides.append(f'model="{model}"')
     overrides += extra or []
-    return apply_overrides(load(name_or_path), overrides)
+    return apply_overrides(load(name_or_path), overrides, label="--set")
 
 
 def output_flags(video: bool | None, plots: bool | None) -> list[str]:

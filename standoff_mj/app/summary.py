@@ -2,7 +2,9 @@
 
 A run that stopped early is not judged for convergence; a run too short for the metrics
 window says so; the estimate line says whether guidance flew on the EKF, on truth, or on a
-cue without detections; the wall time comes with the real-time factor.
+cue without detections; the wall time comes with the real-time factor, both for the whole
+run (one definition everywhere: from the scenario to the Result, the model's build and the
+kernels' compilation included, writing the outputs not; RTF = simulated / that wall time).
 """
 
 from __future__ import annotations
@@ -42,13 +44,13 @@ def _finished(result: Result) -> bool:
 
 def _convergence(result: Result, t_end: float) -> str:
     m = result.metrics
-    if m is None:
-        return "not judged: fewer than 2 samples were logged"
     if not _finished(result):
         return (
             f"not judged: the run stopped at t = {t_end:.1f} of {result.scenario.duration:g} s "
             f"({_status_name(result)})"
         )
+    if m is None:
+        return "not judged: fewer than 2 samples were logged"
     short = (
         f" (window shortened to half the run: {m.window:g} s instead of {_FULL_WINDOW_S:g} s)"
         if m.window < _FULL_WINDOW_S
@@ -84,7 +86,12 @@ def _estimate(result: Result) -> str:
     else:
         dets = "no detections: the estimate is the hand-off cue"
     since = f"t >= {est.horizontal_from_s:g} s"
-    if math.isfinite(est.horizontal_rmse):
+    if est.n_horizontal < 2:  # an RMSE of one sample is one error, not a statistic
+        hor = (
+            f"EKF horizontal position RMSE - (it counts from {since}; the run logged "
+            f"{est.n_horizontal} sample{'' if est.n_horizontal == 1 else 's'} there)"
+        )
+    elif math.isfinite(est.horizontal_rmse):
         n_h = est.n_horizontal
         hor = (
             f"EKF horizontal position RMSE {fmt(est.horizontal_rmse, 'm')} ({since}, {n_h} samples)"
@@ -128,7 +135,8 @@ def format_summary(
     rtf = real_time_factor(t_end, result.wall_time)
     lines = [
         f"{s.name} ({s.model}, seed {s.seed}): simulated {t_end:.1f} of {s.duration:g} s in "
-        f"{result.wall_time:.2f} s wall, real-time factor {fmt(rtf)}"
+        f"{result.wall_time:.2f} s wall, real-time factor {fmt(rtf)} (the whole run: model "
+        "and kernels included, outputs not)"
     ]
 
     def add(label: str, text: str) -> None:

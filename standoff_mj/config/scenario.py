@@ -635,16 +635,22 @@ def may_be_unset(key: str) -> bool:
     return (parts[0] == "target" and len(parts) == 2) or key in _UNSET_OK
 
 
-def apply_overrides(s: Scenario, overrides: typing.Iterable[str]) -> Scenario:
-    """Apply ``key.path=value`` strings (values parsed as TOML: 3, 2.5, true, [0, 5, 0], "x")."""
+def apply_overrides(
+    s: Scenario, overrides: typing.Iterable[str], label: str = "override"
+) -> Scenario:
+    """Apply ``key.path=value`` strings (values parsed as TOML: 3, 2.5, true, [0, 5, 0], "x").
+
+    ``label`` names them in errors: ``override`` from Python (``load_scenario``), ``--set``
+    from the command line.
+    """
     data = to_dict(s)
     for item in overrides:
         if "=" not in item:
-            raise ScenarioError(f"--set {item!r}: expected key.path=value")
+            raise ScenarioError(f"{label} {item!r}: expected key.path=value")
         key, raw = item.split("=", 1)
         key = key.strip()
         if not key or any(not part for part in key.split(".")):
-            raise ScenarioError(f"--set {item!r}: malformed key path {key!r}")
+            raise ScenarioError(f"{label} {item!r}: malformed key path {key!r}")
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
@@ -654,11 +660,13 @@ def apply_overrides(s: Scenario, overrides: typing.Iterable[str]) -> Scenario:
         for i, part in enumerate(parts[:-1]):
             if not isinstance(node.get(part), dict):
                 raise ScenarioError(
-                    f"{'.'.join(parts[: i + 1])}: unknown section in --set {item!r}"
+                    f"{'.'.join(parts[: i + 1])}: unknown section in {label} {item!r}"
                 )
             node = node[part]
         if parts[-1] not in node and not may_be_unset(key):
-            raise ScenarioError(f"{key}: unknown key in --set (allowed here: {', '.join(node)})")
+            raise ScenarioError(
+                f"{key}: unknown key in {label} {item!r} (allowed here: {', '.join(node)})"
+            )
         if key == "sensors.profile" and value != node.get("profile"):
             # Another profile: its figures, not the old profile's.
             try:

@@ -131,8 +131,9 @@ class RealTimePacer:
         self.wall_s = max(self._clock() - self._t0_wall, 0.0)
 
     def summary(self) -> str:
-        """One line: simulated vs wall time and the lag."""
+        """One line: the simulated span paced to the clock and the lag. The run's wall time
+        and real-time factor are the summary's (one definition: the whole run's)."""
         return (
-            f"real time x{self.speed:g}: {self.sim_s:.2f} s simulated in {self.wall_s:.2f} s "
-            f"wall; lag max {self.max_lag_s:.3f} s, final {self.lag_s:.3f} s"
+            f"real time x{self.speed:g}: {self.sim_s:.2f} s simulated paced to the wall clock; "
+            f"lag max {self.max_lag_s:.3f} s, final {self.lag_s:.3f} s"
         )

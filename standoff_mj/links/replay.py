@@ -28,7 +28,14 @@ from standoff_mj.signals import (
 )
 from standoff_mj.sim.log import Log
 
-__all__ = ["frames_from_log", "replay"]
+__all__ = ["REPLAY_COLUMNS", "frames_from_log", "replay"]
+
+# The log columns a frame is made of (frames_from_log reads each of them).
+REPLAY_COLUMNS = (
+    "t", "uav_pos", "uav_vel", "uav_quat", "uav_rate", "target_pos", "target_vel",
+    "target_yaw", "target_est_pos", "target_est_vel", "target_est_std", "track_status",
+    "rotor_cmd", "gimbal",
+)  # fmt: skip
 
 
 def _t(row) -> tuple[float, ...]:

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import signal
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -15,7 +16,7 @@ from typing import TYPE_CHECKING
 from standoff_mj.sim.fleet_metrics import FleetMetrics, fleet_metrics
 from standoff_mj.sim.log import Log, LogBuffer
 from standoff_mj.sim.metrics import Metrics, compute_metrics, metrics_of_log
-from standoff_mj.sim.status import RunStatus, exit_code
+from standoff_mj.sim.status import RunStatus, exit_code, interrupted_exit_code, signal_name
 
 if TYPE_CHECKING:
     from standoff_mj.config.scenario import Scenario
@@ -30,9 +31,12 @@ class Result:
     """Outcome of a run: the log, its metrics, a status and reason, wall time [s].
 
     status: a :class:`standoff_mj.sim.status.RunStatus` value; metrics: ``None`` if the log
-    has fewer than two samples (vehicle 0's with a fleet); fleet: the
+    has fewer than two samples (vehicle 0's with a fleet), else over the final window of
+    what was flown, an interrupted or failed run's too; fleet: the
     :class:`~standoff_mj.sim.fleet_metrics.FleetMetrics` of a fleet run (``None`` for one
-    vehicle).
+    vehicle); signum: the signal that interrupted the run (``None`` otherwise); wall_time:
+    the run's, from the scenario to this Result (model build and kernel compilation
+    included, writing outputs not).
     """
 
     scenario: Scenario
@@ -42,10 +46,14 @@ class Result:
     reason: str
     wall_time: float
     fleet: FleetMetrics | None = None
+    signum: int | None = None
 
     @property
     def exit_code(self) -> int:
-        """Exit code of the status (:mod:`standoff_mj.sim.status`)."""
+        """Exit code of the status (:mod:`standoff_mj.sim.status`; 128 + the signal for an
+        interrupted run)."""
+        if self.status == RunStatus.INTERRUPTED.value and self.signum is not None:
+            return 128 + self.signum
         return exit_code(self.status)
 
 
@@ -94,16 +102,7 @@ def finish(
     for the metrics window (default: the last sample's). t0_wall: ``time.perf_counter()``
     at the start.
     """
-    src = log if metrics_log is None else metrics_log
-    metrics = None
-    if len(log) >= 2:
-        g = scenario.guidance
-        end = float(log.t[-1]) if t_end is None else float(t_end)
-        window = min(METRICS_WINDOW_S, 0.5 * end)
-        metrics = metrics_of_log(src, g.radius, g.height, g.dimension, window)
-    fleet = None
-    if metrics is not None and scenario.vehicles.count > 1:
-        fleet = _fleet(scenario, log, window)
+    metrics, fleet = _metrics(scenario, log, metrics_log, t_end)
     if stop is not None:
         status, reason = stop
     elif metrics is not None and metrics.converged and (fleet is None or all(fleet.converged)):
@@ -123,6 +122,22 @@ def finish(
     return Result(scenario, log, metrics, status, reason, time.perf_counter() - t0_wall, fleet)
 
 
+def _metrics(
+    scenario: Scenario, log: Log, metrics_log=None, t_end: float | None = None
+) -> tuple[Metrics | None, FleetMetrics | None]:
+    """Metrics (and fleet metrics) over the final window of what ``log`` holds; ``None``
+    with fewer than two samples."""
+    if len(log) < 2:
+        return None, None
+    src = log if metrics_log is None else metrics_log
+    g = scenario.guidance
+    end = float(log.t[-1]) if t_end is None else float(t_end)
+    window = min(METRICS_WINDOW_S, 0.5 * end)
+    metrics = metrics_of_log(src, g.radius, g.height, g.dimension, window)
+    fleet = _fleet(scenario, log, window) if scenario.vehicles.count > 1 else None
+    return metrics, fleet
+
+
 def _fleet(scenario: Scenario, log: Log, window: float) -> FleetMetrics:
     g, step = scenario.guidance, scenario.vehicles.altitude_step
     fp = log.fleet_pos
@@ -137,9 +152,14 @@ def _fleet(scenario: Scenario, log: Log, window: float) -> FleetMetrics:
 
 def failed(scenario: Scenario, log: Log, exc: BaseException, t0_wall: float) -> Result:
     """The :class:`Result` of a run that raised ``exc`` (status ``error``, or ``interrupted``
-    for a KeyboardInterrupt), keeping the log up to the failure."""
+    for a KeyboardInterrupt or :class:`~standoff_mj.sim.status.Interrupted`), keeping the
+    log up to the failure and the metrics over what it holds."""
+    signum = None
     if isinstance(exc, KeyboardInterrupt):
-        status, reason = RunStatus.INTERRUPTED.value, "interrupted by the user (Ctrl-C)"
+        signum = interrupted_exit_code(exc) - 128
+        status = RunStatus.INTERRUPTED.value
+        how = "the user (Ctrl-C, SIGINT)" if signum == signal.SIGINT else signal_name(signum)
+        reason = f"interrupted by {how}"
     else:
         msg = " ".join(str(exc).split())
         status = RunStatus.ERROR.value
@@ -147,4 +167,6 @@ def failed(scenario: Scenario, log: Log, exc: BaseException, t0_wall: float) -> 
     if len(log):
         reason += f" at t = {float(log.t[-1]):.2f} s"
     log.meta.update(status=status, reason=reason)
-    return Result(scenario, log, None, status, reason, time.perf_counter() - t0_wall)
+    metrics, fleet = _metrics(scenario, log)
+    wall = time.perf_counter() - t0_wall
+    return Result(scenario, log, metrics, status, reason, wall, fleet, signum)

@@ -884,7 +884,11 @@ def run_kinematic(scenario) -> Result:
 
 
 def run(scenario, progress: Callable[[float], None] | None = None) -> Result:
-    """Run a scenario with the model it names (``6dof`` or ``kinematic``)."""
+    """Run a scenario with the model it names (``6dof`` or ``kinematic``); the Result's wall
+    time is the whole run's (building the model and its kernels included)."""
+    t0 = time.perf_counter()
     if scenario.model == "kinematic":
-        return run_kinematic(scenario)
-    return build_rollout(scenario).run(progress)
+        res = run_kinematic(scenario)
+    else:
+        res = build_rollout(scenario).run(progress)
+    return replace(res, wall_time=time.perf_counter() - t0)

@@ -11,7 +11,9 @@ status             exit  meaning
 ``crashed``        3     hit the ground; the log up to the crash is saved
 ``diverged``       3     the state became non-finite or MuJoCo flagged instability
 ``error``          3     an exception inside the loop; the log up to it is saved
-``interrupted``    130   stopped by the user (Ctrl-C, SIGINT); the partial log is saved
+``interrupted``    130   stopped by a signal: 128 + its number, so 130 for Ctrl-C (SIGINT),
+                         143 SIGTERM (``timeout``, a batch scheduler), 129 SIGHUP (a closed
+                         terminal); the partial log and its metrics are saved
 =================  ====  ===========================================================
 
 Exit code 2 is bad input (nothing was flown or written) and 4 a requested artifact
@@ -22,6 +24,7 @@ run status.
 from __future__ import annotations
 
 import enum
+import signal
 
 __all__ = [
     "RunStatus",
@@ -30,6 +33,9 @@ __all__ = [
     "exit_code",
     "FINAL_STATUSES",
     "FAILED_STATUSES",
+    "Interrupted",
+    "interrupted_exit_code",
+    "signal_name",
 ]
 
 EXIT_BAD_INPUT = 2
@@ -69,6 +75,29 @@ _EXIT = {
 # Statuses a finished sweep row may hold (interrupted runs are not final: rerun them).
 FINAL_STATUSES = tuple(s.value for s in RunStatus if s is not RunStatus.INTERRUPTED)
 FAILED_STATUSES = tuple(s.value for s in RunStatus if s.failed)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a signal other than Ctrl-C (SIGTERM, SIGHUP), raised by the CLI's
+    handler so that every signal takes the path of a Ctrl-C: partial log, metrics, exit
+    128 + ``signum``."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal_name(signum))
+        self.signum = int(signum)
+
+
+def signal_name(signum: int) -> str:
+    """``SIGTERM`` for 15; ``signal 99`` for a number without a name."""
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+def interrupted_exit_code(exc: BaseException | None = None) -> int:
+    """128 + the signal that stopped the run (130 for a plain KeyboardInterrupt, SIGINT)."""
+    return 128 + int(getattr(exc, "signum", signal.SIGINT))
 
 
 def exit_code(status: str) -> int:

@@ -16,7 +16,7 @@ from standoff_mj.app.exitcodes import worst
 from standoff_mj.app.inputs import build_scenario, output_flags, warn
 from standoff_mj.app.outputs import check_out_dir, write_outputs
 from standoff_mj.app.pool import run_pool
-from standoff_mj.app.summary import fmt, outputs_text
+from standoff_mj.app.summary import fmt, outputs_text, real_time_factor
 from standoff_mj.config.scenario import ScenarioError
 from standoff_mj.sim.status import exit_code
 
@@ -60,8 +60,8 @@ class DemoRow:
     height_rms: float
     ekf_hpos_rmse: float
     simulated_s: float
-    run_wall_s: float
-    wall_time: float
+    wall_time: float  # the run's [s] (summary.py's definition: model and kernels included)
+    outputs_s: float  # writing its files, plots and video [s]
     out_dir: str
     files: tuple[str, ...]
     notes: tuple[str, ...]
@@ -80,11 +80,11 @@ class DemoJob:
 
 def demo_one(job: DemoJob) -> DemoRow:
     """Run one demo preset (6-DOF on the EKF estimate) and write its outputs."""
-    t0 = time.perf_counter()
     s = build_scenario(job.preset, list(job.overrides), model="6dof")
     result = guarded.run_guarded(s)
     arts = Artifacts(s, paper=job.preset, progress=job.progress)
     out = Path(job.out_root) / job.preset
+    t0 = time.perf_counter()
     paths = write_outputs(result, out, arts, job.overwrite)
     m = result.metrics
     nan = math.nan
@@ -107,7 +107,8 @@ def demo_one(job: DemoJob) -> DemoRow:
 
 
 def demo_table(rows: list[DemoRow]) -> str:
-    """The aligned results table (EKF column: the README's definition)."""
+    """The aligned results table (EKF column: the README's definition; RTF and wall: the
+    run's, as in ``run``'s summary; outputs: writing plots and video, apart)."""
     head = [
         "preset",
         "status",
@@ -117,6 +118,7 @@ def demo_table(rows: list[DemoRow]) -> str:
         f"EKF horiz. rmse t>={HORIZONTAL_FROM_S:g}s [m]",
         "RTF",
         "wall [s]",
+        "outputs [s]",
     ]
     body = [
         [
@@ -126,8 +128,9 @@ def demo_table(rows: list[DemoRow]) -> str:
             fmt(r.standoff_rms, "", 3),
             fmt(r.height_rms, "", 3),
             fmt(r.ekf_hpos_rmse, "", 3),
-            fmt(r.simulated_s / r.run_wall_s if r.run_wall_s > 0 else math.nan, "", 3),
-            f"{r.wall_time:.0f}",
+            fmt(real_time_factor(r.simulated_s, r.wall_time), "", 3),
+            f"{r.wall_time:.1f}",
+            f"{r.outputs_s:.0f}",
         ]
         for r in rows
     ]
@@ -155,7 +158,8 @@ def main(args: argparse.Namespace) -> int:
     def report(r: DemoRow) -> None:
         rows[r.preset] = r
         out = outputs_text(Path(r.out_dir), r.files)
-        print(f"  {r.preset}: {r.status} in {r.wall_time:.0f} s -> {out}")
+        print(f"  {r.preset}: {r.status}, run {r.wall_time:.1f} s + outputs {r.outputs_s:.0f} s "
+              f"wall -> {out}")  # fmt: skip
         for n in r.notes:
             print(f"    warning: {n}")
 

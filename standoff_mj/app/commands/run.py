@@ -10,6 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from standoff_mj import jit
 from standoff_mj.app import guarded
 from standoff_mj.app import links as link_args
 from standoff_mj.app.artifacts import Artifacts
@@ -115,11 +116,16 @@ def main(args: argparse.Namespace) -> int:
     def progress(t: float) -> None:
         bar.update(min(t, s.duration) - bar.n)
 
+    jit.set_build_reporter(lambda line: print(f"{PROG}: {line}", file=sys.stderr))
     try:
         result = guarded.run_guarded(s, progress, catch_interrupt=True, observers=observers)
     finally:
+        jit.set_build_reporter(None)
         bar.close()
         link_args.close_links(links)
+    if jit.cold_build_seconds() > 0:
+        print(f"{PROG}: kernels compiled in {jit.cold_build_seconds():.1f} s (in the run's wall "
+              "time; cached for later runs)", file=sys.stderr)  # fmt: skip
     if pacer is not None:
         if len(result.log):
             pacer.finish(float(result.log.t[-1]))
