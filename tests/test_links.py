@@ -205,6 +205,36 @@ def test_mavlink_packets_decode_with_pymavlink_and_carry_the_ids():
         MavlinkEncoder(ORIGIN, sysid=256)
 
 
+def test_mavlink_heading_is_the_attitude_yaw_not_the_course():
+    """GLOBAL_POSITION_INT.hdg and VFR_HUD.heading are the heading (yaw) per the common
+    message set, on a run whose course is undefined (hovering start) or differs from the
+    yaw (paper-2d-moving crabs towards its orbit: up to 25 deg in the first 3 s)."""
+    s = load_scenario("paper-2d-moving", ["duration=3"])
+    rec = _Recorder()
+    build_rollout(s, observers=[LinkObserver(25.0, [Link(MavlinkEncoder(ORIGIN), rec)])]).run()
+    msgs = _mav_decode(rec.packets)
+    gpi = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
+    hud = [m for m in msgs if m.get_type() == "VFR_HUD"]
+    yaw = np.degrees([m.yaw for m in msgs if m.get_type() == "ATTITUDE"]) % 360.0
+    assert len(gpi) == len(hud) == len(yaw) == 75
+
+    def off(deg, ref=yaw):
+        return np.abs((np.asarray(deg) - ref + 180.0) % 360.0 - 180.0)
+
+    vn, ve = (np.array([[m.vx, m.vy] for m in gpi]) / 100.0).T
+    moving = np.hypot(vn, ve) > 1.0
+    # The run tells heading from course: at rest at the start (yaw 225 deg), and a course
+    # (what hdg carried before) off the yaw by more than 10 deg while moving.
+    assert np.hypot(vn[0], ve[0]) == 0.0 and yaw[0] == pytest.approx(225.0, abs=1e-4)
+    assert off(np.degrees(np.arctan2(ve, vn))[moving], yaw[moving]).max() > 10.0
+    hdg = np.array([m.hdg for m in gpi])
+    assert hdg.min() >= 0 and hdg.max() <= 35999  # 65535 (unknown) is never needed
+    # cdeg rounding 0.005 deg; float32 ATTITUDE.yaw ~1e-5 deg: 1e-4 deg of margin.
+    assert off(hdg / 100.0).max() <= 0.005 + 1e-4
+    # VFR_HUD.heading: that heading rounded to whole degrees (0.5 deg after the 0.005).
+    assert off([m.heading for m in hud]).max() <= 0.5 + 0.005 + 1e-4
+
+
 # ----------------------------------------------------------------------------- the run
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):

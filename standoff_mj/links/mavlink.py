@@ -6,6 +6,9 @@ traffic on its map, so both appear); once per simulated second (and on the first
 ``HEARTBEAT`` (a quadrotor, armed, guided) and ``SYS_STATUS`` (no battery model: unknown).
 Conventions are MAVLink's: position WGS-84 (degE7, mm), velocities NED [cm/s], attitude
 roll/pitch/yaw of body FRD against NED [rad], body rates FRD [rad/s];
+``GLOBAL_POSITION_INT.hdg`` [cdeg] and ``VFR_HUD.heading`` [deg] are that yaw from north,
+clockwise, as the spec defines them (the heading, not the course over ground: that one
+follows from ``vx``, ``vy``; no ``GPS_RAW_INT`` is sent);
 ``time_boot_ms`` is the simulated time [ms], so packets depend on the run only.
 Heights are above the WGS-84 ellipsoid (no geoid model); ``relative_alt`` is above the
 ground plane (``z``).
@@ -44,11 +47,9 @@ _BASE_MODE = (
 )
 
 
-def _cdeg_heading(vn: float, ve: float) -> int:
-    """Course over ground [cdeg, 0..35999] of a NED velocity (0 when standing)."""
-    if math.hypot(vn, ve) < 1e-6:
-        return 0
-    return int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000
+def _cdeg(yaw: float) -> int:
+    """A NED yaw [rad] (from north, clockwise) as a heading [cdeg, 0..35999]."""
+    return int(round(math.degrees(yaw) * 100.0)) % 36000
 
 
 def _i(x: float, lo: int, hi: int) -> int:
@@ -114,8 +115,10 @@ class MavlinkEncoder:
         v = frame.vehicle
         lat, lon, alt = enu_to_geodetic(self.origin, v.position_w)
         vn, ve, vd = enu_to_ned_vec(v.velocity_w)
-        hdg = _cdeg_heading(vn, ve)
         roll, pitch, yaw = euler_zyx_from_quat(quat_enu_flu_to_ned_frd(v.quat_wb))
+        # The spec's hdg is the heading (yaw), not the course: a hovering quadrotor has a
+        # heading but no course, and a crabbing one a course that is not its heading.
+        hdg = _cdeg(yaw)
         p, q, r = flu_to_frd_vec(v.rate_b)
         i32 = (-(2**31), 2**31 - 1)
         i16 = (-(2**15), 2**15 - 1)
@@ -136,7 +139,7 @@ class MavlinkEncoder:
         ground = math.hypot(vn, ve)
         thrusts = frame.rotor_thrusts
         throttle = self.rotors.throttle(thrusts) if self.rotors is not None and thrusts else 0.0
-        heading_deg = int(math.degrees(yaw) % 360.0)
+        heading_deg = (hdg + 50) // 100 % 360  # the same heading, rounded to whole degrees
         airspeed = math.sqrt(vn * vn + ve * ve + vd * vd)  # no air data: the ground speed
         msgs.append(
             mav.vfr_hud_encode(
