@@ -2,10 +2,11 @@
 
     python examples/envs_random_and_guidance.py
 
-A random policy (uniform in the SI action box) for 10 s, then the guidance law written as
-a policy on the observations (own state, target estimate; never the truth) over the whole
-paper-2d-moving scenario, with its metrics beside those of the plain rollout. The same task
-as dm_env: ``standoff_mj.envs.load("track_moving", random=0)``.
+A random policy (uniform in the normalised action box, so in the SI one) for 10 s, then
+the guidance law written as a policy on the observations (own state, target estimate;
+never the truth) over the whole paper-2d-moving scenario, with its metrics beside those of
+the plain rollout. The same task as dm_env: ``standoff_mj.envs.load("track_moving",
+random=0)``.
 """
 
 import gymnasium as gym

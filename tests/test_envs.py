@@ -15,7 +15,12 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import standoff_mj.envs as envs  # noqa: E402  (after the importorskip)
 from standoff_mj.config import scenario as sc  # noqa: E402
-from standoff_mj.envs.actions import ActionError, action_bounds  # noqa: E402
+from standoff_mj.envs.actions import (  # noqa: E402
+    ActionError,
+    action_bounds,
+    normalized_to_physical,
+    physical_to_normalized,
+)
 from standoff_mj.envs.episodes import EpisodeDistribution  # noqa: E402
 from standoff_mj.envs.gym_env import StandoffTrackingEnv  # noqa: E402
 from standoff_mj.envs.observations import OBSERVATION_SHAPES  # noqa: E402
@@ -31,9 +36,9 @@ from standoff_mj.signals import (  # noqa: E402
 from standoff_mj.sim.rollout import build_rollout  # noqa: E402
 from standoff_mj.world.physics import Simulation  # noqa: E402
 
-# check_env's advice we do not follow on purpose: actions are in SI units (not [-1, 1]) and
-# positions, velocities, covariances are unbounded. Any other warning fails the test.
-ADVISORY = ("symmetric and normalized space", "infinity. This is probably too")
+# check_env's advice we do not follow on purpose: positions, velocities, covariances are
+# unbounded (as in Gymnasium's own MuJoCo envs). Any other warning fails the test.
+ADVISORY = ("infinity. This is probably too",)
 
 
 def _check(env, **kw):
@@ -70,6 +75,87 @@ def test_render_rgb_array_from_our_views_after_reset_and_steps():
         assert im.std() > 1.0  # a picture, not a blank buffer
     env.close()
     env.close()  # twice is allowed
+
+
+# Stable-Baselines3's check_env (not a dependency): the checks that apply to a Dict of
+# Boxes with a Box action space, written out.
+@pytest.mark.parametrize("mode", ["velocity", "attitude", "velocity+ff"])
+def test_default_spaces_pass_the_sb3_checks_and_check_env_without_a_warning(mode):
+    kw = {"action_mode": "velocity", "velocity_feedforward": True} if mode == "velocity+ff" else {
+        "action_mode": mode}  # fmt: skip
+    env = StandoffTrackingEnv(**kw)
+    space = env.action_space
+    n = 7 if mode == "velocity+ff" else 4
+    assert isinstance(space, gym.spaces.Box) and space.shape == (n,)
+    assert space.dtype == np.float32  # SB3 warns otherwise ("to avoid cast errors")
+    # SB3: symmetric and normalised, exactly -1 and 1 (finite bounds asserted too).
+    assert np.all(space.low == -1.0) and np.all(space.high == 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # The one advisory left, by exact message: unbounded observations (module comment).
+        warnings.filterwarnings(
+            "ignore", r".*A Box observation space (minimum|maximum) value is -?infinity"
+        )
+        check_env(env, skip_render_check=True)
+        obs, _ = env.reset(seed=1)
+        steps = [env.step(space.sample()) for _ in range(3)]
+    for o in [obs] + [st[0] for st in steps]:
+        assert o.keys() == env.observation_space.spaces.keys()
+        for k, box in env.observation_space.spaces.items():
+            # SB3's _check_obs: ndarray of the space's shape, castable dtype, in bounds.
+            assert isinstance(o[k], np.ndarray) and o[k].shape == box.shape, k
+            assert o[k].dtype == box.dtype and np.can_cast(o[k].dtype, box.dtype), k
+            assert np.all(o[k] >= box.low) and np.all(o[k] <= box.high), k
+        assert o in env.observation_space
+    # SB3's _check_box_obs would warn on one key: the (6, 6) covariance is not 1-D (its
+    # policies flatten each Box key, so it works; the layout is dm_env's too).
+    odd = [k for k, b in env.observation_space.spaces.items() if len(b.shape) != 1]
+    assert odd == ["target_covariance"]
+    env.close()
+
+
+@pytest.mark.parametrize("mode", ["velocity", "attitude"])
+def test_normalized_actions_map_linearly_onto_the_si_box_and_are_clipped(mode):
+    norm = StandoffTrackingEnv(action_mode=mode)
+    phys = StandoffTrackingEnv(action_mode=mode, normalize_actions=False)
+    b = norm.action_bounds
+    assert phys.action_space.dtype == np.float64  # the SI box, as before
+    assert np.array_equal(phys.action_space.low, b.low)
+    assert np.array_equal(phys.action_space.high, b.high)
+    # The map: -1 -> low, +1 -> high, 0 -> the middle, exactly (halves of binary floats).
+    assert np.array_equal(normalized_to_physical(-np.ones(4), b), b.low)
+    assert np.array_equal(normalized_to_physical(np.ones(4), b), b.high)
+    assert np.array_equal(normalized_to_physical(np.zeros(4), b), 0.5 * (b.low + b.high))
+    u = np.array([0.5, -0.25, 0.75, -1.0], dtype=np.float32)
+    a = normalized_to_physical(u, b)
+    np.testing.assert_allclose(physical_to_normalized(a, b), u, rtol=0, atol=1e-15)  # rounding
+    # Outside [-1, 1]: clipped as gymnasium.wrappers.ClipAction, not an error.
+    wild = np.array([5.0, -3.0, 1.5, -1e6])
+    assert np.array_equal(normalized_to_physical(wild, b), normalized_to_physical(
+        np.clip(wild, -1.0, 1.0), b))  # fmt: skip
+    # End to end: the normalised env flies what the SI env flies, bit for bit.
+    o_n, _ = norm.reset(seed=3)
+    o_p, _ = phys.reset(seed=3)
+    if mode == "velocity":  # the guidance policy answers in either space
+        g_n, g_p = GuidancePolicy.for_env(norm)(o_n), GuidancePolicy.for_env(phys)(o_p)
+        assert np.all(np.abs(g_n) <= 1.0)
+        # The map there and back: a few ulp of commands up to 30 m/s.
+        np.testing.assert_allclose(normalized_to_physical(g_n, b), g_p, rtol=1e-15, atol=1e-12)
+    for un in (u, wild, np.zeros(4, np.float32)):
+        o_n, r_n, *_ = norm.step(un)
+        o_p, r_p, *_ = phys.step(normalized_to_physical(un, b))
+        assert r_n == r_p
+        for k in OBSERVATION_SHAPES:
+            assert np.array_equal(o_n[k], o_p[k]), k
+    # The SI space still rejects what leaves it; the normalised one a shape or a NaN only.
+    with pytest.raises(ActionError, match="outside"):
+        phys.step(b.high * 1.5 + 0.1)
+    with pytest.raises(ActionError, match=r"shape \(4,\)"):
+        norm.step(np.zeros(3))
+    with pytest.raises(ActionError, match="not finite"):
+        norm.step(np.array([0.0, np.inf, 0.0, 0.0]))
+    norm.close()
+    phys.close()
 
 
 def test_step_before_reset_and_after_the_end_is_an_error():
@@ -189,9 +275,12 @@ def _same(obs_a, obs_b):
 
 
 def test_seeded_determinism_bit_for_bit_in_both_interfaces():
-    space = StandoffTrackingEnv().action_space
+    env = StandoffTrackingEnv()
+    space = env.action_space
     space.seed(5)
     actions = [space.sample() * 0.3 for _ in range(60)]  # random but flyable commands
+    # dm_env takes the SI action the Gymnasium env maps its normalised one to.
+    si_actions = [normalized_to_physical(a, env.action_bounds) for a in actions]
     kw = {"scenarios": envs.PAPER, "start_offset_m": 200.0, "random_yaw": True}
     a, b = StandoffTrackingEnv(**kw), StandoffTrackingEnv(**kw)
     ep_a = _gym_episode(a, 11, actions)
@@ -209,7 +298,7 @@ def test_seeded_determinism_bit_for_bit_in_both_interfaces():
     for d in dms:
         ts = d.reset()
         obs, rew = [ts.observation], []
-        for act in actions:
+        for act in si_actions:
             ts = d.step(act)
             obs.append(ts.observation)
             rew.append(ts.reward)
@@ -301,7 +390,7 @@ def test_reward_terms_against_hand_computed_values():
 
 
 def test_crash_terminates_with_the_penalty():
-    env = StandoffTrackingEnv(action_mode="attitude")
+    env = StandoffTrackingEnv(action_mode="attitude", normalize_actions=False)  # thrust [N]
     env.reset(seed=0)
     # No thrust: free fall from 100 m (about 4.5 s) into the health monitor's crash height.
     for _ in range(200):
@@ -339,7 +428,7 @@ def test_track_loss_beyond_the_limit_terminates():
 
 
 def test_attitude_mode_flies_through_the_rate_loop():
-    env = StandoffTrackingEnv(action_mode="attitude")
+    env = StandoffTrackingEnv(action_mode="attitude", normalize_actions=False)  # SI units
     obs, _ = env.reset(seed=0)
     sim = env.physics.sim
     z0 = obs["own_position_w"][2]

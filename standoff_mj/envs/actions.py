@@ -35,6 +35,13 @@ r           +- yaw rate limit           ``control.attitude.rate_max_yaw`` (1.5 r
 An action outside them, of another shape or not finite is rejected by
 :func:`check_action` with :class:`ActionError` naming the component, value and bound
 (never clipped silently: a policy that leaves its box has a bug worth seeing).
+
+Normalised actions (the Gymnasium environment's default space): each component in
+[-1, 1], mapped linearly onto its bounds (-1 -> low, 0 -> the middle, +1 -> high) by
+:func:`normalized_to_physical`; outside [-1, 1] it is clipped first, as Gymnasium's
+``ClipAction`` wrapper does (a learner's Gaussian samples leave the box by design), so only
+a wrong shape or a non-finite value is an :class:`ActionError` there. In the ``attitude``
+mode the middle (0) is half the maximum thrust, not hover.
 """
 
 from __future__ import annotations
@@ -56,6 +63,8 @@ __all__ = [
     "ActionBounds",
     "action_bounds",
     "check_action",
+    "normalized_to_physical",
+    "physical_to_normalized",
     "ActionGuidance",
     "ActionRateController",
     "hover_action",
@@ -157,6 +166,39 @@ def check_action(action, bounds: ActionBounds) -> np.ndarray:
             f"[{bounds.low[i]:g}, {bounds.high[i]:g}] {bounds.units[i]}"
         )
     return a
+
+
+def normalized_to_physical(u, bounds: ActionBounds) -> np.ndarray:
+    """Normalised action ``u`` (components in [-1, 1]; outside: clipped) -> the physical
+    action in ``bounds.units``, float64, by the linear map -1 -> low, +1 -> high.
+    :class:`ActionError` for the wrong shape or a non-finite component (clipping would hide
+    a NaN or an infinity)."""
+    n = len(bounds.names)
+    try:
+        u = np.asarray(u, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ActionError(f"normalised {bounds.mode} action must be {n} numbers, "
+                          f"got {u!r}") from exc  # fmt: skip
+    if u.shape != (n,):
+        raise ActionError(
+            f"normalised {bounds.mode} action must have shape ({n},) "
+            f"[{', '.join(bounds.names)}], got shape {u.shape}"
+        )
+    bad = ~np.isfinite(u)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ActionError(f"normalised {bounds.mode} action {bounds.names[i]} = {u[i]!r} "
+                          "is not finite")  # fmt: skip
+    mid, half = 0.5 * (bounds.low + bounds.high), 0.5 * (bounds.high - bounds.low)
+    # The outer clip keeps rounding from leaving the inclusive bounds check_action applies.
+    return np.clip(mid + half * np.clip(u, -1.0, 1.0), bounds.low, bounds.high)
+
+
+def physical_to_normalized(action, bounds: ActionBounds) -> np.ndarray:
+    """Inverse of :func:`normalized_to_physical` (not clipped): the physical action
+    [``bounds.units``] -> float64 in [-1, 1] where it is inside ``bounds``."""
+    mid, half = 0.5 * (bounds.low + bounds.high), 0.5 * (bounds.high - bounds.low)
+    return (np.asarray(action, dtype=np.float64) - mid) / half
 
 
 class ActionGuidance:

@@ -7,11 +7,16 @@ Gymnasium 1.x's API: ``reset(seed=, options=)`` -> ``(obs, info)``; ``step(actio
 ``(obs, reward, terminated, truncated, info)`` (terminated: crash, divergence, track
 loss beyond the limit; truncated: the time limit); ``render()`` with
 ``render_mode="rgb_array"``: the composite of our chase, onboard and overview views;
-``close()``. Spaces: ``Box((4,), float64)`` actions in SI units (bounds:
-:mod:`standoff_mj.envs.actions`), a ``Dict`` of float64 boxes for observations
-(:mod:`standoff_mj.envs.observations`). The episode generator is Gymnasium's
-``np_random`` (seeded by ``reset(seed=...)``). ``options={"scenario": Scenario}`` flies
-that scenario instead of a draw.
+``close()``. Spaces: actions ``Box(-1, 1, (4,) or (7,), float32)``, normalised as
+Stable-Baselines3 and Gymnasium's ``check_env`` recommend and mapped linearly onto the SI
+bounds of :mod:`standoff_mj.envs.actions` (outside [-1, 1]: clipped, as Gymnasium's
+``ClipAction``); with ``normalize_actions=False`` the SI box itself, float64, where an action
+outside it is an :class:`~standoff_mj.envs.actions.ActionError` (as in dm_env).
+Observations: a ``Dict`` of float64 boxes (:mod:`standoff_mj.envs.observations`), the
+arrays dm_env returns (both checkers accept float64 whose arrays match it; positions,
+velocities and covariances are unbounded, so those boxes are infinite). The episode
+generator is Gymnasium's ``np_random`` (seeded by ``reset(seed=...)``).
+``options={"scenario": Scenario}`` flies that scenario instead of a draw.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from standoff_mj.envs.actions import VelocityLimits
+from standoff_mj.envs.actions import ActionBounds, VelocityLimits, normalized_to_physical
 from standoff_mj.envs.episodes import EpisodeDistribution
 from standoff_mj.envs.reward import RewardWeights
 from standoff_mj.envs.task import StandoffPhysics, StandoffTask, TaskConfig
@@ -35,8 +40,9 @@ class StandoffTrackingEnv(gym.Env):
     action_mode: ``velocity`` or ``attitude``; control_dt [s]; reward: a
     :class:`RewardWeights` or a dict of its fields; velocity_limits: a
     :class:`VelocityLimits` or a dict; track_loss_limit_s [s]; velocity_feedforward (see
-    :class:`~standoff_mj.envs.task.TaskConfig`); render_mode: None or
-    ``"rgb_array"``; render_width, render_height [px].
+    :class:`~standoff_mj.envs.task.TaskConfig`); normalize_actions: True (default) for
+    the [-1, 1] float32 action space, False for the SI one (module docstring);
+    render_mode: None or ``"rgb_array"``; render_width, render_height [px].
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -52,6 +58,7 @@ class StandoffTrackingEnv(gym.Env):
         velocity_limits: VelocityLimits | dict | None = None,
         track_loss_limit_s: float = 10.0,
         velocity_feedforward: bool = False,
+        normalize_actions: bool = True,
         render_mode: str | None = None,
         render_width: int = 960,
         render_height: int = 360,
@@ -79,7 +86,11 @@ class StandoffTrackingEnv(gym.Env):
         self.physics = StandoffPhysics()
         self.task = StandoffTask(self.config, random=None)  # episodes draw from np_random
         b = self.task.bounds(self.physics)
-        self.action_space = gym.spaces.Box(b.low, b.high, (len(b.names),), np.float64)
+        self.normalize_actions = bool(normalize_actions)
+        if self.normalize_actions:
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (len(b.names),), np.float32)
+        else:
+            self.action_space = gym.spaces.Box(b.low, b.high, (len(b.names),), np.float64)
         from standoff_mj.envs.observations import gym_space
 
         self.observation_space = gym_space()
@@ -87,6 +98,11 @@ class StandoffTrackingEnv(gym.Env):
         self.render_size = (int(render_width), int(render_height))
         self.metadata = {**self.metadata, "render_fps": round(1.0 / control_dt)}
         self._ended = True
+
+    @property
+    def action_bounds(self) -> ActionBounds:
+        """The physical action's bounds [SI units], whichever space the env offers."""
+        return self.task.bounds(self.physics)
 
     @property
     def scenario(self):
@@ -120,10 +136,13 @@ class StandoffTrackingEnv(gym.Env):
         return task.get_observation(physics), task.info(physics)
 
     def step(self, action):
-        """One control step: ``(observation, reward, terminated, truncated, info)``."""
+        """One control step: ``(observation, reward, terminated, truncated, info)``;
+        ``action`` in :attr:`action_space` (normalised: clipped into it)."""
         if self._ended:
             raise RuntimeError("step() after the episode ended (or before reset()): call reset()")
         task, physics = self.task, self.physics
+        if self.normalize_actions:
+            action = normalized_to_physical(action, task.bounds(physics))
         task.before_step(action, physics)
         physics.step(task.n_sub_steps)
         task.after_step(physics)

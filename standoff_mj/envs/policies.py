@@ -26,26 +26,33 @@ class GuidancePolicy:
     """``policy(obs) -> action`` ``[vx, vy, vz, yaw_rate(, ax, ay, az)]`` [m/s, rad/s,
     m/s^2] for the velocity mode.
 
-    params: the scenario's :class:`GuidanceParams`; low, high: the action bounds, 4 or 7
-    components (the command is clipped into them); yaw_gain [1/s] > 0. Call
-    :meth:`reset` at each episode.
+    params: the scenario's :class:`GuidanceParams`; low, high: the physical action bounds,
+    4 or 7 components (the command is clipped into them); yaw_gain [1/s] > 0;
+    normalized: return the action mapped onto [-1, 1] (the Gymnasium env's default action
+    space, :func:`~standoff_mj.envs.actions.physical_to_normalized`). Call :meth:`reset` at
+    each episode.
     """
 
-    def __init__(self, params: GuidanceParams, low, high, yaw_gain: float = 1.0) -> None:
+    def __init__(
+        self, params: GuidanceParams, low, high, yaw_gain: float = 1.0, normalized: bool = False
+    ) -> None:
         positive("GuidancePolicy", "yaw_gain", yaw_gain)
         self.law = GuidanceLaw(params)
         self.low = np.asarray(low, dtype=np.float64)
         self.high = np.asarray(high, dtype=np.float64)
         self.yaw_gain = float(yaw_gain)
+        self.normalized = bool(normalized)
 
     @classmethod
     def for_env(cls, env, yaw_gain: float = 1.0) -> GuidancePolicy:
-        """The policy for a Gymnasium env's current episode (call after ``reset``)."""
+        """The policy for a Gymnasium env's current episode (call after ``reset``), in the
+        env's action space (normalised or physical)."""
         u = env.unwrapped
         if u.config.action_mode != "velocity":
             raise ValueError(f"GuidancePolicy flies the velocity mode, the env has "
                              f"{u.config.action_mode!r}")  # fmt: skip
-        return cls(u.scenario.guidance, u.action_space.low, u.action_space.high, yaw_gain)
+        b = u.action_bounds
+        return cls(u.scenario.guidance, b.low, b.high, yaw_gain, u.normalize_actions)
 
     def reset(self) -> None:
         """Forget the law's last yaw."""
@@ -61,4 +68,8 @@ class GuidancePolicy:
         yaw_rate = sp.yaw_rate_ff + self.yaw_gain * wrap_angle(sp.yaw - yaw)
         ff = sp.accel_ff_w if len(self.low) == 7 else ()
         a = np.array([*sp.velocity_w, yaw_rate, *ff], dtype=np.float64)
-        return np.clip(a, self.low, self.high)
+        a = np.clip(a, self.low, self.high)
+        if self.normalized:  # actions.physical_to_normalized's map, on these bounds
+            mid, half = 0.5 * (self.low + self.high), 0.5 * (self.high - self.low)
+            return (a - mid) / half
+        return a
