@@ -70,7 +70,8 @@ def compile_kernels(signatures: Callable[[object], dict]) -> types.SimpleNamespa
             copy.__qualname__ = fn.__qualname__ + tag
             t0 = time.perf_counter()
             done[fn.__name__] = disp = numba.njit(sig, cache=cache, nogil=True)(copy)
-            if not cache or sum(disp.stats.cache_misses.values()):
+            stats = getattr(disp, "stats", None)  # None: NUMBA_DISABLE_JIT, the function itself
+            if stats is not None and (not cache or sum(stats.cache_misses.values())):
                 _cold_s += time.perf_counter() - t0
                 if _reporter is not None:
                     report, _reporter = _reporter, None  # once a process

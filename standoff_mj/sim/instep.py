@@ -29,6 +29,7 @@ reach Python through the bindings as usual.
 from __future__ import annotations
 
 import ctypes
+import os
 import threading
 import weakref
 from collections.abc import Callable, Sequence
@@ -98,9 +99,21 @@ def _build_callback():
     return control, fp
 
 
+def enabled() -> bool:
+    """The switch: ``STANDOFF_MJ_INSTEP=0`` turns the in-step path off (the rollout ticks from
+    Python between ``mj_step`` chunks, the same bits), and so does ``NUMBA_DISABLE_JIT=1``
+    (the interpreted debugging mode: a ``cfunc`` cannot wrap an interpreted tick)."""
+    from numba.core import config as numba_config
+
+    return os.environ.get("STANDOFF_MJ_INSTEP", "1") != "0" and not numba_config.DISABLE_JIT
+
+
 def available(model: mujoco.MjModel, n: int = 1) -> bool:
     """Whether ``n`` vehicles can tick inside ``mj_step`` on ``model`` in this process now:
-    one forward pass per step, no control callback of anyone else's, ``n`` rows free."""
+    the switch is on (:func:`enabled`), one forward pass per step, no control callback of
+    anyone else's, ``n`` rows free."""
+    if not enabled():
+        return False
     one_pass = model.opt.integrator in (
         mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     )  # fmt: skip

@@ -477,6 +477,12 @@ class Rollout:
         return rest, physics
 
     @property
+    def in_step(self) -> bool:
+        """Whether the inner loops tick inside ``mj_step`` (:mod:`standoff_mj.sim.instep`);
+        decided by :meth:`start`, False before it."""
+        return getattr(self, "_physics", None) is not None
+
+    @property
     def stopped(self) -> tuple[str, str] | None:
         """``(status, reason)`` once the health monitor ended the run (crash, divergence)."""
         return self._stop
