@@ -26,14 +26,14 @@ from pathlib import Path
 
 from standoff_mj.config.target import TARGET_PROFILES, ScenarioWarning, TargetSpec  # noqa: F401
 from standoff_mj.control.cascade import ControlParams
-from standoff_mj.estimation.ekf import EKFParams
-from standoff_mj.estimation.initiation import InitiationParams
-from standoff_mj.estimation.nav import NavParams
+from standoff_mj.estimation.ekf_params import EKFParams
+from standoff_mj.estimation.initiation_params import InitiationParams
+from standoff_mj.estimation.nav_params import NavParams
 from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.sensing.profiles import SensorsSpec, profile
-from standoff_mj.world.wind import SEVERITIES, WindParams
+from standoff_mj.world.wind_params import SEVERITIES, WindParams
 
 if sys.version_info >= (3, 11):
     import tomllib

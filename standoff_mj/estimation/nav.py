@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
+from standoff_mj.estimation.nav_params import NavParams  # noqa: F401  (re-exported)
 from standoff_mj.frames import Quat, Vec3, quat_mul, quat_to_mat
 from standoff_mj.sensing.barometer import Barometer
 from standoff_mj.sensing.gnss import Gnss, GnssSpec
@@ -41,41 +41,12 @@ from standoff_mj.sensing.imu import Imu
 from standoff_mj.sensing.magnetometer import Magnetometer
 from standoff_mj.sensing.noise import ErrorSpec
 from standoff_mj.signals import NavErrorModel, VehicleState
-from standoff_mj.validate import positive, steps_per_period
+from standoff_mj.validate import steps_per_period
 
 __all__ = ["NavParams", "InsGnssNavigator", "attitude_error"]
 
 N_STATES = 23
 P, V, TH, BG, BA, BM, BN, BH, BO = 0, 3, 6, 9, 12, 15, 18, 21, 22
-
-
-@dataclass(frozen=True, slots=True)
-class NavParams:
-    """Own-state estimator settings (the sensors' figures come with the sensors).
-
-    rate_hz: IMU sample and strapdown rate [Hz] (also the estimate's rate).
-    covariance_hz: covariance propagation rate [Hz] (rate_hz a whole multiple of it).
-    mag_hz, baro_hz: magnetometer and barometer rates [Hz].
-    init_velocity_std_m_s: 1-sigma of the initial velocity [m/s].
-    init_tilt_std_rad, init_yaw_std_rad: 1-sigma of the initial roll/pitch and yaw [rad].
-    noise_scale: the filter's assumed sensor noise and bias figures = the sensors' times
-    this factor (1 = matched; tests set it wrong to see the filter become inconsistent).
-    """
-
-    rate_hz: float = 250.0
-    covariance_hz: float = 50.0
-    mag_hz: float = 25.0
-    baro_hz: float = 25.0
-    init_velocity_std_m_s: float = 0.1
-    init_tilt_std_rad: float = 0.005
-    init_yaw_std_rad: float = 0.01
-    noise_scale: float = 1.0
-
-    def __post_init__(self) -> None:
-        own = "NavParams"
-        for name in ("rate_hz", "covariance_hz", "mag_hz", "baro_hz", "init_velocity_std_m_s",
-                     "init_tilt_std_rad", "init_yaw_std_rad", "noise_scale"):  # fmt: skip
-            positive(own, name, getattr(self, name))
 
 
 def _skew(a) -> np.ndarray:
