@@ -3,6 +3,7 @@
 import csv
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -386,3 +387,33 @@ def test_grid_accepts_keys_a_scenario_may_leave_unset():
     assert len(spec.points()) == 2
     with pytest.raises(sw.SweepError, match="rotors.bogus"):
         sw.make_spec(base, ["rotors.bogus=1"], "0")
+
+
+# ----------------------------------------------------------------------------- issue #24
+def test_dead_ray_address_exits_2_at_once(tmp_path):
+    """#24.1: `--address HOST:PORT` with no cluster there: exit 2 with one line naming the
+    address, no Ray log lines, no banner, nothing written (it used to hang for minutes)."""
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'standoff_mj[ray]')")
+    out = tmp_path / "sw"
+    # Token auth as docs/cluster.md sets it up: without a token this Ray refuses before it
+    # even tries to connect, which hides the hang of a driver retrying a dead GCS.
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": "ab" * 32}
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))  # bound, never listening: a connect to it is refused
+        address = f"127.0.0.1:{s.getsockname()[1]}"
+        cmd = [sys.executable, "-m", "standoff_mj", "sweep", *BASE, "--seeds", "0:2"]
+        cmd += ["--backend", "ray", "--address", address, "--out", str(out)]
+        t0 = time.monotonic()
+        try:
+            # 30 s: importing Ray and the package takes 2-5 s on a loaded 2-core machine;
+            # the old code was still retrying after 590 s.
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=30)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"sweep --address {address} still running after 30 s")
+    took = time.monotonic() - t0
+    print(f"dead --address: exit {r.returncode} after {took:.1f} s")
+    err = r.stderr.strip()
+    assert r.returncode == 2, err
+    assert len(err.splitlines()) == 1 and f"--address {address}" in err, err
+    assert "no Ray cluster answers" in err and "Traceback" not in err
+    assert not out.exists()

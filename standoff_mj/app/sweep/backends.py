@@ -20,6 +20,7 @@ pulling every dependency from the network.
 from __future__ import annotations
 
 import shutil
+import socket
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -32,6 +33,7 @@ from standoff_mj.app.sweep.task import run_task
 from standoff_mj.app.text import exc_line
 
 __all__ = [
+    "PROBE_TIMEOUT_S",
     "RAY_RETRIES",
     "BackendOutcome",
     "RaySession",
@@ -45,6 +47,10 @@ __all__ = [
 # only such system failures are retried); after that the task is lost: no row, and a
 # rerun of the sweep runs it.
 RAY_RETRIES = 3
+# A dead --address is refused by a plain TCP connect before ray.init, which would retry a
+# GCS that is not there for minutes; a refused port answers at once, this bounds a host
+# that drops the packets (a first connect to a live head on a LAN takes milliseconds).
+PROBE_TIMEOUT_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -119,13 +125,15 @@ def connect_ray(address: str | None, workers: int) -> RaySession:
     local Ray started here runs workers in this environment and needs nothing shipped. A
     Ray already initialised by the caller is used as it is (with the caller's
     ``runtime_env``). Raises :class:`SweepError` (exit 2) with what to do when no cluster
-    answers.
+    answers: at once (:data:`PROBE_TIMEOUT_S` at most) when nothing listens at ``address``.
     """
     ray = _import_ray()
     if ray.is_initialized():
         return RaySession(ray, False)
     ray_error = getattr(getattr(ray, "exceptions", None), "RayError", RuntimeError)
     failures = (ConnectionError, TimeoutError, RuntimeError, ValueError, ray_error)
+    if address:
+        _probe_address(address)
     try:
         if address:
             # Ray uploads the folder during init (to the cluster's store, content-hashed:
@@ -150,6 +158,31 @@ def connect_ray(address: str | None, workers: int) -> RaySession:
             "local Ray started for this sweep"
         ) from None
     return RaySession(ray, True)
+
+
+def _probe_address(address: str) -> None:
+    """Refuse an explicit ``HOST:PORT`` (or ``ray://HOST:PORT``) where nothing accepts a TCP
+    connection within :data:`PROBE_TIMEOUT_S` [s]; ``auto`` and ``local`` are Ray's own to
+    resolve (it fails fast on those)."""
+    if address in ("auto", "local"):
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    host = host.strip("[]")  # an IPv6 literal, [::1]:6379
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SweepError(
+            f"--address {address!r}: expected HOST:PORT of the cluster's head (e.g. "
+            "10.0.0.5:6379) or auto"
+        )
+    try:
+        with socket.create_connection((host, int(port)), timeout=PROBE_TIMEOUT_S):
+            pass
+    except OSError as exc:
+        why = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise SweepError(
+            f"--address {address}: no Ray cluster answers there (connecting: {why}). Start "
+            "one with `ray start --head` (then --address auto), or drop --address to run on "
+            "a local Ray started for this sweep"
+        ) from None
 
 
 def _run_on_ray(task: Task) -> tuple[Row, str]:
