@@ -416,4 +416,32 @@ def test_dead_ray_address_exits_2_at_once(tmp_path):
     assert r.returncode == 2, err
     assert len(err.splitlines()) == 1 and f"--address {address}" in err, err
     assert "no Ray cluster answers" in err and "Traceback" not in err
-    assert not out.exists()
+    assert r.stdout == "" and not out.exists()  # no banner for a sweep that never ran (#24.3)
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_refused_sweep_prints_no_banner_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """#24.3: a refusal found only at --out or the Ray connection comes before the
+    "sweep ...: N runs -> DIR/" banner, and leaves the folder as it was."""
+    out = tmp_path / "sw"
+    argv = ["sweep", *BASE, "--seeds", "0:1", "--workers", "1", "--out", str(out)]
+    assert cli.main(argv) in (0, 1)
+    capsys.readouterr()
+    before = _files(out)
+    refused = [
+        (["sweep", "paper-2d-moving", "--set", "duration=6", "--seeds", "0:1"], "differs in"),
+        (["sweep", *BASE, "--seeds", "0:1", "--backend", "ray", "--address", "auto"], "auto"),
+    ]
+    _fake_ray(monkeypatch, lambda address=None, **kw: (_ for _ in ()).throw(ConnectionError()))
+    for args, needle in refused:
+        assert cli.main([*args, "--workers", "1", "--out", str(out)]) == 2
+        cap = capsys.readouterr()
+        assert cap.out == "" and needle in cap.err and len(cap.err.splitlines()) == 1
+        assert _files(out) == before
+    (tmp_path / "file").write_text("x")
+    assert cli.main(["sweep", *BASE, "--out", str(tmp_path / "file")]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "not a directory" in cap.err

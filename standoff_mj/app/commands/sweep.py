@@ -64,10 +64,13 @@ def main(args: argparse.Namespace) -> int:
                   file=sys.stderr)  # fmt: skip
     out = Path(args.out)
     n_points = len(spec.points())
-    print(
-        f"sweep {base.name}: {n_points} grid point(s) x {len(spec.seeds)} seed(s) = "
-        f"{n_points * len(spec.seeds)} runs ({args.backend}) -> {out}/"
-    )
+
+    def banner() -> None:  # only once --out, the lock and Ray have all been accepted
+        print(
+            f"sweep {base.name}: {n_points} grid point(s) x {len(spec.seeds)} seed(s) = "
+            f"{n_points * len(spec.seeds)} runs ({args.backend}) -> {out}/"
+        )
+
     show = want_progress(args.progress)
     bars: list = []
 
@@ -77,7 +80,9 @@ def main(args: argparse.Namespace) -> int:
         bars[0].update(1)
 
     try:
-        report = sw.run_sweep(spec, out, args.workers, args.backend, args.address, progress)
+        report = sw.run_sweep(
+            spec, out, args.workers, args.backend, args.address, progress, on_start=banner
+        )
     except KeyboardInterrupt:
         print(f"interrupted: finished rows are in {out / sw.RESULTS_FILE}; rerun to resume")
         return exit_code("interrupted")

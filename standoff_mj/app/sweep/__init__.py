@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -104,11 +105,13 @@ def run_sweep(
     backend: str = "local",
     address: str | None = None,
     progress: Progress | None = None,
+    on_start: Callable[[], None] | None = None,
 ) -> SweepReport:
     """Run (or resume) a sweep into ``out_dir``; ``progress(done, total, row)`` per new row.
 
-    Every check (workers, backend, ``--out``, the Ray connection) happens before anything
-    is written: a refused sweep leaves no file behind.
+    Every check (workers, backend, ``--out``, the Ray connection, the lock) happens before
+    anything is written and before ``on_start()`` (the caller's banner): a refused sweep
+    leaves no file behind and announces nothing.
     """
     workers = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -132,6 +135,8 @@ def run_sweep(
             write_csv(path, columns, [rows[i] for i in sorted(rows)])
             todo = [t for t in tasks if t.task_id not in rows]
             n_skipped = len(tasks) - len(todo)
+            if on_start is not None:
+                on_start()
             with path.open("a", newline="") as f:
                 writer = csv.DictWriter(f, fieldnames=columns, restval="", extrasaction="ignore")
 
