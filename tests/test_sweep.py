@@ -445,3 +445,24 @@ def test_refused_sweep_prints_no_banner_and_writes_nothing(tmp_path, monkeypatch
     assert cli.main(["sweep", *BASE, "--out", str(tmp_path / "file")]) == 2
     cap = capsys.readouterr()
     assert cap.out == "" and "not a directory" in cap.err
+
+
+def test_results_are_in_task_order_however_the_sweep_stops(tmp_path, monkeypatch):
+    """#24.4: rows finished out of order (a pool, Ray) are written in task order even when
+    the sweep is interrupted, not left in completion order."""
+    from standoff_mj.app.sweep.task import run_task
+
+    def backwards_then_ctrl_c(todo, workers, emit):
+        for t in reversed(todo[1:]):
+            emit(run_task(t))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sw, "run_local", backwards_then_ctrl_c)
+    spec = _spec(seeds="0:2")
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(spec, tmp_path, workers=2)
+    assert [r["task_id"] for r in _rows(tmp_path / sw.RESULTS_FILE)] == ["1", "2", "3"]
+    monkeypatch.undo()
+    report = sw.run_sweep(spec, tmp_path, workers=1)
+    assert (report.n_skipped, report.n_run) == (3, 1)
+    assert [r["task_id"] for r in _rows(tmp_path / sw.RESULTS_FILE)] == ["0", "1", "2", "3"]

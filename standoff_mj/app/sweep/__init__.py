@@ -3,8 +3,9 @@
 A task is ``(grid overrides, seed) -> row``. Rows are appended to ``results.csv`` (fixed
 column order, flushed per row) as runs finish, so a killed sweep loses only the runs in
 flight; rerunning the same command skips every task whose row has a final status. A run
-that raises or diverges becomes a row with that status and its message. The finished CSV
-is sorted by task id, so its rows do not depend on the number of workers or the backend.
+that raises or diverges becomes a row with that status and its message. Whenever the sweep
+stops (finished, Ctrl-C, an error; a killed one when resumed) the CSV is rewritten in task
+order, so its rows do not depend on the number of workers or the backend.
 The sweep definition is stored in ``sweep.json``; resuming into a directory holding a
 different definition is refused.
 
@@ -137,24 +138,31 @@ def run_sweep(
             n_skipped = len(tasks) - len(todo)
             if on_start is not None:
                 on_start()
-            with path.open("a", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=columns, restval="", extrasaction="ignore")
+            try:
+                with path.open("a", newline="") as f:
+                    writer = csv.DictWriter(
+                        f, fieldnames=columns, restval="", extrasaction="ignore"
+                    )
 
-                def emit(row: Row) -> None:
-                    writer.writerow(row)
-                    f.flush()
-                    rows[int(row["task_id"])] = row
-                    if progress is not None:
-                        progress(len(rows) - n_skipped, len(todo), row)
+                    def emit(row: Row) -> None:
+                        writer.writerow(row)
+                        f.flush()
+                        rows[int(row["task_id"])] = row
+                        if progress is not None:
+                            progress(len(rows) - n_skipped, len(todo), row)
 
-                if not todo:
-                    outcome = BackendOutcome()
-                elif session is not None:
-                    outcome = run_ray(session, todo, emit)
-                else:
-                    outcome = run_local(todo, min(workers, len(todo)), emit)
-            final = [rows[i] for i in sorted(rows)]
-            write_csv(path, columns, final)
+                    if not todo:
+                        outcome = BackendOutcome()
+                    elif session is not None:
+                        outcome = run_ray(session, todo, emit)
+                    else:
+                        outcome = run_local(todo, min(workers, len(todo)), emit)
+            finally:
+                # Rows were appended as they finished (a kill loses only the runs in
+                # flight); however the sweep stops (done, Ctrl-C, an error) the file is
+                # left in task order.
+                final = [rows[i] for i in sorted(rows)]
+                write_csv(path, columns, final)
     finally:
         if session is not None:
             session.close()
