@@ -1,6 +1,7 @@
 """Sweeps: rows independent of workers and backend, resume after a kill, failures as rows."""
 
 import csv
+import math
 import os
 import signal
 import socket
@@ -121,8 +122,9 @@ def test_rows_do_not_depend_on_workers_and_resume_after_truncation(tmp_path, cap
 
 def test_resume_refuses_a_different_definition(tmp_path, capsys):
     out = tmp_path / "sw"
-    sw.run_sweep(_spec(seeds="0:1", grid=("target.speed=5",)), out, workers=1)
-    argv = ["sweep", *BASE, "--grid", "target.speed=5,10", "--seeds", "0:1", "--out", str(out)]
+    sw.run_sweep(_spec(seeds="0:1", grid=("target.speed=5,10",)), out, workers=1)
+    # A value dropped (adding one grows the sweep instead: #24.2).
+    argv = ["sweep", *BASE, "--grid", "target.speed=5", "--seeds", "0:1", "--out", str(out)]
     assert cli.main(argv) == 2
     assert "different sweep" in capsys.readouterr().err
     (tmp_path / "junk").mkdir()
@@ -445,6 +447,73 @@ def test_refused_sweep_prints_no_banner_and_writes_nothing(tmp_path, monkeypatch
     assert cli.main(["sweep", *BASE, "--out", str(tmp_path / "file")]) == 2
     cap = capsys.readouterr()
     assert cap.out == "" and "not a directory" in cap.err
+
+
+# Kinematic 2 s runs: the cheapest rows there are (~0.05 s each).
+KIN = ["paper-2d-moving", "--model", "kinematic", "--set", "duration=2", "--workers", "1"]
+
+
+def test_sweep_grows_by_seeds_and_grid_values_running_only_the_new_tasks(
+    tmp_path, monkeypatch, capsys
+):
+    """#24.2: more seeds, or more values on a grid axis, over a finished sweep run only the
+    new tasks; the rows (old ones reused as they were) and the summary cover all of them.
+    Any other change is still refused."""
+    ran = []
+    real = guarded.run_guarded
+
+    def counting(s, progress=None, catch_interrupt=False):
+        ran.append((math.hypot(*s.target.motion.velocity), s.seed))  # target.speed [m/s]
+        return real(s, progress, catch_interrupt)
+
+    monkeypatch.setattr(guarded, "run_guarded", counting)  # --workers 1: runs in-process
+    out = tmp_path / "sw"
+    results = out / sw.RESULTS_FILE
+
+    def sweep(*args):
+        ran.clear()
+        code = cli.main(["sweep", *KIN, *args, "--out", str(out)])
+        return code, capsys.readouterr()
+
+    code, _ = sweep("--grid", "target.speed=5", "--seeds", "0:2")
+    assert code in (0, 1) and len(ran) == 2
+    first = _rows(results)
+
+    code, cap = sweep("--grid", "target.speed=5", "--seeds", "0:3")
+    assert code in (0, 1) and cap.err == ""
+    assert [s for _, s in ran] == [2] and "1 run(s) now, 2 already in" in cap.out
+    grown = _rows(results)
+    assert grown[:2] == first  # reused as they were, wall time included
+    assert [r["seed"] for r in grown] == ["0", "1", "2"]
+    assert _rows(out / sw.SUMMARY_FILE)[0]["n"] == "3"
+
+    # A value ahead of the old one: the old rows become point 1, renumbered, not rerun.
+    code, cap = sweep("--grid", "target.speed=3,5", "--seeds", "0:3")
+    assert code in (0, 1) and cap.err == ""
+    assert sorted(ran) == [(3.0, 0), (3.0, 1), (3.0, 2)]
+    rows = _rows(results)
+    assert [r["task_id"] for r in rows] == [str(i) for i in range(6)]
+    assert [(r["target.speed"], r["seed"]) for r in rows] == [
+        (v, s) for v in ("3", "5") for s in ("0", "1", "2")
+    ]
+    moved = {k: v for k, v in grown[0].items() if k not in ("task_id", "point")}
+    assert {k: v for k, v in rows[3].items() if k not in ("task_id", "point")} == moved
+    assert rows[3]["task_id"] == "3" and rows[3]["point"] == "1"
+    summary = _rows(out / sw.SUMMARY_FILE)
+    assert [(s["target.speed"], s["n"]) for s in summary] == [("3", "3"), ("5", "3")]
+    assert sweep("--grid", "target.speed=3,5", "--seeds", "0:3")[1].out.count("0 run(s) now")
+
+    # Anything else is refused as before, and leaves the folder as it was.
+    before = _files(out)
+    for args, what in [
+        (["--set", "duration=3", "--grid", "target.speed=3,5", "--seeds", "0:3"], "scenario"),
+        (["--grid", "target.speed=3,5", "--seeds", "0:2"], "seeds"),  # a seed dropped
+        (["--grid", "target.speed=5", "--seeds", "0:3"], "grid"),  # a value dropped
+        (["--grid", "target.speed=3,5", "--grid", "guidance.kappa=1", "--seeds", "0:3"], "grid"),
+    ]:
+        code, cap = sweep(*args)
+        assert code == 2 and f"differs in: {what})" in cap.err and cap.out == "" and not ran
+        assert _files(out) == before
 
 
 def test_results_are_in_task_order_however_the_sweep_stops(tmp_path, monkeypatch):

@@ -19,7 +19,8 @@ def add_parser(sub, common) -> None:
         "sweep",
         help="run a grid of parameters x seeds (resumable)",
         description="Run every combination of --grid values for every seed; one row per run "
-        "in OUT/results.csv (rerun the same command to resume). Every grid point is checked "
+        "in OUT/results.csv (rerun the same command to resume; with more seeds or more values "
+        "on the same --grid keys, to run only the new rows). Every grid point is checked "
         "before the first run. Exit code: the worst row's (docs/cli.md).",
     )
     p.add_argument("scenario", metavar="SCENARIO|FILE", help="preset name or TOML file")
@@ -37,7 +38,7 @@ def add_parser(sub, common) -> None:
         "started on this machine with `ray start --head`); the package is shipped to its "
         "nodes (docs/cluster.md). Without it a local Ray is started for the sweep",
     )
-    p.add_argument("--out", required=True, help="sweep folder (rerun to resume)")
+    p.add_argument("--out", required=True, help="sweep folder (rerun to resume or grow)")
     p.add_argument("--metric", default="standoff_rms", help="metric to summarise")
     p.add_argument("--vs", help="swept parameter for the plot (default: first grid key)")
     common.progress(p)

@@ -5,9 +5,10 @@ column order, flushed per row) as runs finish, so a killed sweep loses only the 
 flight; rerunning the same command skips every task whose row has a final status. A run
 that raises or diverges becomes a row with that status and its message. Whenever the sweep
 stops (finished, Ctrl-C, an error; a killed one when resumed) the CSV is rewritten in task
-order, so its rows do not depend on the number of workers or the backend.
-The sweep definition is stored in ``sweep.json``; resuming into a directory holding a
-different definition is refused.
+order, so its rows do not depend on the number of workers or the backend. The sweep
+definition is stored in ``sweep.json``; a directory holding a different definition is
+refused, unless the new one only adds seeds or values on the same grid axes: then only
+the new tasks run (a sweep grows).
 
 Modules: :mod:`.spec` (definition), :mod:`.task` (one run -> one row), :mod:`.store`
 (CSV, definition file, lock), :mod:`.backends` (a local process pool, forked where that is
@@ -38,8 +39,16 @@ from standoff_mj.app.sweep.spec import (
     make_spec,
     parse_grid,
     parse_seeds,
+    row_key,
 )
-from standoff_mj.app.sweep.store import check_out, create_out, lock, read_rows, write_csv
+from standoff_mj.app.sweep.store import (
+    check_out,
+    create_out,
+    lock,
+    read_rows,
+    write_csv,
+    write_definition,
+)
 from standoff_mj.app.sweep.summary import (
     check_metric,
     format_summary,
@@ -108,11 +117,14 @@ def run_sweep(
     progress: Progress | None = None,
     on_start: Callable[[], None] | None = None,
 ) -> SweepReport:
-    """Run (or resume) a sweep into ``out_dir``; ``progress(done, total, row)`` per new row.
+    """Run (or resume, or grow) a sweep into ``out_dir``; ``progress(done, total, row)`` per
+    new row.
 
     Every check (workers, backend, ``--out``, the Ray connection, the lock) happens before
     anything is written and before ``on_start()`` (the caller's banner): a refused sweep
-    leaves no file behind and announces nothing.
+    leaves no file behind and announces nothing. Finished rows are found by what they are
+    (grid values and seed, :attr:`Task.key`), not by their number, so a sweep grown by
+    seeds or grid values reuses them renumbered.
     """
     workers = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -123,17 +135,27 @@ def run_sweep(
         raise SweepError(f"--address {address}: only used with --backend ray")
     out_dir = Path(out_dir)
     columns = spec.columns()
+    keys = tuple(a.key for a in spec.grid)
     tasks = spec.tasks()
-    check_out(spec, out_dir)
+    stored = check_out(spec, out_dir)
     session = connect_ray(address, workers) if backend == "ray" else None
     try:
         create_out(spec, out_dir)
         with lock(out_dir):
             path = out_dir / RESULTS_FILE
-            rows = read_rows(path, columns)
-            rows = {i: r for i, r in rows.items() if i < len(tasks)}
-            # Rewrite without any row cut off by a kill, so appends start on a clean line.
+            by_key = {t.key: t for t in tasks}
+            rows: dict[int, Row] = {}
+            for r in read_rows(path, columns):
+                t = by_key.get(row_key(r, keys))
+                if t is not None:
+                    rows[t.task_id] = {**r, "task_id": str(t.task_id), "point": str(t.point)}
+            # Rewrite in task order, without any row cut off by a kill (appends then start
+            # on a clean line) and, for a grown sweep, renumbered; then store the grown
+            # definition before any new row: rows are matched by key, so a kill between the
+            # two writes leaves a folder that the old command or the new one resumes.
             write_csv(path, columns, [rows[i] for i in sorted(rows)])
+            if stored is not None and stored != spec.definition():
+                write_definition(spec, out_dir)
             todo = [t for t in tasks if t.task_id not in rows]
             n_skipped = len(tasks) - len(todo)
             if on_start is not None:

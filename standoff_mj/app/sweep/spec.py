@@ -57,6 +57,16 @@ class Task:
     seed: int
     base_toml: str
 
+    @property
+    def key(self) -> tuple[str, ...]:
+        """What the task is, independent of its numbering: grid values, then seed."""
+        return (*(v for _, v in self.params), str(self.seed))
+
+
+def row_key(row: Row, keys: tuple[str, ...]) -> tuple[str, ...]:
+    """A ``results.csv`` row's :attr:`Task.key` (``keys``: the grid keys, in axis order)."""
+    return (*(row[k] for k in keys), row["seed"])
+
 
 @dataclass(frozen=True)
 class SweepSpec:
