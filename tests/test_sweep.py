@@ -1,8 +1,10 @@
 """Sweeps: rows independent of workers and backend, resume after a kill, failures as rows."""
 
 import csv
+import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -120,8 +122,9 @@ def test_rows_do_not_depend_on_workers_and_resume_after_truncation(tmp_path, cap
 
 def test_resume_refuses_a_different_definition(tmp_path, capsys):
     out = tmp_path / "sw"
-    sw.run_sweep(_spec(seeds="0:1", grid=("target.speed=5",)), out, workers=1)
-    argv = ["sweep", *BASE, "--grid", "target.speed=5,10", "--seeds", "0:1", "--out", str(out)]
+    sw.run_sweep(_spec(seeds="0:1", grid=("target.speed=5,10",)), out, workers=1)
+    # A value dropped (adding one grows the sweep instead: #24.2).
+    argv = ["sweep", *BASE, "--grid", "target.speed=5", "--seeds", "0:1", "--out", str(out)]
     assert cli.main(argv) == 2
     assert "different sweep" in capsys.readouterr().err
     (tmp_path / "junk").mkdir()
@@ -386,3 +389,149 @@ def test_grid_accepts_keys_a_scenario_may_leave_unset():
     assert len(spec.points()) == 2
     with pytest.raises(sw.SweepError, match="rotors.bogus"):
         sw.make_spec(base, ["rotors.bogus=1"], "0")
+
+
+# ----------------------------------------------------------------------------- issue #24
+def test_dead_ray_address_exits_2_at_once(tmp_path):
+    """#24.1: `--address HOST:PORT` with no cluster there: exit 2 with one line naming the
+    address, no Ray log lines, no banner, nothing written (it used to hang for minutes)."""
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'standoff_mj[ray]')")
+    out = tmp_path / "sw"
+    # Token auth as docs/cluster.md sets it up: without a token this Ray refuses before it
+    # even tries to connect, which hides the hang of a driver retrying a dead GCS.
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": "ab" * 32}
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))  # bound, never listening: a connect to it is refused
+        address = f"127.0.0.1:{s.getsockname()[1]}"
+        cmd = [sys.executable, "-m", "standoff_mj", "sweep", *BASE, "--seeds", "0:2"]
+        cmd += ["--backend", "ray", "--address", address, "--out", str(out)]
+        t0 = time.monotonic()
+        try:
+            # 30 s: importing Ray and the package takes 2-5 s on a loaded 2-core machine;
+            # the old code was still retrying after 590 s.
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=30)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"sweep --address {address} still running after 30 s")
+    took = time.monotonic() - t0
+    print(f"dead --address: exit {r.returncode} after {took:.1f} s")
+    err = r.stderr.strip()
+    assert r.returncode == 2, err
+    assert len(err.splitlines()) == 1 and f"--address {address}" in err, err
+    assert "no Ray cluster answers" in err and "Traceback" not in err
+    assert r.stdout == "" and not out.exists()  # no banner for a sweep that never ran (#24.3)
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_refused_sweep_prints_no_banner_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """#24.3: a refusal found only at --out or the Ray connection comes before the
+    "sweep ...: N runs -> DIR/" banner, and leaves the folder as it was."""
+    out = tmp_path / "sw"
+    argv = ["sweep", *BASE, "--seeds", "0:1", "--workers", "1", "--out", str(out)]
+    assert cli.main(argv) in (0, 1)
+    capsys.readouterr()
+    before = _files(out)
+    refused = [
+        (["sweep", "paper-2d-moving", "--set", "duration=6", "--seeds", "0:1"], "differs in"),
+        (["sweep", *BASE, "--seeds", "0:1", "--backend", "ray", "--address", "auto"], "auto"),
+    ]
+    _fake_ray(monkeypatch, lambda address=None, **kw: (_ for _ in ()).throw(ConnectionError()))
+    for args, needle in refused:
+        assert cli.main([*args, "--workers", "1", "--out", str(out)]) == 2
+        cap = capsys.readouterr()
+        assert cap.out == "" and needle in cap.err and len(cap.err.splitlines()) == 1
+        assert _files(out) == before
+    (tmp_path / "file").write_text("x")
+    assert cli.main(["sweep", *BASE, "--out", str(tmp_path / "file")]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "not a directory" in cap.err
+
+
+# Kinematic 2 s runs: the cheapest rows there are (~0.05 s each).
+KIN = ["paper-2d-moving", "--model", "kinematic", "--set", "duration=2", "--workers", "1"]
+
+
+def test_sweep_grows_by_seeds_and_grid_values_running_only_the_new_tasks(
+    tmp_path, monkeypatch, capsys
+):
+    """#24.2: more seeds, or more values on a grid axis, over a finished sweep run only the
+    new tasks; the rows (old ones reused as they were) and the summary cover all of them.
+    Any other change is still refused."""
+    ran = []
+    real = guarded.run_guarded
+
+    def counting(s, progress=None, catch_interrupt=False):
+        ran.append((math.hypot(*s.target.motion.velocity), s.seed))  # target.speed [m/s]
+        return real(s, progress, catch_interrupt)
+
+    monkeypatch.setattr(guarded, "run_guarded", counting)  # --workers 1: runs in-process
+    out = tmp_path / "sw"
+    results = out / sw.RESULTS_FILE
+
+    def sweep(*args):
+        ran.clear()
+        code = cli.main(["sweep", *KIN, *args, "--out", str(out)])
+        return code, capsys.readouterr()
+
+    code, _ = sweep("--grid", "target.speed=5", "--seeds", "0:2")
+    assert code in (0, 1) and len(ran) == 2
+    first = _rows(results)
+
+    code, cap = sweep("--grid", "target.speed=5", "--seeds", "0:3")
+    assert code in (0, 1) and cap.err == ""
+    assert [s for _, s in ran] == [2] and "1 run(s) now, 2 already in" in cap.out
+    grown = _rows(results)
+    assert grown[:2] == first  # reused as they were, wall time included
+    assert [r["seed"] for r in grown] == ["0", "1", "2"]
+    assert _rows(out / sw.SUMMARY_FILE)[0]["n"] == "3"
+
+    # A value ahead of the old one: the old rows become point 1, renumbered, not rerun.
+    code, cap = sweep("--grid", "target.speed=3,5", "--seeds", "0:3")
+    assert code in (0, 1) and cap.err == ""
+    assert sorted(ran) == [(3.0, 0), (3.0, 1), (3.0, 2)]
+    rows = _rows(results)
+    assert [r["task_id"] for r in rows] == [str(i) for i in range(6)]
+    assert [(r["target.speed"], r["seed"]) for r in rows] == [
+        (v, s) for v in ("3", "5") for s in ("0", "1", "2")
+    ]
+    moved = {k: v for k, v in grown[0].items() if k not in ("task_id", "point")}
+    assert {k: v for k, v in rows[3].items() if k not in ("task_id", "point")} == moved
+    assert rows[3]["task_id"] == "3" and rows[3]["point"] == "1"
+    summary = _rows(out / sw.SUMMARY_FILE)
+    assert [(s["target.speed"], s["n"]) for s in summary] == [("3", "3"), ("5", "3")]
+    assert sweep("--grid", "target.speed=3,5", "--seeds", "0:3")[1].out.count("0 run(s) now")
+
+    # Anything else is refused as before, and leaves the folder as it was.
+    before = _files(out)
+    for args, what in [
+        (["--set", "duration=3", "--grid", "target.speed=3,5", "--seeds", "0:3"], "scenario"),
+        (["--grid", "target.speed=3,5", "--seeds", "0:2"], "seeds"),  # a seed dropped
+        (["--grid", "target.speed=5", "--seeds", "0:3"], "grid"),  # a value dropped
+        (["--grid", "target.speed=3,5", "--grid", "guidance.kappa=1", "--seeds", "0:3"], "grid"),
+    ]:
+        code, cap = sweep(*args)
+        assert code == 2 and f"differs in: {what})" in cap.err and cap.out == "" and not ran
+        assert _files(out) == before
+
+
+def test_results_are_in_task_order_however_the_sweep_stops(tmp_path, monkeypatch):
+    """#24.4: rows finished out of order (a pool, Ray) are written in task order even when
+    the sweep is interrupted, not left in completion order."""
+    from standoff_mj.app.sweep.task import run_task
+
+    def backwards_then_ctrl_c(todo, workers, emit):
+        for t in reversed(todo[1:]):
+            emit(run_task(t))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sw, "run_local", backwards_then_ctrl_c)
+    spec = _spec(seeds="0:2")
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(spec, tmp_path, workers=2)
+    assert [r["task_id"] for r in _rows(tmp_path / sw.RESULTS_FILE)] == ["1", "2", "3"]
+    monkeypatch.undo()
+    report = sw.run_sweep(spec, tmp_path, workers=1)
+    assert (report.n_skipped, report.n_run) == (3, 1)
+    assert [r["task_id"] for r in _rows(tmp_path / sw.RESULTS_FILE)] == ["0", "1", "2", "3"]
