@@ -177,13 +177,15 @@ def test_replay_of_a_folder_without_a_log_names_the_folder(tmp_path, capsys, mon
 
 def test_the_run_wall_time_includes_the_build(monkeypatch):
     """One wall time: the whole run's, the model's build (and kernel compilation) included."""
-    real = guarded.build_rollout
+    from standoff_mj.sim import rollout
+
+    real = rollout.build_rollout
 
     def slow_build(*a, **k):
         time.sleep(0.5)  # stands in for a cold kernel build
         return real(*a, **k)
 
-    monkeypatch.setattr(guarded, "build_rollout", slow_build)
+    monkeypatch.setattr(rollout, "build_rollout", slow_build)
     res = guarded.run_guarded(sc.apply_overrides(sc.load("paper-2d-static"), ["duration=0.2"]))
     assert res.wall_time >= 0.5, res.wall_time  # was the loop's alone (~0.05 s)
     text = format_summary(res, Path("/x"), {}, [], res.exit_code)

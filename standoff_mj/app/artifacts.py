@@ -12,7 +12,7 @@ from pathlib import Path
 from standoff_mj.app.exitcodes import with_artifact_problems
 from standoff_mj.app.text import exc_line
 from standoff_mj.config.scenario import Scenario
-from standoff_mj.sim.rollout import Result
+from standoff_mj.sim.result import Result
 
 __all__ = ["VIDEO_FILE", "Artifacts"]
 

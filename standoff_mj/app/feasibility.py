@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 
 from standoff_mj.config.scenario import Scenario
-from standoff_mj.sim.rollout import Result
+from standoff_mj.sim.result import Result
 from standoff_mj.sim.status import RunStatus
 
 __all__ = ["followable_speed", "scenario_warnings", "explain_outcome"]

@@ -19,7 +19,6 @@ from standoff_mj.config.scenario import Scenario, ScenarioError
 from standoff_mj.interfaces import Observer
 from standoff_mj.sim.log import Log
 from standoff_mj.sim.result import Result, empty_log, failed
-from standoff_mj.sim.rollout import build_rollout, run_kinematic
 from standoff_mj.viz.render.backend import RenderBackendError
 
 __all__ = ["run_guarded"]
@@ -50,6 +49,10 @@ def run_guarded(
     ``observers`` go to :func:`build_rollout` (live links, pacing; 6-DOF runs only, they
     never change the run).
     """
+    # Here, not at import: the rollout pulls in MuJoCo, filterpy and the kernels (~2 s), and
+    # the CLI imports this module for every command, --help included.
+    from standoff_mj.sim.rollout import build_rollout, run_kinematic
+
     t0 = time.perf_counter()
     caught: tuple[type[BaseException], ...] = (
         (Exception, KeyboardInterrupt) if catch_interrupt else (Exception,)

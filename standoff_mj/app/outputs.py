@@ -24,7 +24,7 @@ from typing import Protocol
 from standoff_mj.app.estimate import estimate_errors
 from standoff_mj.atomic import new_sibling_dir, probe_writable, replace_dir
 from standoff_mj.config.scenario import ScenarioError, to_toml
-from standoff_mj.sim.rollout import Result
+from standoff_mj.sim.result import Result
 from standoff_mj.sim.track_metrics import track_losses
 
 __all__ = [

@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from standoff_mj.app.estimate import estimate_errors, flew_on_truth
-from standoff_mj.sim.rollout import Result
+from standoff_mj.sim.result import Result
 from standoff_mj.sim.status import EXIT_ARTIFACT_FAILED, RunStatus
 
 __all__ = ["fmt", "real_time_factor", "format_summary", "outputs_text"]

@@ -10,7 +10,7 @@ from standoff_mj.app import sweep as sw
 from standoff_mj.app.feasibility import scenario_warnings
 from standoff_mj.app.inputs import PROG, build_scenario
 from standoff_mj.app.progress import count_bar, want_progress
-from standoff_mj.sim.status import FAILED_STATUSES, exit_code
+from standoff_mj.sim.status import FAILED_STATUSES, interrupted_exit_code
 
 
 def add_parser(sub, common) -> None:
@@ -84,9 +84,9 @@ def main(args: argparse.Namespace) -> int:
         report = sw.run_sweep(
             spec, out, args.workers, args.backend, args.address, progress, on_start=banner
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP through app/entry.py
         print(f"interrupted: finished rows are in {out / sw.RESULTS_FILE}; rerun to resume")
-        return exit_code("interrupted")
+        return interrupted_exit_code(exc)
     finally:
         for b in bars:
             b.close()
