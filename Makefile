@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test validate validate-vision validate-fleet bench lint format clean
+.PHONY: readme-images demo test validate validate-vision validate-fleet bench lint format clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -38,6 +38,10 @@ validate: $(STAMP)
 validate-vision: $(STAMP)
 	$(BIN)/python validation/vision.py
 
+# The README's images are copies of make demo's files (tools/readme_images.py maps each).
+readme-images: $(STAMP)
+	$(BIN)/python tools/readme_images.py
+
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
 
@@ -45,12 +49,12 @@ validate-fleet: $(STAMP)  # the 20-seed fusion sweep of docs/cooperative.md (~10
 	$(BIN)/python validation/fleet_fusion.py --seeds 20
 
 lint: $(STAMP)
-	$(BIN)/ruff check standoff_mj tests benchmarks examples validation
-	$(BIN)/ruff format --check standoff_mj tests benchmarks examples validation
+	$(BIN)/ruff check standoff_mj tests benchmarks examples validation tools
+	$(BIN)/ruff format --check standoff_mj tests benchmarks examples validation tools
 
 format: $(STAMP)
-	$(BIN)/ruff format standoff_mj tests benchmarks examples validation
-	$(BIN)/ruff check --fix standoff_mj tests benchmarks examples validation
+	$(BIN)/ruff format standoff_mj tests benchmarks examples validation tools
+	$(BIN)/ruff check --fix standoff_mj tests benchmarks examples validation tools
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
