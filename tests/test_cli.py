@@ -1,6 +1,7 @@
 """Command line: outputs, bit-exact reruns, failures recorded, bad input -> exit 2."""
 
 import json
+import re
 import sys
 import types
 
@@ -496,3 +497,42 @@ def test_demo_never_replaces_a_users_folder(tmp_path, capsys):
     assert "--overwrite" in capsys.readouterr().err
     assert (tmp_path / "paper-3d" / "mine.txt").read_text() == "keep"
     assert not (tmp_path / "paper-2d-static").exists()
+
+
+# ----------------------------------------------------------------------------- issue #24
+@pytest.mark.parametrize("model", [[], KIN], ids=["6dof", "kinematic"])
+def test_huge_duration_is_refused_before_anything(tmp_path, monkeypatch, capsys, model):
+    """#24.3: duration=1e9 exits 2 at once with the estimate, flies nothing, writes nothing
+    (it was a MemoryError after writing an output folder, or memory growing until killed)."""
+    import time
+
+    monkeypatch.chdir(tmp_path)
+    flown = []
+    monkeypatch.setattr(guarded, "run_guarded", lambda *a, **k: flown.append(1))
+    t0 = time.perf_counter()
+    assert cli.main(["run", "paper-2d-static", *model, "--set", "duration=1e9"]) == 2
+    elapsed = time.perf_counter() - t0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "duration = 1e+09 s" in err and re.search(r"about [\d.]+ [TP]B of memory", err), err
+    assert flown == [] and list(tmp_path.iterdir()) == []
+    # Arithmetic only (measured ~0.01 s after imports); 5 s is room for a loaded 2-core VM.
+    assert elapsed < 5.0
+
+
+def test_run_too_big_for_the_disk_is_refused(tmp_path, monkeypatch, capsys):
+    """#24.3: the log's upper bound must fit in the free space of --out's file system."""
+    import shutil
+
+    from standoff_mj.app import feasibility
+
+    real = shutil.disk_usage
+    monkeypatch.setattr(feasibility.shutil, "disk_usage", lambda p: real(p)._replace(free=100_000))
+    flown = []
+    monkeypatch.setattr(guarded, "run_guarded", lambda *a, **k: flown.append(1))
+    out = tmp_path / "new" / "out"
+    assert cli.main(["run", "paper-2d-static", *KIN, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "log.npz could take up to" in err
+    assert "free on" in err and str(tmp_path) in err, err
+    assert flown == [] and list(tmp_path.iterdir()) == []

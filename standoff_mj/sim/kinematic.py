@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from standoff_mj.guidance.law import GuidanceLaw, GuidanceParams
+from standoff_mj.sim import budget
 
 
 @dataclass(frozen=True)
@@ -41,12 +42,22 @@ class KinematicLog:
     turn_rate: np.ndarray
 
 
-def _check(duration: float, dt: float) -> int:
+def _check(duration: float, dt: float, vehicles: int = 1) -> int:
+    """The step count; MemoryError before any work if its record would not fit in memory
+    (the record grows by a bounded amount per step, sim/budget.py)."""
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be > 0 s, got {duration!r}")
     if not (math.isfinite(dt) and 0 < dt <= duration):
         raise ValueError(f"dt must be in (0, duration], got {dt!r}")
-    return int(round(duration / dt)) + 1
+    n = int(round(duration / dt)) + 1
+    need = n * budget.kinematic_step_bytes(vehicles)
+    avail = budget.available_memory()
+    if avail is not None and need > budget.MEMORY_FRACTION * avail:
+        raise MemoryError(
+            f"a kinematic run of {n} steps (duration {duration:g} s at dt {dt:g} s) would "
+            f"need about {budget.format_bytes(need)}; {budget.format_bytes(avail)} available"
+        )
+    return n
 
 
 def _target_table(target, n: int, dt: float) -> tuple[list, list]:
@@ -205,7 +216,7 @@ def simulate_fleet(
     starts: each vehicle's start position [m]; drop: (index, time [s]) of a vehicle that
     leaves the ring. The unicycle flies at its commanded speed as airspeed (2-D)."""
     n_v = len(params)
-    n = _check(duration, dt)
+    n = _check(duration, dt, n_v)
     tp, tv = _target_table(target, n, dt)
     laws = [GuidanceLaw(p) for p in params]
     every = max(1, int(round(comm_dt / dt)))

@@ -13,6 +13,7 @@ from pathlib import Path
 from standoff_mj.app import guarded
 from standoff_mj.app import links as link_args
 from standoff_mj.app.artifacts import Artifacts
+from standoff_mj.app.feasibility import check_limits
 from standoff_mj.app.inputs import (
     PROG,
     build_scenario,
@@ -107,6 +108,7 @@ def main(args: argparse.Namespace) -> int:
     )
     out = Path(args.out) if args.out else default_run_dir(args.scenario, s)
     check_out_dir(out, args.overwrite)  # before flying: never lose a user's files
+    check_limits(s, out)  # nor fly a run whose log cannot fit in memory or on disk
     observers, links, pacer = _observers(args, s)
     warnings = warn(s)
     show = want_progress(args.progress)
