@@ -256,10 +256,11 @@ def test_run_never_deletes_a_users_files(tmp_path, capsys):
     assert (out / "precious.txt").read_text() == "keep me"
     assert (out / "sub" / "data.csv").read_text() == "1,2\n"
     assert _leftovers(tmp_path) == []
-    # An earlier output of run may be replaced; once the user adds a file it is theirs again.
+    # An earlier output of run may be replaced (another scenario's, here seed 1, only with
+    # --overwrite: #24.1); once the user adds a file it is theirs again.
     run_dir = tmp_path / "run"
     assert cli.main([*argv, "--out", str(run_dir)]) == 1  # 5 s: flew, not converged
-    assert cli.main([*argv, "--seed", "1", "--out", str(run_dir)]) == 1
+    assert cli.main([*argv, "--seed", "1", "--overwrite", "--out", str(run_dir)]) == 1
     assert json.loads((run_dir / "metrics.json").read_text())["seed"] == 1
     (run_dir / "notes.txt").write_text("my notes")
     assert cli.main([*argv, "--out", str(run_dir)]) == 2
@@ -306,20 +307,23 @@ KIN = ["--model", "kinematic"]
 
 
 def test_default_out_dirs_do_not_collide(tmp_path, monkeypatch):
-    """#11.5: kinematic and 6-DOF runs of a preset, and a file, each get their own folder."""
+    """#11.5: kinematic and 6-DOF runs of a preset, and a file, each get their own folder
+    (named after the effective scenario too, #24.1: duration=3 is not the preset's)."""
     monkeypatch.chdir(tmp_path)
     base = ["run", "paper-2d-static", "--set", "duration=3"]
     assert cli.main([*base, *KIN]) == 1
     assert cli.main(base) == 1
     runs = tmp_path / "runs"
-    assert {p.name for p in runs.iterdir()} == {
-        "paper-2d-static-kinematic-seed0",
+    names = sorted(p.name for p in runs.iterdir())
+    assert [n.rsplit("-", 1)[0] for n in names] == [
         "paper-2d-static-6dof-seed0",
-    }
+        "paper-2d-static-kinematic-seed0",
+    ]
     f = tmp_path / "my-exp.toml"
     f.write_text('name = "paper-2d-static"\nduration = 3.0\n')  # the name inside is not used
     assert cli.main(["run", str(f), *KIN]) == 1
-    assert (runs / "my-exp-kinematic-seed0" / "log.npz").is_file()
+    (mine,) = runs.glob("my-exp-kinematic-seed0-*")
+    assert (mine / "log.npz").is_file()
 
 
 def test_exit_code_and_metrics_agree_on_interrupt_and_artifact_failure(
@@ -500,6 +504,77 @@ def test_demo_never_replaces_a_users_folder(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------- issue #24
+def _names(runs):
+    return sorted(p.name for p in runs.iterdir())
+
+
+def test_default_out_dir_names_the_effective_scenario(tmp_path, monkeypatch, capsys):
+    """#24.1: runs that differ by --set, or two files both called scenario.toml, get their
+    own folders; rerunning the same scenario replaces its folder and says so."""
+    monkeypatch.chdir(tmp_path)
+    base = ["run", "paper-2d-static", *KIN, "--set", "duration=3"]
+    for r in (150, 250):
+        assert cli.main([*base, "--set", f"guidance.radius={r}"]) == 1
+    runs = tmp_path / "runs"
+    names = _names(runs)
+    assert len(names) == 2, names
+    for n in names:
+        assert re.fullmatch(r"paper-2d-static-kinematic-seed0-[0-9a-f]{6}", n), n
+    radii = {sc.load(runs / n / "scenario.toml").guidance.radius for n in names}
+    assert radii == {150.0, 250.0}
+    capsys.readouterr()
+    # The same scenario again (--plots/--video do not make another run): its own folder.
+    assert cli.main([*base, "--set", "guidance.radius=150", "--no-plots"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "replacing the earlier output of the same" in err
+    assert _names(runs) == names and _leftovers(runs) == []
+    for i, radius in enumerate((150, 250)):
+        d = tmp_path / f"exp{i}"
+        d.mkdir()
+        (d / "scenario.toml").write_text(f"duration = 3.0\n[guidance]\nradius = {radius}.0\n")
+        assert cli.main(["run", str(d / "scenario.toml"), *KIN]) == 1
+    assert len(list(runs.glob("scenario-kinematic-seed0-*"))) == 2
+
+
+def test_scenario_id_is_the_same_in_every_process():
+    """#24.1: the folder name's id is a content hash, not Python's per-process hash()."""
+    import os
+    import subprocess
+
+    s = sc.apply_overrides(sc.load("paper-2d-static"), ["guidance.radius=150"])
+    code = (
+        "from standoff_mj.app.outputs import scenario_id; from standoff_mj.config import "
+        "scenario as sc; print(scenario_id(sc.apply_overrides(sc.load('paper-2d-static'), "
+        "['guidance.radius=150'])))"
+    )
+    env = {**os.environ, "PYTHONHASHSEED": "12345"}
+    got = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert got == outputs.scenario_id(s)
+    assert outputs.scenario_id(sc.apply_overrides(s, ["output.plots=true"])) == got
+    assert outputs.scenario_id(sc.apply_overrides(s, ["guidance.radius=151"])) != got
+
+
+def test_replacing_another_scenarios_output_needs_overwrite(tmp_path, capsys):
+    """#24.1: --out at an earlier output of a different scenario: exit 2, one line naming
+    the folder and --overwrite, the folder untouched; --overwrite replaces it."""
+    out = tmp_path / "run"
+    base = ["run", "paper-2d-static", *KIN, "--set", "duration=3", "--out", str(out)]
+    assert cli.main([*base, "--set", "guidance.radius=150"]) == 1
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    assert cli.main([*base, "--set", "guidance.radius=250"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert str(out) in err and "--overwrite" in err and "different scenario" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert _leftovers(tmp_path) == []
+    assert cli.main([*base, "--set", "guidance.radius=250", "--overwrite"]) == 1
+    assert "different scenario (--overwrite)" in capsys.readouterr().err
+    assert sc.load(out / "scenario.toml").guidance.radius == 250.0
+
+
 @pytest.mark.parametrize("model", [[], KIN], ids=["6dof", "kinematic"])
 def test_huge_duration_is_refused_before_anything(tmp_path, monkeypatch, capsys, model):
     """#24.3: duration=1e9 exits 2 at once with the estimate, flies nothing, writes nothing

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from standoff_mj.app.feasibility import scenario_warnings
+from standoff_mj.app.outputs import scenario_id
 from standoff_mj.config.scenario import Scenario, apply_overrides, list_presets, load
 
 __all__ = [
@@ -61,9 +62,20 @@ def run_stem(name_or_path: str) -> str:
 
 
 def default_run_dir(name_or_path: str, s: Scenario) -> Path:
-    """``runs/<preset or file stem>-<model>-seed<N>``: kinematic and 6-DOF runs, files and
-    presets of the same name never share a folder."""
-    return Path("runs") / f"{run_stem(name_or_path)}-{s.model}-seed{s.seed}"
+    """``runs/<preset or file stem>-<model>-seed<N>[-<id>]``: kinematic and 6-DOF runs, files
+    and presets of the same name, and different scenarios never share a folder.
+
+    ``<id>`` is :func:`standoff_mj.app.outputs.scenario_id` of ``s``; it is left out for a
+    shipped preset run as shipped (only ``--seed``, ``--model``, ``--plots``/``--video``,
+    which the name or the files show), so those names stay readable.
+    """
+    stem = f"{run_stem(name_or_path)}-{s.model}-seed{s.seed}"
+    preset = preset_name(name_or_path)
+    if preset is not None:
+        shipped = build_scenario(preset, seed=s.seed, model=s.model)
+        if scenario_id(shipped) == scenario_id(s):
+            return Path("runs") / stem
+    return Path("runs") / f"{stem}-{scenario_id(s)}"
 
 
 def warn(s: Scenario) -> list[str]:

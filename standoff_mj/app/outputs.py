@@ -1,7 +1,8 @@
 """The record of a run on disk: ``scenario.toml``, ``log.npz``, ``metrics.json`` (+ artifacts).
 
 :func:`check_out_dir` decides, before anything flies, whether ``--out`` may be written
-(never a user's files, never the working directory or a parent; writable).
+(never a user's files, never the working directory or a parent; an earlier output only of
+the same scenario, :func:`scenario_id`, unless ``--overwrite``; writable).
 :func:`write_outputs` stages every file in a hidden sibling folder and renames it into
 place (:mod:`standoff_mj.atomic`), so an output folder is either complete or absent,
 never half-written. ``scenario.toml`` is fully resolved: loading it and running with its
@@ -11,6 +12,8 @@ code the command returned (:mod:`standoff_mj.sim.status`) and lists every file w
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -23,7 +26,7 @@ from typing import Protocol
 
 from standoff_mj.app.estimate import estimate_errors
 from standoff_mj.atomic import new_sibling_dir, probe_writable, replace_dir
-from standoff_mj.config.scenario import ScenarioError, to_toml
+from standoff_mj.config.scenario import Scenario, ScenarioError, parse_toml, to_toml
 from standoff_mj.sim.rollout import Result
 from standoff_mj.sim.track_metrics import track_losses
 
@@ -35,6 +38,8 @@ __all__ = [
     "check_out_dir",
     "package_versions",
     "record",
+    "replacement_note",
+    "scenario_id",
     "write_outputs",
 ]
 
@@ -102,6 +107,24 @@ class OutputDirError(ScenarioError):
     """``--out`` names a folder that must not be replaced (bad input: exit 2, nothing touched)."""
 
 
+def scenario_id(s: Scenario) -> str:
+    """Six hex digits naming the run ``s`` describes, the same in every process and machine.
+
+    The sha256 of its resolved TOML, with ``output.video`` and ``output.plots`` off: which
+    files are rendered does not make another run.
+    """
+    quiet = dataclasses.replace(s, output=dataclasses.replace(s.output, video=False, plots=False))
+    return hashlib.sha256(to_toml(quiet).encode()).hexdigest()[:6]
+
+
+def _saved_id(out_dir: Path) -> str | None:
+    """:func:`scenario_id` of the ``scenario.toml`` in ``out_dir`` (None: missing, unreadable)."""
+    try:
+        return scenario_id(parse_toml((out_dir / SCENARIO_FILE).read_text()))
+    except (OSError, UnicodeDecodeError, ScenarioError):
+        return None
+
+
 def _is_earlier_output(out_dir: Path) -> bool:
     """True if ``out_dir`` holds nothing but the files an earlier run wrote there.
 
@@ -123,20 +146,30 @@ def _is_earlier_output(out_dir: Path) -> bool:
     return all(p.is_file() and p.name in listed for p in out_dir.iterdir())
 
 
-def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False) -> Path:
+def check_out_dir(
+    out_dir: str | os.PathLike, overwrite: bool = False, scenario: Scenario | None = None
+) -> Path:
     """Refuse an output folder that would lose a user's files, or that cannot be written.
 
     Allowed: a path that does not exist, an empty folder, a folder that is an earlier
-    output of ``run`` (replaced as a whole), or any folder with ``overwrite``, except the
-    working directory, one of its parents, the home folder or a root. The parent is
-    probed for writing (a hidden sibling made and removed) so a run never flies to find
-    it cannot save. Raises :class:`OutputDirError` naming the folder.
+    output of ``run`` (replaced as a whole; given ``scenario``, only an output of the same
+    scenario), or any folder with ``overwrite``, except the working directory, one of its
+    parents, the home folder or a root. The parent is probed for writing (a hidden
+    sibling made and removed) so a run never flies to find it cannot save. Raises
+    :class:`OutputDirError` naming the folder.
     """
     out = Path(out_dir)
     flag = f"--out {str(out)!r}"
     if out.exists() and not out.is_dir():
         raise OutputDirError(f"{flag}: exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not _is_earlier_output(out):
+    earlier = out.is_dir() and _is_earlier_output(out)
+    if earlier and scenario is not None and not overwrite:
+        if _saved_id(out) != scenario_id(scenario):
+            raise OutputDirError(
+                f"{flag}: holds the output of a different scenario; pass --overwrite to "
+                "replace it, or choose another --out"
+            )
+    if out.is_dir() and any(out.iterdir()) and not earlier:
         here = Path.cwd().resolve()
         real = out.resolve()
         protected = real == here or real in here.parents or real == Path.home().resolve()
@@ -155,6 +188,17 @@ def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False) -> Path:
     except OSError as exc:
         raise OutputDirError(f"{flag}: cannot write there ({exc.strerror or exc})") from None
     return out
+
+
+def replacement_note(out_dir: str | os.PathLike, scenario: Scenario) -> str | None:
+    """One line saying that ``out_dir`` holds an earlier output a run of ``scenario`` will
+    replace (of the same scenario, or of another one under ``--overwrite``); None if not."""
+    out = Path(out_dir)
+    if not (out.is_dir() and _is_earlier_output(out)):
+        return None
+    same = _saved_id(out) == scenario_id(scenario)
+    which = "the same scenario" if same else "a different scenario (--overwrite)"
+    return f"--out {str(out)!r}: replacing the earlier output of {which}"
 
 
 def write_outputs(

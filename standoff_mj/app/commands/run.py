@@ -22,7 +22,7 @@ from standoff_mj.app.inputs import (
     preset_name,
     warn,
 )
-from standoff_mj.app.outputs import check_out_dir, write_outputs
+from standoff_mj.app.outputs import check_out_dir, replacement_note, write_outputs
 from standoff_mj.app.progress import sim_bar, want_progress
 from standoff_mj.app.summary import format_summary
 from standoff_mj.config.scenario import ScenarioError
@@ -42,13 +42,15 @@ def add_parser(sub, common) -> None:
     common.sets(r)
     r.add_argument(
         "--out",
-        help="output folder (default runs/<preset or file stem>-<model>-seed<N>); "
-        "an earlier run's output there is replaced",
+        help="output folder (default runs/<preset or file stem>-<model>-seed<N>, plus "
+        "-<6-hex scenario id> unless it is a preset as shipped); an earlier output of the "
+        "same scenario there is replaced",
     )
     r.add_argument(
         "--overwrite",
         action="store_true",
-        help="replace --out even if it holds files that are not an earlier run's output",
+        help="replace --out even if it holds a different scenario's output or files that "
+        "are not a run's output",
     )
     common.artifacts(r, default_help="the scenario's output.{key}")
     r.add_argument("--model", choices=("kinematic", "6dof"), help="override the scenario's model")
@@ -107,8 +109,11 @@ def main(args: argparse.Namespace) -> int:
         args.scenario, args.set, args.seed, args.model, output_flags(args.video, args.plots)
     )
     out = Path(args.out) if args.out else default_run_dir(args.scenario, s)
-    check_out_dir(out, args.overwrite)  # before flying: never lose a user's files
+    check_out_dir(out, args.overwrite, s)  # before flying: never lose a user's files
     check_limits(s, out)  # nor fly a run whose log cannot fit in memory or on disk
+    note = replacement_note(out, s)
+    if note:
+        print(f"{PROG}: {note}", file=sys.stderr)
     observers, links, pacer = _observers(args, s)
     warnings = warn(s)
     show = want_progress(args.progress)
