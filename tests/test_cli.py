@@ -575,6 +575,29 @@ def test_replacing_another_scenarios_output_needs_overwrite(tmp_path, capsys):
     assert sc.load(out / "scenario.toml").guidance.radius == 250.0
 
 
+def test_out_through_a_symlink_writes_into_its_target(tmp_path, capsys):
+    """#24.2: --out at a link to a folder fills the folder; the link stays a link, also
+    when a rerun replaces the output; a link to a user's folder is judged by its files."""
+    target = tmp_path / "disk" / "real"
+    target.mkdir(parents=True)
+    (tmp_path / "links").mkdir()
+    link = tmp_path / "links" / "out"
+    link.symlink_to(target, target_is_directory=True)
+    argv = ["run", "paper-2d-static", *KIN, "--set", "duration=3", "--out", str(link)]
+    for _ in range(2):
+        assert cli.main(argv) == 1
+        assert link.is_symlink() and link.resolve() == target.resolve()
+        assert {p.name for p in target.iterdir()} == {"scenario.toml", "log.npz", "metrics.json"}
+        assert _leftovers(target.parent) == [] and _leftovers(link.parent) == []
+    assert str(link) in capsys.readouterr().out  # the summary names the path given
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "precious.txt").write_text("keep me")
+    (tmp_path / "links" / "mine").symlink_to(mine, target_is_directory=True)
+    assert cli.main([*argv[:-1], str(tmp_path / "links" / "mine")]) == 2
+    assert (mine / "precious.txt").read_text() == "keep me"
+
+
 @pytest.mark.parametrize("model", [[], KIN], ids=["6dof", "kinematic"])
 def test_huge_duration_is_refused_before_anything(tmp_path, monkeypatch, capsys, model):
     """#24.3: duration=1e9 exits 2 at once with the estimate, flies nothing, writes nothing

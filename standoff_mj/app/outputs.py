@@ -2,7 +2,8 @@
 
 :func:`check_out_dir` decides, before anything flies, whether ``--out`` may be written
 (never a user's files, never the working directory or a parent; an earlier output only of
-the same scenario, :func:`scenario_id`, unless ``--overwrite``; writable).
+the same scenario, :func:`scenario_id`, unless ``--overwrite``; writable). A symbolic link
+is written through: its target gets the files, the link stays.
 :func:`write_outputs` stages every file in a hidden sibling folder and renames it into
 place (:mod:`standoff_mj.atomic`), so an output folder is either complete or absent,
 never half-written. ``scenario.toml`` is fully resolved: loading it and running with its
@@ -125,6 +126,11 @@ def _saved_id(out_dir: Path) -> str | None:
         return None
 
 
+def _through_link(out: Path) -> Path:
+    """Where ``out``'s files go: a symbolic link's target (the link is never replaced)."""
+    return Path(os.path.realpath(out)) if out.is_symlink() else out
+
+
 def _is_earlier_output(out_dir: Path) -> bool:
     """True if ``out_dir`` holds nothing but the files an earlier run wrote there.
 
@@ -154,12 +160,14 @@ def check_out_dir(
     Allowed: a path that does not exist, an empty folder, a folder that is an earlier
     output of ``run`` (replaced as a whole; given ``scenario``, only an output of the same
     scenario), or any folder with ``overwrite``, except the working directory, one of its
-    parents, the home folder or a root. The parent is probed for writing (a hidden
-    sibling made and removed) so a run never flies to find it cannot save. Raises
-    :class:`OutputDirError` naming the folder.
+    parents, the home folder or a root. A symbolic link is judged by its target. The
+    parent is probed for writing (a hidden sibling made and removed) so a run never flies
+    to find it cannot save. Raises :class:`OutputDirError` naming the folder.
     """
     out = Path(out_dir)
     flag = f"--out {str(out)!r}"
+    if out.is_symlink() and _through_link(out).is_symlink():
+        raise OutputDirError(f"{flag}: is a symbolic link that loops")
     if out.exists() and not out.is_dir():
         raise OutputDirError(f"{flag}: exists and is not a directory")
     earlier = out.is_dir() and _is_earlier_output(out)
@@ -184,7 +192,7 @@ def check_out_dir(
                 "choose another folder, or pass --overwrite to replace it"
             )
     try:
-        probe_writable(out)
+        probe_writable(_through_link(out))
     except OSError as exc:
         raise OutputDirError(f"{flag}: cannot write there ({exc.strerror or exc})") from None
     return out
@@ -214,10 +222,12 @@ def write_outputs(
     ``plot:<file>``). An existing ``out_dir`` is replaced as a whole only if
     :func:`check_out_dir` allows it (an earlier output, an empty folder, or ``overwrite``).
     If any writer raises, nothing is left behind and an earlier output stays as it was.
+    Through a symbolic link the files go into its target; the paths returned keep the link.
     """
     out_dir = check_out_dir(out_dir, overwrite)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = new_sibling_dir(out_dir, "tmp")
+    target = _through_link(out_dir)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = new_sibling_dir(target, "tmp")  # beside the target: the rename stays atomic
     try:
         paths = {
             "scenario": staging / SCENARIO_FILE,
@@ -237,7 +247,7 @@ def write_outputs(
             {METRICS_FILE, *(str(Path(p).relative_to(staging)) for p in paths.values())}
         )
         paths["metrics"].write_text(json.dumps(rec, indent=2, allow_nan=False) + "\n")
-        replace_dir(staging, out_dir)
+        replace_dir(staging, target)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

@@ -44,7 +44,7 @@ def add_parser(sub, common) -> None:
         "--out",
         help="output folder (default runs/<preset or file stem>-<model>-seed<N>, plus "
         "-<6-hex scenario id> unless it is a preset as shipped); an earlier output of the "
-        "same scenario there is replaced",
+        "same scenario there is replaced; a symbolic link is written through",
     )
     r.add_argument(
         "--overwrite",
