@@ -99,12 +99,15 @@ def test_a_signal_in_flight_keeps_the_partial_log_metrics_and_exits_128_plus_n(t
     assert re.search(r"not judged: the run stopped at t = \d", stdout), stdout
 
 
+@pytest.mark.parametrize("delay", [0.3, 1.0])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_during_the_imports_is_one_line_not_a_traceback(sig):
-    # `standoff-mj run` imports the config, MuJoCo, numba...: ~2-4 s here. 0.3 s in, the
-    # process is past interpreter start-up (~30 ms) and inside those imports.
-    proc = _start(["run", "paper-2d-static", "--set", "duration=1", "--out", "/nonexistent/x"])
-    time.sleep(0.3)
+def test_a_signal_during_the_imports_is_one_line_not_a_traceback(sig, delay, tmp_path):
+    # `standoff-mj run` imports the config, then MuJoCo, numba...: ~1-4 s here. 0.3 s in,
+    # the process is past interpreter start-up (~30 ms) and in the first imports; 1 s in, in
+    # the run's lazy imports (C extensions: a bare KeyboardInterrupt through one made
+    # CPython kill the process with SIGINT at exit, status -2, though we had caught it).
+    proc = _start(["run", "paper-2d-static", "--set", "duration=1", "--out", str(tmp_path / "x")])
+    time.sleep(delay)
     proc.send_signal(sig)
     rc = proc.wait(timeout=60)
     stderr = proc.stderr.read()
@@ -221,3 +224,42 @@ def test_a_cold_start_says_it_compiles_and_for_how_long(tmp_path):
     warm = subprocess.run([*CLI, *argv], cwd=ROOT, env=_env(**env), capture_output=True,
                           text=True, timeout=600)  # fmt: skip
     assert "compiling" not in warm.stderr and "kernels compiled" not in warm.stderr, warm.stderr
+
+
+_SIGNAL_WHILE_WRITING = """
+import os, signal, sys
+from standoff_mj.app import entry
+entry.install_signal_handlers()
+from standoff_mj.app import cli
+from standoff_mj.sim.log import Log
+import standoff_mj.viz.plots as plots
+
+def kill_self(real):
+    def f(*a, **k):
+        os.kill(os.getpid(), signal.SIGTERM)  # lands while the run's files are written
+        return real(*a, **k)
+    return f
+
+if sys.argv[1] == "log":
+    Log.save_npz = kill_self(Log.save_npz)
+else:
+    plots.plot_run = kill_self(plots.plot_run)
+sys.exit(cli.main(["run", "paper-2d-static", "--set", "duration=5", "--out", sys.argv[2],
+                   "--plots"]))
+"""
+
+
+@pytest.mark.parametrize("when", ["log", "plots"])
+def test_a_signal_while_the_files_are_written_keeps_them_whole(tmp_path, when):
+    """A finished run is not lost to a signal that lands as it is saved: the core files are
+    finished first (held), plots and video stop at once (minutes of optional work)."""
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-c", _SIGNAL_WHILE_WRITING, when, str(out)], cwd=ROOT,
+                       env=_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert p.returncode == 143, p.stderr
+    assert "while writing" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    rec = json.loads((out / "metrics.json").read_text())
+    assert rec["status"] in ("ok", "not_converged")  # the run itself finished
+    assert len(Log.load_npz(out / "log.npz")) > 2
+    if when == "plots":
+        assert any("interrupted by SIGTERM" in w for w in rec["warnings"]), rec["warnings"]

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from standoff_mj.app.entry import interruptible
 from standoff_mj.app.exitcodes import with_artifact_problems
 from standoff_mj.app.text import exc_line
 from standoff_mj.config.scenario import Scenario
 from standoff_mj.sim.result import Result
+from standoff_mj.sim.status import interrupted_exit_code, signal_name
 
 __all__ = ["VIDEO_FILE", "Artifacts"]
 
@@ -32,6 +34,7 @@ class Artifacts:
         self.paper = paper
         self.progress = progress
         self.problems: list[str] = []
+        self.interrupted: BaseException | None = None  # the signal that stopped plots/video
 
     @property
     def requested(self) -> bool:
@@ -51,10 +54,16 @@ class Artifacts:
         if len(log) < 2:
             self.problems.append("video/plots skipped: the log has fewer than 2 samples")
             return out
-        if self.output.plots:
-            out.update(self._plots(log, d))
-        if self.output.video:
-            out.update(self._video(log, d))
+        try:
+            with interruptible():  # minutes of optional work: a signal stops it, not the files
+                if self.output.plots:
+                    out.update(self._plots(log, d))
+                if self.output.video:
+                    out.update(self._video(log, d))
+        except KeyboardInterrupt as exc:
+            self.interrupted = exc
+            name = signal_name(interrupted_exit_code(exc) - 128)
+            self.problems.append(f"plots/video stopped: interrupted by {name}")
         return out
 
     def _plots(self, log, d: Path) -> dict[str, Path]:

@@ -1,9 +1,12 @@
 """The ``standoff-mj`` process: signal handlers first, then the imports, then the CLI.
 
-SIGTERM (``timeout``, batch schedulers) and SIGHUP (a closed terminal) raise
-:class:`~standoff_mj.sim.status.Interrupted`, so they take the path of a Ctrl-C: the run
-stops, keeps its partial log and metrics, and the process exits 128 + the signal's number.
-A SIGHUP that the parent ignores (``nohup``) stays ignored. A signal during the imports
+SIGINT (Ctrl-C), SIGTERM (``timeout``, batch schedulers) and SIGHUP (a closed terminal)
+raise :class:`~standoff_mj.sim.status.Interrupted`: the run stops, keeps its partial log
+and metrics, and the process exits 128 + the signal's number. A signal the parent ignores
+(``nohup``, a background job's SIGINT) stays ignored. SIGINT gets our handler too because
+CPython, when a bare KeyboardInterrupt leaves code run by ``PyRun_String`` (a C extension's
+import, say), marks it unhandled and kills the process with SIGINT at exit even though we
+caught it (exit status -2 instead of 130); its subclass is not marked. A signal during the imports
 (a few seconds on a cold machine) ends with one line, not a traceback, and a ``MUJOCO_GL``
 that MuJoCo would refuse is bad input (exit 2) before anything runs.
 """
@@ -16,18 +19,62 @@ import sys
 from standoff_mj._gl import backend_problem
 from standoff_mj.sim.status import EXIT_BAD_INPUT, Interrupted, interrupted_exit_code, signal_name
 
-__all__ = ["main", "install_signal_handlers"]
+__all__ = ["main", "install_signal_handlers", "held_signals", "interruptible"]
 
 PROG = "standoff-mj"
-_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+class _Held:
+    """What :func:`held_signals` caught: the first signal's number (None: none came)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.raising = False
+
+
+_held: _Held | None = None
 
 
 def _raise(signum: int, _frame) -> None:
+    if _held is not None and not _held.raising:
+        if _held.signum is None:
+            _held.signum = signum
+        return  # the files being written are finished first
     raise Interrupted(signum)
 
 
+class held_signals:
+    """Context: a signal while the run's own files are written is held until the end of the
+    block (``.signum``), so a finished run is never lost to a Ctrl-C or a SIGTERM that lands
+    as it is saved; inside :func:`interruptible` (plots, video: minutes) it raises at once."""
+
+    def __enter__(self) -> _Held:
+        global _held
+        _held = _Held()
+        return _held
+
+    def __exit__(self, *exc) -> None:
+        global _held
+        _held = None
+
+
+class interruptible:
+    """Context: within :class:`held_signals`, let signals raise again (slow, optional work)."""
+
+    def __enter__(self) -> None:
+        self._was = _held is not None and _held.raising
+        if _held is not None:
+            _held.raising = True
+
+    def __exit__(self, *exc) -> None:
+        if _held is not None:
+            _held.raising = self._was
+
+
 def install_signal_handlers() -> None:
-    """SIGTERM and SIGHUP raise :class:`Interrupted` (main thread only; ignored ones stay so)."""
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` (main thread only; ignored ones
+    stay so)."""
     for sig in _SIGNALS:
         if signal.getsignal(sig) is not signal.SIG_IGN:
             signal.signal(sig, _raise)

@@ -14,6 +14,7 @@ from standoff_mj import jit
 from standoff_mj.app import guarded
 from standoff_mj.app import links as link_args
 from standoff_mj.app.artifacts import Artifacts
+from standoff_mj.app.entry import held_signals
 from standoff_mj.app.feasibility import check_limits
 from standoff_mj.app.inputs import (
     PROG,
@@ -27,6 +28,7 @@ from standoff_mj.app.outputs import check_out_dir, replacement_note, write_outpu
 from standoff_mj.app.progress import sim_bar, want_progress
 from standoff_mj.app.summary import format_summary
 from standoff_mj.config.scenario import ScenarioError
+from standoff_mj.sim.status import Interrupted, interrupted_exit_code, signal_name
 
 
 def add_parser(sub, common) -> None:
@@ -142,7 +144,13 @@ def main(args: argparse.Namespace) -> int:
         print(f"{PROG}: {snd.label}: {snd.sent} datagrams sent, {snd.dropped} dropped",
               file=sys.stderr)  # fmt: skip
     arts = Artifacts(s, paper=preset_name(args.scenario), progress=show)
-    paths = write_outputs(result, out, arts, args.overwrite, warnings)
+    with held_signals() as held:  # a finished run is saved whatever signal lands now
+        paths = write_outputs(result, out, arts, args.overwrite, warnings)
     code = arts.exit_code(result.exit_code)
     print(format_summary(result, out, paths, arts.problems, code))
+    stop = arts.interrupted or (Interrupted(held.signum) if held.signum is not None else None)
+    if stop is not None:
+        print(f"{PROG}: interrupted ({signal_name(interrupted_exit_code(stop) - 128)}) while "
+              f"writing; the run's files in {out}/ are complete", file=sys.stderr)  # fmt: skip
+        return interrupted_exit_code(stop)
     return code
