@@ -28,11 +28,14 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_a_6dof_preset(tmp_path):
     """A non-editable install must find its MJCF and presets from any working directory
     (the first round's wheel failed with 'model file not found: .../site-packages/models')."""
     dist = tmp_path / "dist"
-    subprocess.run(
+    built = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
          "-w", str(dist), str(ROOT)],
-        check=True, capture_output=True,
+        check=True, capture_output=True, text=True,
     )  # fmt: skip
+    # Issue #24: the build used to warn (license table deprecated; the presets folder absent
+    # from the package list).
+    assert "Warning" not in built.stderr, built.stderr
     wheel = next(dist.glob("standoff_mj-*.whl"))
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
@@ -67,3 +70,31 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_a_6dof_preset(tmp_path):
     )  # fmt: skip
     assert res.returncode == 1, res.stderr  # 3 s: flew (not converged), no error
     assert (out / "log.npz").is_file() and (out / "metrics.json").is_file()
+
+
+def test_the_readme_images_are_copies_of_make_demo_files():
+    """Each image the README shows under renders/ names the make-demo file it copies
+    (tools/readme_images.py), and that file is one the demo writes: <preset>/<name>_<figure>.png
+    of viz.plots.plot_run, or a frame of <preset>/video.mp4."""
+    import re
+
+    from standoff_mj.app.commands.demo import DEMO_PRESETS
+    from standoff_mj.config import scenario as sc
+
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import readme_images
+    finally:
+        sys.path.pop(0)
+    shown = set(re.findall(r"\(renders/([\w.-]+\.png)\)", (ROOT / "README.md").read_text()))
+    # nav_* are the navigator figures of docs/sensors-and-navigation.md (not make demo's).
+    demo_images = {f for f in shown if not f.startswith("nav_")}
+    mapped = set(readme_images.FIGURES) | set(readme_images.FRAMES)
+    assert demo_images <= mapped, demo_images - mapped
+    assert all((ROOT / "renders" / f).is_file() for f in mapped)  # committed copies
+    figures = {"distance", "relative", "earth", "3d", "height_error", "ekf", "rotors"}
+    for preset, name in readme_images.FIGURES.values():
+        assert preset in DEMO_PRESETS
+        stem = sc.load(preset).name
+        assert name.startswith(stem + "_") and name[len(stem) + 1 : -4] in figures, name
+    assert all(p in DEMO_PRESETS for p, _ in readme_images.FRAMES.values())
