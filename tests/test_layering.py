@@ -32,3 +32,29 @@ def test_loading_a_scenario_imports_no_estimator_or_simulator():
 def test_the_cli_parser_imports_no_simulator(module):
     # scipy.special is still reached through the fleet metrics' ellipse arc (~0.25 s).
     assert _loaded(module) <= {"scipy"}
+
+
+def test_no_block_imports_upward():
+    """The blocks (world -> sensing -> estimation -> guidance -> control) import nothing from
+    the layers that run or show them (sim, config, app, viz, envs, links), at module level
+    or inside a function. The rendered camera imported viz/render until issue #23; both now
+    share the off-screen layer below them (standoff_mj/offscreen)."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "standoff_mj"
+    blocks = {"world", "sensing", "estimation", "guidance", "control"}
+    above = {"sim", "config", "app", "viz", "envs", "links"}
+    found = []
+    for f in sorted(root.rglob("*.py")):
+        parts = f.relative_to(root).parts
+        if len(parts) < 2 or parts[0] not in blocks:
+            continue
+        for node in ast.walk(ast.parse(f.read_text())):
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            names += [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            for name in names:
+                p = name.split(".")
+                if p[0] == "standoff_mj" and len(p) > 1 and p[1] in above:
+                    found.append(f"{f.relative_to(root)} imports {name}")
+    assert not found, found

@@ -17,9 +17,9 @@ from standoff_mj.app.feasibility import explain_outcome
 from standoff_mj.app.text import one_line
 from standoff_mj.config.scenario import Scenario, ScenarioError
 from standoff_mj.interfaces import Observer
+from standoff_mj.offscreen.backend import RenderBackendError
 from standoff_mj.sim.log import Log
 from standoff_mj.sim.result import Result, empty_log, failed
-from standoff_mj.viz.render.backend import RenderBackendError
 
 __all__ = ["run_guarded"]
 

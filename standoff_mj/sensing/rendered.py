@@ -46,8 +46,8 @@ class FrameRenderer:
         self, model: Any, data: Any, width: int, height: int, camera: str = "gimbal",
         near_m: float = 1.0,
     ) -> None:  # fmt: skip
-        from standoff_mj.viz.render.backend import check_backend, import_mujoco
-        from standoff_mj.viz.render.gl import GLResources
+        from standoff_mj.offscreen.backend import check_backend, import_mujoco
+        from standoff_mj.offscreen.gl import GLResources
 
         mj = import_mujoco()
         check_backend()  # RenderBackendError with the backend's message if none works

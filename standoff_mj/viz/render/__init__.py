@@ -37,7 +37,7 @@ Quality: ``fast`` (no shadows, reflections or multisampling), ``full`` (the mode
 ``auto`` (fast on a software rasteriser: llvmpipe, softpipe, swrast; full otherwise).
 """
 
-from standoff_mj.viz.render.backend import (
+from standoff_mj.offscreen.backend import (
     QUALITIES,
     SOFTWARE_RENDERERS,
     RenderBackendError,

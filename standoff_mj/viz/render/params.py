@@ -6,8 +6,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
+from standoff_mj.offscreen.backend import check_size  # noqa: F401  (re-exported)
 from standoff_mj.sim.log import Log
 
 __all__ = [
@@ -137,12 +136,3 @@ def check_views(views: Sequence[str]) -> tuple[str, ...]:
     for v in views:
         check_view(v)
     return views
-
-
-def check_size(width: int, height: int, even: bool) -> None:
-    """ValueError unless both are positive ints (and even, for H.264)."""
-    for name, v in (("width", width), ("height", height)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
-            raise ValueError(f"{name} must be a positive int [px], got {v!r}")
-        if even and v % 2:
-            raise ValueError(f"{name} must be even for H.264 video [px], got {v!r}")

@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 
 from standoff_mj.frames import quat_from_yaw
+from standoff_mj.offscreen.backend import _resolve_quality, check_backend, import_mujoco
+from standoff_mj.offscreen.gl import GLResources
 from standoff_mj.sensing.camera import CameraIntrinsics, mount_offset_from_model
 from standoff_mj.sim.log import Log
-from standoff_mj.viz.render.backend import _resolve_quality, check_backend, import_mujoco
 from standoff_mj.viz.render.cameras import ChaseCamera, OnboardCamera, OverviewCamera, finite
 from standoff_mj.viz.render.decorations import OverviewDecorations, extend_ground
-from standoff_mj.viz.render.gl import GLResources
 from standoff_mj.viz.render.hud import draw_onboard, info_lines
 from standoff_mj.viz.render.layout import panel_bounds, view_size
 from standoff_mj.viz.render.overlay import font

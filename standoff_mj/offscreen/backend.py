@@ -10,6 +10,8 @@ import subprocess
 import sys
 from typing import Any
 
+import numpy as np
+
 QUALITIES = ("auto", "fast", "full")
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast")
 _INSTALL_HINT = (
@@ -154,3 +156,12 @@ def _resolve_quality(quality: str) -> str:
         return quality
     name = check_backend().lower()
     return "fast" if any(s in name for s in SOFTWARE_RENDERERS) else "full"
+
+
+def check_size(width: int, height: int, even: bool) -> None:
+    """ValueError unless both are positive ints (and even, for H.264)."""
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
+            raise ValueError(f"{name} must be a positive int [px], got {v!r}")
+        if even and v % 2:
+            raise ValueError(f"{name} must be even for H.264 video [px], got {v!r}")

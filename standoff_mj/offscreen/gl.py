@@ -6,8 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from standoff_mj.viz.render.backend import _backend_error
-from standoff_mj.viz.render.params import check_size
+from standoff_mj.offscreen.backend import _backend_error, check_size
 
 __all__ = ["GLResources"]
 
