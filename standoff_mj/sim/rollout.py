@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from functools import reduce
 
@@ -561,13 +561,51 @@ def _cue(scenario, target: TargetMotion, rng: np.random.Generator) -> tuple[floa
     return (float(cue[0]), float(cue[1]), float(cue[2]))
 
 
+def _per_vehicle(key: str, block, n: int) -> dict:
+    """``{vehicle index: block}`` from one of :func:`build_rollout`'s block arguments:
+    ``None`` -> none given; a mapping -> as given (``None`` values dropped), each index in
+    ``0 .. n - 1`` (``ValueError`` naming the index otherwise); any other value -> vehicle
+    0's block."""
+    if block is None:
+        return {}
+    if not isinstance(block, Mapping):
+        return {0: block}
+    for i in block:
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < n:
+            raise ValueError(
+                f"{key}= names vehicle {i!r}: the vehicles are 0 .. {n - 1} (vehicles.count = {n})"
+            )
+    return {i: b for i, b in block.items() if b is not None}
+
+
+def _rate_names(s, *, sensor, estimator, controller) -> dict[str, str]:
+    """The scenario keys of the rates of our blocks (those not passed), for rate errors."""
+    names: dict[str, str] = {}
+    if controller is None:
+        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
+    truth_fed = estimator is None and s.estimation.source == "truth"
+    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
+    if sensor is None and not truth_fed and on_frames:
+        names["sensor"] = "camera.rate_hz"
+    return names
+
+
+def _ours(names: dict[str, str], *, guidance, estimator) -> set[str]:
+    """The blocks of one vehicle the composition root builds (loss handling wraps only
+    those): "guidance", "estimator", "sensor"."""
+    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
+    if "sensor" in names:
+        ours.add("sensor")
+    return ours
+
+
 def build_rollout(
     scenario,
     *,
-    guidance: Guidance | None = None,
-    estimator: Estimator | None = None,
-    controller: FlightController | None = None,
-    sensor: Sensor | None = None,
+    guidance: Guidance | Mapping[int, Guidance] | None = None,
+    estimator: Estimator | Mapping[int, Estimator] | None = None,
+    controller: FlightController | Mapping[int, FlightController] | None = None,
+    sensor: Sensor | Mapping[int, Sensor] | None = None,
     target: TargetMotion | None = None,
     sim: Simulation | None = None,
     observers: Sequence[Observer] = (),
@@ -575,6 +613,14 @@ def build_rollout(
     world: Sequence[WorldBlock] | None = None,
 ) -> Rollout:
     """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
+
+    ``guidance``, ``estimator``, ``controller``, ``sensor``: one block (vehicle 0's) or, for
+    a fleet (``vehicles.count > 1``), a mapping ``{vehicle index: block}`` (an index outside
+    ``0 .. vehicles.count - 1`` is a ``ValueError``). A vehicle given no block of a kind gets
+    ours, built as for vehicle 0 (vehicle ``i``'s guidance at its own altitude, see
+    ``vehicles.altitude_step``). Only vehicle 0's blocks are log sources (their columns
+    would clash), and in a fleet every guidance needs a ``speed`` attribute (the phase
+    coordinator sets it).
 
     Defaults: target from ``[target]``; the gimbal camera (``[camera]``) and the EKF
     (``[ekf]``), or with ``estimation.source = "truth"`` no camera and a
@@ -598,6 +644,11 @@ def build_rollout(
     """
     s = scenario
     n = s.vehicles.count
+    args = {"guidance": guidance, "estimator": estimator, "controller": controller,
+            "sensor": sensor}  # fmt: skip
+    given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
+    kinds = tuple(given)
+    guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
     if sim is None and n == 1:
         w = s.world.scene
         if w != "default":
@@ -607,9 +658,6 @@ def build_rollout(
     # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
     sims = fleet_simulations(n, first=sim)
     sim = sims[0]
-    names: dict[str, str] = {}
-    # The blocks built here (loss handling wraps only those).
-    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
     rng = np.random.default_rng(s.seed)
     cam_rng, cue_rng, target_rng = rng.spawn(3)
     # Streams after vehicle 0's three, so a fleet leaves vehicle 0's draws alone.
@@ -623,16 +671,8 @@ def build_rollout(
         target = s.target.build(target_rng, s.duration)
     cue = _cue(s, target, cue_rng)
     truth_fed = estimator is None and s.estimation.source == "truth"
-    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
-    if controller is None:
-        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
-    if (
-        sensor is None
-        and not truth_fed
-        and (estimator is None or getattr(estimator, "rate_hz", None) is None)
-    ):
-        names["sensor"] = "camera.rate_hz"
-        ours.add("sensor")
+    names = _rate_names(s, sensor=sensor, estimator=estimator, controller=controller)
+    ours = _ours(names, guidance=guidance, estimator=estimator)
     sensor, estimator, guidance, controller = _vehicle_blocks(
         s, sim, 0, target, cue, cam_rng, s.guidance,
         sensor=sensor, estimator=estimator, guidance=guidance, controller=controller,
@@ -658,10 +698,12 @@ def build_rollout(
         obs_rngs = rng.spawn(n - 1) if observe else [None] * (n - 1)
         for i in range(1, n):
             gp = _vehicle_guidance(s, i)
-            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp)
+            mine = {k: given[k].get(i) for k in kinds}
+            names_i = _rate_names(s, **{k: mine[k] for k in ("sensor", "estimator", "controller")})
+            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp, **mine)
             wo = _wind_observer(s, sims[i], None, obs_rngs[i - 1], i) if observe else (None,) * 3
             fleet.append(VehicleChain(i, sims[i], None, sensor=blocks[0], estimator=blocks[1],
-                                      guidance=blocks[2], controller=blocks[3],
+                                      guidance=blocks[2], controller=blocks[3], names=names_i,
                                       wind_observer=wo[0], specific_force=wo[1],
                                       rotor_drag=wo[2]))  # fmt: skip
         c = s.coop

@@ -1,0 +1,65 @@
+"""Every vehicle of a fleet is a vehicle (issue #23): user blocks per vehicle, each vehicle's
+own navigator. 6-DOF flights of 60-120 s (3 vehicles: a few seconds each)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import standoff_mj
+from standoff_mj import build_rollout
+from standoff_mj.control.cascade import Cascade
+from standoff_mj.estimation.ekf import TargetEKF
+from standoff_mj.guidance.law import GuidanceLaw
+
+
+def _horizontal_range(log, i: int) -> np.ndarray:
+    """Vehicle ``i``'s horizontal distance to the true target per log sample [m]."""
+    return np.linalg.norm(log.fleet_pos[:, i, :2] - log.target_pos[:, :2], axis=1)
+
+
+def test_a_guidance_law_given_for_vehicle_2_only_flies_vehicle_2():
+    # Vehicle 2 on our law with R = 200 m (its own altitude, as ours gives it), the others
+    # on ours (R = 300 m). From the start at 940-1130 m the fleet reaches its circles in
+    # ~80 s (the preset's own run: 3-9 m off R at 100 s), so the last 20 s of a 120 s run
+    # show each vehicle's own radius within 15 m.
+    s = standoff_mj.load_scenario("coop-2d-moving", ["duration=120"])
+    g2 = GuidanceLaw(replace(s.guidance, radius=200.0, altitude=120.0))
+    ro = build_rollout(s, guidance={2: g2})
+    c0, c1, c2 = ro.chains
+    assert c2.guidance is g2 and ro.guidance is c0.guidance
+    for c in (c0, c1):  # ours, as without the mapping
+        assert type(c.guidance) is GuidanceLaw and c.guidance.params.radius == 300.0
+        assert type(c.estimator) is TargetEKF and type(c.controller) is Cascade
+    assert c1.guidance.params.altitude == 110.0
+    r = ro.run()
+    assert ro.stopped is None, r.reason
+    log = r.log
+    late = log.t >= 100.0
+    d = [_horizontal_range(log, i)[late] for i in range(3)]
+    assert np.all(np.abs(d[2] - 200.0) < 15.0), (d[2].min(), d[2].max())
+    for i in (0, 1):
+        assert np.all(np.abs(d[i] - 300.0) < 15.0), (i, d[i].min(), d[i].max())
+    # The coordinator sets vehicle 2's speed through the given law too (within the band).
+    assert not np.all(log.fleet_speed[:, 2] == s.guidance.speed)
+
+
+def test_one_block_is_vehicle_0s_and_a_mapping_of_0_is_the_same():
+    s = standoff_mj.load_scenario("coop-2d-moving", ["duration=2"])
+    g = GuidanceLaw(s.guidance)
+    a = build_rollout(s, guidance=g)
+    assert a.chains[0].guidance is g and a.chains[1].guidance is not g
+    g = GuidanceLaw(s.guidance)
+    la = build_rollout(s, guidance=g).run().log
+    lb = build_rollout(s, guidance={0: GuidanceLaw(s.guidance)}).run().log
+    for k in la.arrays:
+        assert np.array_equal(la.arrays[k], lb.arrays[k], equal_nan=True), k
+
+
+@pytest.mark.parametrize("index", [3, -1, True, "1"])
+def test_a_vehicle_index_outside_the_fleet_is_refused_by_name(index):
+    s = standoff_mj.load_scenario("coop-2d-moving", ["duration=2"])
+    with pytest.raises(ValueError, match=rf"controller= names vehicle {index!r}: .* 0 \.\. 2"):
+        build_rollout(s, controller={index: object()})
