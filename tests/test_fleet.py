@@ -12,6 +12,7 @@ import pytest
 import standoff_mj
 from standoff_mj.app import cli
 from standoff_mj.config import keys
+from standoff_mj.config.scenario import ScenarioError
 from standoff_mj.estimation.fusion import ci_fuse
 from standoff_mj.guidance.coordination import (
     PhaseCoordinator,
@@ -146,6 +147,32 @@ def test_bad_fleet_input_exits_2_naming_the_key(tmp_path, capsys, extra, key):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err and key in err
     assert not out.exists()
+
+
+# What a fleet still refuses (config/scenario.py): each key named in the one-line error.
+FLEET_ONLY_DEFAULT = [
+    ('world.scene="street"', "world.scene"),
+    ('rotors.model="speed"', "rotors.model"),
+    ('camera.detector="rendered"', "camera.detector"),
+    ("search.enabled=true", "search.enabled"),
+    ("initiation.enabled=true", "initiation.enabled"),
+]
+
+
+@pytest.mark.parametrize(
+    ("override", "key"), FLEET_ONLY_DEFAULT, ids=[k for _, k in FLEET_ONLY_DEFAULT]
+)
+def test_a_fleet_refuses_what_only_one_vehicle_flies(override, key):
+    with pytest.raises(ScenarioError, match=rf"^{key}: a fleet \(vehicles.count > 1\)"):
+        standoff_mj.load_scenario("coop-2d-moving", [override])
+    standoff_mj.load_scenario("coop-2d-moving", [override, "vehicles.count=1"])
+
+
+def test_a_fleet_may_fly_on_navigators():
+    # Issue #23: every vehicle has its own navigator (tests/test_fleet_blocks.py flies it).
+    ov = ['sensors.profile="realistic"', 'navigation.source="estimate"']
+    s = standoff_mj.load_scenario("coop-2d-moving", ov)
+    assert s.vehicles.count == 3 and s.navigation.source == "estimate"
 
 
 def test_one_vehicle_logs_fleet_columns_equal_to_its_own():

@@ -12,6 +12,7 @@ import standoff_mj
 from standoff_mj import build_rollout
 from standoff_mj.control.cascade import Cascade
 from standoff_mj.estimation.ekf import TargetEKF
+from standoff_mj.estimation.nav import InsGnssNavigator
 from standoff_mj.guidance.law import GuidanceLaw
 
 
@@ -63,3 +64,45 @@ def test_a_vehicle_index_outside_the_fleet_is_refused_by_name(index):
     s = standoff_mj.load_scenario("coop-2d-moving", ["duration=2"])
     with pytest.raises(ValueError, match=rf"controller= names vehicle {index!r}: .* 0 \.\. 2"):
         build_rollout(s, controller={index: object()})
+
+
+REAL_NAV = ['sensors.profile="realistic"', 'navigation.source="estimate"']
+
+
+def test_every_vehicle_flies_on_its_own_navigator():
+    s = standoff_mj.load_scenario("coop-2d-moving", ["duration=60", *REAL_NAV])
+    ro = build_rollout(s)
+    navs = [c.navigator for c in ro.chains]
+    assert all(type(nav) is InsGnssNavigator for nav in navs) and len({*map(id, navs)}) == 3
+    # Each on its own vehicle's sensors (vehicle i reads uav{i}/imu_*), its camera pose too.
+    assert len({nav.imu._a.start for nav in navs}) == 3
+    assert len({nav.gnss._p.start for nav in navs}) == 3
+    assert all(c.sensor.pose.navigator is c.navigator for c in ro.chains)
+    r = ro.run()
+    assert ro.stopped is None, r.reason
+    for c in ro.chains:  # the realistic profile's wind observers read their navigator's
+        assert c._specific_force() == c.navigator.specific_force_b
+    a = r.log.arrays
+    for k, v in a.items():
+        if v.dtype.kind == "f":
+            assert np.all(np.isfinite(v)), k
+    assert np.array_equal(a["fleet_nav_pos"][:, 0], a["nav_pos"])
+    err = a["fleet_nav_pos"] - a["fleet_pos"]  # estimated - true position [m]
+    # The navigator's position error is the GNSS receiver's: a bias of 0.8 m (horizontal)
+    # and 1.5 m (vertical) 1-sigma per axis with a 300 s correlation time, plus 0.3 / 0.5 m
+    # of noise the filter averages; 4 sigma of bias and noise together bounds every axis
+    # of the 3 vehicles over the run (measured: 1.9 m horizontal, 1.4 m vertical).
+    assert np.all(np.abs(err[..., :2]) < 4.0 * np.hypot(0.8, 0.3)), np.abs(err).max(axis=0)
+    assert np.all(np.abs(err[..., 2]) < 4.0 * np.hypot(1.5, 0.5)), np.abs(err).max(axis=0)
+    # Each vehicle holds its altitude on its own navigator's height: after the climb-out
+    # (t >= 30 s) the estimated height is the commanded one within 0.25 m (the altitude
+    # hold's error in the orbit, measured 0.07 m), so the true height is off by the
+    # navigator's error: seed 0 puts vehicles 1 and 2 1.1 and 1.0 m off, beyond that
+    # tolerance, so a vehicle flying on the truth would fail the first check.
+    late = a["t"] >= 30.0
+    for i in range(3):
+        alt = s.guidance.altitude + i * s.vehicles.altitude_step
+        z_nav, z = a["fleet_nav_pos"][late, i, 2], a["fleet_pos"][late, i, 2]
+        assert np.all(np.abs(z_nav - alt) < 0.25), (i, np.abs(z_nav - alt).max())
+        if i > 0:
+            assert np.all(np.abs(z - alt) > 0.5), (i, np.abs(z - alt).min())

@@ -277,7 +277,6 @@ def _check(s: Scenario) -> None:
         for key, value, default in (
             ("world.scene", s.world.scene, "default"),
             ("rotors.model", s.rotors.model, "force_lag"),
-            ("navigation.source", s.navigation.source, "truth"),
             ("camera.detector", s.camera.detector, "model"),
             ("search.enabled", s.search.enabled, False),
             ("initiation.enabled", s.initiation.enabled, False),

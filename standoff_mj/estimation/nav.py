@@ -101,12 +101,13 @@ class InsGnssNavigator:
     same figures the filter assumes, times ``params.noise_scale``). gnss: :class:`GnssSpec`.
     rng: its own Generator; the sensors' streams and the initial error are spawned from it.
     physics_dt: the physics step [s]; every sensor period must be a whole multiple of it
-    and of 1/rate_hz (``ValueError`` naming the scenario key otherwise).
+    and of 1/rate_hz (``ValueError`` naming the scenario key otherwise). prefix: the
+    vehicle's name prefix in a fleet world (``"uav1/"``: its sensors ``uav1/imu_*``).
     """
 
     def __init__(self, model, data, *, gyro: ErrorSpec, accel: ErrorSpec, mag: ErrorSpec,
                  baro: ErrorSpec, gnss: GnssSpec, params: NavParams, rng: np.random.Generator,
-                 physics_dt: float) -> None:  # fmt: skip
+                 physics_dt: float, prefix: str = "") -> None:  # fmt: skip
         self.params = p = params
         n_imu = steps_per_period("navigation.rate_hz", p.rate_hz, physics_dt)
         for key, rate in (("navigation.covariance_hz", p.covariance_hz),
@@ -130,10 +131,10 @@ class InsGnssNavigator:
         self._every_mag = round(p.rate_hz / p.mag_hz)
         self._every_baro = round(p.rate_hz / p.baro_hz)
         r_imu, r_mag, r_baro, r_gnss, r_init = rng.spawn(5)
-        self.imu = Imu(model, data, gyro, accel, p.rate_hz, r_imu)
-        self.mag = Magnetometer(model, data, mag, p.mag_hz, r_mag)
-        self.baro = Barometer(model, data, baro, p.baro_hz, r_baro)
-        self.gnss = Gnss(model, data, gnss, r_gnss)
+        self.imu = Imu(model, data, gyro, accel, p.rate_hz, r_imu, prefix=prefix)
+        self.mag = Magnetometer(model, data, mag, p.mag_hz, r_mag, prefix=prefix)
+        self.baro = Barometer(model, data, baro, p.baro_hz, r_baro, prefix=prefix)
+        self.gnss = Gnss(model, data, gnss, r_gnss, prefix=prefix)
         self._rng_init = r_init
         self._g = (0.0, 0.0, -float(-model.opt.gravity[2]))
         self._m_w = np.array(self.mag.field_w)
@@ -410,9 +411,12 @@ class InsGnssNavigator:
 
 def navigator_from_scenario(scenario, sim, rng: np.random.Generator) -> InsGnssNavigator:
     """The navigator of ``scenario`` (``[sensors]`` figures, ``[navigation]`` settings) on
-    the :class:`~standoff_mj.world.physics.Simulation` ``sim``."""
+    the :class:`~standoff_mj.world.physics.Simulation` ``sim``: on the sensors of its
+    vehicle (in a fleet world, vehicle ``uav1/quadrotor`` reads ``uav1/imu_*``)."""
     s, n = scenario.sensors, scenario.navigation
     params = NavParams(**{f: getattr(n, f) for f in NavParams.__dataclass_fields__})
+    # The vehicle's name prefix: its body's name up to the last "/" ("" for vehicle 0).
+    head, sep, _ = sim.vehicle_body.rpartition("/")
     return InsGnssNavigator(sim.model, sim.data, gyro=s.gyro, accel=s.accel, mag=s.mag,
                             baro=s.baro, gnss=s.gnss, params=params, rng=rng,
-                            physics_dt=sim.dt)  # fmt: skip
+                            physics_dt=sim.dt, prefix=head + sep)  # fmt: skip

@@ -17,15 +17,16 @@ __all__ = ["Barometer"]
 
 
 class Barometer:
-    """Barometric height [m] (world ENU z) at ``rate_hz`` [Hz]."""
+    """Barometric height [m] (world ENU z) at ``rate_hz`` [Hz]. prefix: the vehicle's name
+    prefix in a fleet world (``"uav1/"`` reads ``uav1/imu_pos``)."""
 
     def __init__(self, model: Any, data: Any, spec: ErrorSpec, rate_hz: float,
-                 rng: np.random.Generator) -> None:  # fmt: skip
+                 rng: np.random.Generator, prefix: str = "") -> None:  # fmt: skip
         positive("Barometer", "rate_hz", rate_hz)
         self.rate_hz = float(rate_hz)
         self.spec = spec
         self._data = data
-        self._z = sensor_slice(model, "imu_pos").start + 2
+        self._z = sensor_slice(model, prefix + "imu_pos").start + 2
         self.error = ErrorProcess(spec, 1.0 / self.rate_hz, rng, axes=1)
 
     def read(self) -> float:

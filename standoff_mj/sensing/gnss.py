@@ -75,14 +75,16 @@ class GnssFix:
 
 class Gnss:
     """Polled every tick of its reader; measures at its epochs (every 1/rate_hz from t = 0)
-    and returns each fix once, ``latency_s`` after its epoch."""
+    and returns each fix once, ``latency_s`` after its epoch. prefix: the vehicle's name
+    prefix in a fleet world (``"uav1/"`` reads ``uav1/imu_pos``, ``uav1/imu_vel``)."""
 
-    def __init__(self, model: Any, data: Any, spec: GnssSpec, rng: np.random.Generator):
+    def __init__(self, model: Any, data: Any, spec: GnssSpec, rng: np.random.Generator,
+                 prefix: str = "") -> None:  # fmt: skip
         self.spec = spec
         self.rate_hz = spec.rate_hz
         self._data = data
-        self._p = sensor_slice(model, "imu_pos")
-        self._v = sensor_slice(model, "imu_vel")
+        self._p = sensor_slice(model, prefix + "imu_pos")
+        self._v = sensor_slice(model, prefix + "imu_vel")
         self._rng = rng
         self._period = 1.0 / spec.rate_hz
         self._phi = math.exp(-self._period / spec.bias_correlation_time_s)

@@ -20,16 +20,17 @@ __all__ = ["Magnetometer"]
 
 class Magnetometer:
     """Body-frame magnetic field [T] at ``rate_hz`` [Hz]; ``field_w`` is the model's
-    reference field [T, world ENU]."""
+    reference field [T, world ENU]. prefix: the vehicle's name prefix in a fleet world
+    (``"uav1/"`` reads ``uav1/imu_mag``)."""
 
     def __init__(self, model: Any, data: Any, spec: ErrorSpec, rate_hz: float,
-                 rng: np.random.Generator) -> None:  # fmt: skip
+                 rng: np.random.Generator, prefix: str = "") -> None:  # fmt: skip
         positive("Magnetometer", "rate_hz", rate_hz)
         self.rate_hz = float(rate_hz)
         self.spec = spec
         self.field_w: Vec3 = tuple(float(v) for v in model.opt.magnetic)  # type: ignore[assignment]
         self._data = data
-        self._s = sensor_slice(model, "imu_mag")
+        self._s = sensor_slice(model, prefix + "imu_mag")
         self.error = ErrorProcess(spec, 1.0 / self.rate_hz, rng)
 
     def read(self) -> Vec3:

@@ -240,6 +240,9 @@ class Rollout:
         observers = [c.wind_observer for c in chains if c.wind_observer is not None]
         # Every vehicle's wind observer (control.velocity.wind_estimate = "observer"), or none.
         winds = observers if len(observers) == n else []
+        navs = [c.navigator for c in chains if c.navigator is not None]
+        # Every vehicle's navigator (navigation.source = "estimate" in a fleet), or none.
+        navs = [_nav_position(nav) for nav in navs] if len(navs) == n and n > 1 else []
 
         class _Fleet:
             # fleet_phase is filled after the run (finish), from fleet_pos and the truth.
@@ -247,6 +250,8 @@ class Rollout:
                            "fleet_speed": (n,), "fleet_est_pos": (n, 3)}  # fmt: skip
             if winds:
                 log_columns["fleet_wind_est"] = (n, 3)  # [m/s, world ENU] per vehicle
+            if navs:
+                log_columns["fleet_nav_pos"] = (n, 3)  # [m, world ENU] per vehicle
             nan = (math.nan,) * n
 
             def log_row(self, t: float) -> tuple:
@@ -262,6 +267,8 @@ class Rollout:
                     est += extrapolate(c.est, t)
                 for w in winds:
                     est += w.estimate
+                for nav in navs:
+                    est += nav(t)
                 return pos + vel + self.nan + spd + est
 
         return _Fleet()
@@ -609,7 +616,7 @@ def build_rollout(
     target: TargetMotion | None = None,
     sim: Simulation | None = None,
     observers: Sequence[Observer] = (),
-    navigator: Navigator | None = None,
+    navigator: Navigator | Mapping[int, Navigator] | None = None,
     world: Sequence[WorldBlock] | None = None,
 ) -> Rollout:
     """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
@@ -637,10 +644,18 @@ def build_rollout(
     ``models/scene_rotors.xml``), its :class:`~standoff_mj.world.rotors.RotorSpeedModel` at
     the controller's inner rate.
 
+    ``navigator`` (one, vehicle 0's, or ``{index: navigator}``): by default, with
+    ``navigation.source = "estimate"``, every vehicle gets its own
+    :func:`~standoff_mj.estimation.nav.navigator_from_scenario` on its own sensors, flies on
+    it (guidance, velocity and inner loops, phase coordination), points its camera through
+    it and reports the camera pose from it (``[sensors]``); the log's ``fleet_nav_pos``
+    holds every vehicle's estimated position when every vehicle has a navigator.
+
     Random streams, children of the seed in this order so that adding a feature never
     shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
-    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet's
-    wind observers, one per further vehicle.
+    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet,
+    one wind-observer IMU per further vehicle, then a (navigator, camera pose) pair per
+    further vehicle.
     """
     s = scenario
     n = s.vehicles.count
@@ -665,8 +680,16 @@ def build_rollout(
     nav_rng, pose_rng = rng.spawn(2)
     (wind_rng,) = rng.spawn(1)
     (wind_obs_rng,) = rng.spawn(1)
-    if navigator is None and s.navigation.source == "estimate":
-        navigator = navigator_from_scenario(s, sim, nav_rng)
+    # The further vehicles' streams, after every older one: their wind observers' IMUs,
+    # then (navigator, camera pose) per vehicle. Spawned whether used or not, so that the
+    # position of a later stream does not depend on the features a run uses.
+    obs_rngs = rng.spawn(n - 1) if n > 1 else []
+    nav_rngs = [rng.spawn(2) for _ in range(1, n)]
+    navs = _per_vehicle("navigator", navigator, n)
+    for i in range(n):
+        if i not in navs and s.navigation.source == "estimate":
+            navs[i] = navigator_from_scenario(s, sims[i], nav_rng if i == 0 else nav_rngs[i - 1][0])
+    navigator = navs.get(0)
     if target is None:
         target = s.target.build(target_rng, s.duration)
     cue = _cue(s, target, cue_rng)
@@ -694,17 +717,17 @@ def build_rollout(
     if n > 1:
         comm_rng = extra[0]
         dim = s.guidance.dimension
-        # The further vehicles' wind-observer IMU streams: after every older stream.
-        obs_rngs = rng.spawn(n - 1) if observe else [None] * (n - 1)
         for i in range(1, n):
             gp = _vehicle_guidance(s, i)
             mine = {k: given[k].get(i) for k in kinds}
             names_i = _rate_names(s, **{k: mine[k] for k in ("sensor", "estimator", "controller")})
-            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp, **mine)
-            wo = _wind_observer(s, sims[i], None, obs_rngs[i - 1], i) if observe else (None,) * 3
+            nav = navs.get(i)
+            pose = camera_pose(s.sensors, nav, nav_rngs[i - 1][1])
+            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp, **mine, pose=pose)
+            wo = _wind_observer(s, sims[i], nav, obs_rngs[i - 1], i) if observe else (None,) * 3
             fleet.append(VehicleChain(i, sims[i], None, sensor=blocks[0], estimator=blocks[1],
-                                      guidance=blocks[2], controller=blocks[3], names=names_i,
-                                      wind_observer=wo[0], specific_force=wo[1],
+                                      guidance=blocks[2], controller=blocks[3], navigator=nav,
+                                      names=names_i, wind_observer=wo[0], specific_force=wo[1],
                                       rotor_drag=wo[2]))  # fmt: skip
         c = s.coop
         ekf_fed = not truth_fed and isinstance(estimator, TargetEKF)
@@ -759,6 +782,18 @@ def build_rollout(
     for ch in fleet:
         ch._truth = ro._truth
     return ro
+
+
+def _nav_position(nav: Navigator) -> Callable[[float], tuple[float, float, float]]:
+    """``(t)`` -> the navigator's position estimate [m, world ENU] at the log time ``t`` [s]:
+    its own log row's (carried to ``t``) where it logs ``nav_pos``, else its estimate."""
+    cols = nav.log_columns if isinstance(nav, LogSource) else {}
+    if cols.get("nav_pos") == (3,):
+        names = list(cols)
+        k = sum(math.prod(cols[c]) for c in names[: names.index("nav_pos")])
+        row = nav.log_row
+        return lambda t: tuple(row(t)[k : k + 3])  # type: ignore[return-value]
+    return lambda t: nav.estimate().position_w
 
 
 class _ImuSpecificForce:
