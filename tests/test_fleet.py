@@ -154,8 +154,6 @@ FLEET_ONLY_DEFAULT = [
     ('world.scene="street"', "world.scene"),
     ('rotors.model="speed"', "rotors.model"),
     ('camera.detector="rendered"', "camera.detector"),
-    ("search.enabled=true", "search.enabled"),
-    ("initiation.enabled=true", "initiation.enabled"),
 ]
 
 
@@ -166,6 +164,15 @@ def test_a_fleet_refuses_what_only_one_vehicle_flies(override, key):
     with pytest.raises(ScenarioError, match=rf"^{key}: a fleet \(vehicles.count > 1\)"):
         standoff_mj.load_scenario("coop-2d-moving", [override])
     standoff_mj.load_scenario("coop-2d-moving", [override, "vehicles.count=1"])
+
+
+@pytest.mark.parametrize("key", ["search.enabled", "initiation.enabled"])
+def test_a_fleet_handles_loss_without_fusion_only(key):
+    # Issue #23: each vehicle's own loss handling (tests/test_fleet_blocks.py flies it), on
+    # its own track: with fusion the vehicles fly the fused one, so that is refused.
+    standoff_mj.load_scenario("coop-2d-moving", [f"{key}=true"])
+    with pytest.raises(ScenarioError, match=rf"^{key}: a fleet flies it with coop.fusion"):
+        standoff_mj.load_scenario("coop-2d-moving", [f"{key}=true", 'coop.fusion="ci"'])
 
 
 def test_a_fleet_may_fly_on_navigators():

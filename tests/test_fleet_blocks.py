@@ -1,5 +1,5 @@
 """Every vehicle of a fleet is a vehicle (issue #23): user blocks per vehicle, each vehicle's
-own navigator. 6-DOF flights of 60-120 s (3 vehicles: a few seconds each)."""
+own navigator, its own loss handling. 6-DOF flights of 60-120 s (3 vehicles: 2-5 s each)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,13 @@ import standoff_mj
 from standoff_mj import build_rollout
 from standoff_mj.control.cascade import Cascade
 from standoff_mj.estimation.ekf import TargetEKF
+from standoff_mj.estimation.initiation import GatedInitiation
 from standoff_mj.estimation.nav import InsGnssNavigator
 from standoff_mj.guidance.law import GuidanceLaw
+from standoff_mj.guidance.search import ScanningSensor, SearchGuidance
+from standoff_mj.sensing.build import build_sensor
+from standoff_mj.signals import TrackStatus
+from standoff_mj.world.fleet import fleet_simulations
 
 
 def _horizontal_range(log, i: int) -> np.ndarray:
@@ -106,3 +111,54 @@ def test_every_vehicle_flies_on_its_own_navigator():
         assert np.all(np.abs(z_nav - alt) < 0.25), (i, np.abs(z_nav - alt).max())
         if i > 0:
             assert np.all(np.abs(z - alt) > 0.5), (i, np.abs(z - alt).min())
+
+
+class _Blind:
+    """Sensor: a camera that sees nothing in [t0, t1) s (its gimbal still runs)."""
+
+    def __init__(self, camera, t0: float, t1: float) -> None:
+        self.camera, self.t0, self.t1 = camera, t0, t1
+        self.rate_hz = camera.rate_hz
+
+    def reset(self) -> None:
+        self.camera.reset()
+
+    def capture(self, t, *args):
+        det = self.camera.capture(t, *args)
+        return None if self.t0 <= t < self.t1 else det
+
+
+def test_every_vehicle_handles_its_own_loss():
+    # Search and gated initiation on every vehicle, each around its own blocks; vehicle 2's
+    # camera (given, so not wrapped in a scanning sensor) goes blind at 80 s: its own track
+    # coasts, is lost after ekf.lost_after_s = 5 s and its own search guidance holds, then
+    # searches, while vehicles 0 and 1 keep tracking.
+    ov = ["duration=100", "search.enabled=true", "initiation.enabled=true", "ekf.lost_after_s=5"]
+    s = standoff_mj.load_scenario("coop-2d-moving", ov)
+    sims = fleet_simulations(3)
+    cam = build_sensor(s.camera, sims[2], np.random.default_rng(1), occlusion=False)
+    ro = build_rollout(s, sim=sims[0], sensor={2: _Blind(cam, 80.0, 200.0)})
+    c = ro.chains
+    assert all(type(ch.guidance) is SearchGuidance for ch in c)
+    assert all(type(ch.estimator) is GatedInitiation for ch in c)
+    assert [type(ch.sensor) for ch in c] == [ScanningSensor, ScanningSensor, _Blind]
+    assert c[1].guidance.estimator is c[1].estimator and c[1].sensor.search is c[1].guidance
+    assert c[1].sensor.line_of_sight._exclude == sims[1].body_id  # rays from its own camera
+    ro.start()
+    phases, status = [], []
+    while ro.advance(int(round(1.0 / sims[0].dt))):  # one sample per second
+        phases.append([ch.guidance.phase for ch in c])
+        status.append([ch.estimator.estimate().status for ch in c])
+    assert ro.stopped is None
+    phases, t = np.array(phases), np.arange(1, len(phases) + 1)
+    tracking = [[st == TrackStatus.TRACKING for st in row] for row in status]
+    # Every vehicle acquires within 10 s of the hand-off and tracks until 80 s.
+    assert np.all(np.array(tracking)[(t >= 10) & (t <= 80)])
+    assert np.all(phases[t >= 10, :2] == 0) and np.all(np.array(tracking)[t >= 10, :2])
+    lost = [row[2] for row in status]
+    assert TrackStatus.COASTING in lost[80:85] and lost[-1] == TrackStatus.LOST
+    assert 1 in phases[80:, 2] and phases[-1, 2] == 2  # hold, then search
+    # The coordinator still sets the searching vehicle's speed (SearchGuidance.speed, here
+    # at the band's edge), on its search orbit too.
+    g2 = c[2].guidance
+    assert g2.law.speed != s.guidance.speed and g2._orbit_law.speed == g2.law.speed

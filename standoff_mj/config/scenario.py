@@ -278,12 +278,16 @@ def _check(s: Scenario) -> None:
             ("world.scene", s.world.scene, "default"),
             ("rotors.model", s.rotors.model, "force_lag"),
             ("camera.detector", s.camera.detector, "model"),
-            ("search.enabled", s.search.enabled, False),
-            ("initiation.enabled", s.initiation.enabled, False),
         ):
             if value != default:
                 _fail(key, f"a fleet (vehicles.count > 1) flies with {key} = {default!r} only "
                            f"for now, got {value!r}")  # fmt: skip
+        loss = "search.enabled" if s.search.enabled else "initiation.enabled"
+        if (s.search.enabled or s.initiation.enabled) and s.coop.fusion != "none":
+            # Loss handling reads each vehicle's own track, while a fused fleet flies the
+            # fused one (and a wrapped estimator is no TargetEKF to fuse).
+            _fail(loss, f"a fleet flies it with coop.fusion = 'none' only for now, got "
+                        f"coop.fusion = {s.coop.fusion!r}")  # fmt: skip
     if s.world.scene != "default" and s.rotors.model != "force_lag":
         _fail(
             "rotors.model",

@@ -107,6 +107,18 @@ class SearchGuidance:
         """The law's rate (None: with the velocity loop)."""
         return getattr(self.law, "rate_hz", None)
 
+    @property
+    def speed(self) -> float:
+        """The commanded speed v0 [m/s] of the law (and of the search orbit's copy): a
+        fleet's phase coordinator sets it."""
+        return self.law.speed
+
+    @speed.setter
+    def speed(self, v: float) -> None:
+        self.law.speed = v
+        if self._orbit_law is not None:
+            self._orbit_law.speed = v
+
     def reset(self) -> None:
         """Back to the track phase; the law's state too."""
         self.law.reset()
@@ -159,6 +171,7 @@ class SearchGuidance:
         if self._orbit_law is None or radius != self._orbit_radius:
             if self._orbit_law is None:
                 self._orbit_law = GuidanceLaw(self._replace(self.law.params, radius=radius))
+                self._orbit_law.speed = self.law.speed  # the coordinated speed in a fleet
             else:  # keep its yaw memory: only the radius changes
                 self._orbit_law.params = self._replace(self.law.params, radius=radius)
             self._orbit_radius = radius

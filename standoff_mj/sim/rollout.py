@@ -627,7 +627,9 @@ def build_rollout(
     ours, built as for vehicle 0 (vehicle ``i``'s guidance at its own altitude, see
     ``vehicles.altitude_step``). Only vehicle 0's blocks are log sources (their columns
     would clash), and in a fleet every guidance needs a ``speed`` attribute (the phase
-    coordinator sets it).
+    coordinator sets it). Loss handling (``initiation.enabled``, ``search.enabled``,
+    :func:`standoff_mj.sim.loss.wrap_loss_handling`) wraps every vehicle's own blocks, those
+    built here only.
 
     Defaults: target from ``[target]``; the gimbal camera (``[camera]``) and the EKF
     (``[ekf]``), or with ``estimation.source = "truth"`` no camera and a
@@ -701,7 +703,8 @@ def build_rollout(
         sensor=sensor, estimator=estimator, guidance=guidance, controller=controller,
         pose=camera_pose(s.sensors, navigator, pose_rng),
     )  # fmt: skip
-    if s.initiation.enabled or s.search.enabled:
+    loss = s.initiation.enabled or s.search.enabled
+    if loss:
         from standoff_mj.sim.loss import wrap_loss_handling
 
         guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
@@ -724,6 +727,11 @@ def build_rollout(
             nav = navs.get(i)
             pose = camera_pose(s.sensors, nav, nav_rngs[i - 1][1])
             blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp, **mine, pose=pose)
+            if loss:  # each vehicle's own loss handling, around its own blocks
+                ours_i = _ours(names_i, guidance=mine["guidance"], estimator=mine["estimator"])
+                g_i, e_i, s_i = wrap_loss_handling(s, sims[i], blocks[2], blocks[1], blocks[0],
+                                                   ours=ours_i)  # fmt: skip
+                blocks = (s_i, e_i, g_i, blocks[3])
             wo = _wind_observer(s, sims[i], nav, obs_rngs[i - 1], i) if observe else (None,) * 3
             fleet.append(VehicleChain(i, sims[i], None, sensor=blocks[0], estimator=blocks[1],
                                       guidance=blocks[2], controller=blocks[3], navigator=nav,
