@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from functools import reduce
 
@@ -240,6 +240,9 @@ class Rollout:
         observers = [c.wind_observer for c in chains if c.wind_observer is not None]
         # Every vehicle's wind observer (control.velocity.wind_estimate = "observer"), or none.
         winds = observers if len(observers) == n else []
+        navs = [c.navigator for c in chains if c.navigator is not None]
+        # Every vehicle's navigator (navigation.source = "estimate" in a fleet), or none.
+        navs = [_nav_position(nav) for nav in navs] if len(navs) == n and n > 1 else []
 
         class _Fleet:
             # fleet_phase is filled after the run (finish), from fleet_pos and the truth.
@@ -247,6 +250,8 @@ class Rollout:
                            "fleet_speed": (n,), "fleet_est_pos": (n, 3)}  # fmt: skip
             if winds:
                 log_columns["fleet_wind_est"] = (n, 3)  # [m/s, world ENU] per vehicle
+            if navs:
+                log_columns["fleet_nav_pos"] = (n, 3)  # [m, world ENU] per vehicle
             nan = (math.nan,) * n
 
             def log_row(self, t: float) -> tuple:
@@ -262,6 +267,8 @@ class Rollout:
                     est += extrapolate(c.est, t)
                 for w in winds:
                     est += w.estimate
+                for nav in navs:
+                    est += nav(t)
                 return pos + vel + self.nan + spd + est
 
         return _Fleet()
@@ -561,20 +568,68 @@ def _cue(scenario, target: TargetMotion, rng: np.random.Generator) -> tuple[floa
     return (float(cue[0]), float(cue[1]), float(cue[2]))
 
 
+def _per_vehicle(key: str, block, n: int) -> dict:
+    """``{vehicle index: block}`` from one of :func:`build_rollout`'s block arguments:
+    ``None`` -> none given; a mapping -> as given (``None`` values dropped), each index in
+    ``0 .. n - 1`` (``ValueError`` naming the index otherwise); any other value -> vehicle
+    0's block."""
+    if block is None:
+        return {}
+    if not isinstance(block, Mapping):
+        return {0: block}
+    for i in block:
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < n:
+            raise ValueError(
+                f"{key}= names vehicle {i!r}: the vehicles are 0 .. {n - 1} (vehicles.count = {n})"
+            )
+    return {i: b for i, b in block.items() if b is not None}
+
+
+def _rate_names(s, *, sensor, estimator, controller) -> dict[str, str]:
+    """The scenario keys of the rates of our blocks (those not passed), for rate errors."""
+    names: dict[str, str] = {}
+    if controller is None:
+        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
+    truth_fed = estimator is None and s.estimation.source == "truth"
+    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
+    if sensor is None and not truth_fed and on_frames:
+        names["sensor"] = "camera.rate_hz"
+    return names
+
+
+def _ours(names: dict[str, str], *, guidance, estimator) -> set[str]:
+    """The blocks of one vehicle the composition root builds (loss handling wraps only
+    those): "guidance", "estimator", "sensor"."""
+    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
+    if "sensor" in names:
+        ours.add("sensor")
+    return ours
+
+
 def build_rollout(
     scenario,
     *,
-    guidance: Guidance | None = None,
-    estimator: Estimator | None = None,
-    controller: FlightController | None = None,
-    sensor: Sensor | None = None,
+    guidance: Guidance | Mapping[int, Guidance] | None = None,
+    estimator: Estimator | Mapping[int, Estimator] | None = None,
+    controller: FlightController | Mapping[int, FlightController] | None = None,
+    sensor: Sensor | Mapping[int, Sensor] | None = None,
     target: TargetMotion | None = None,
     sim: Simulation | None = None,
     observers: Sequence[Observer] = (),
-    navigator: Navigator | None = None,
+    navigator: Navigator | Mapping[int, Navigator] | None = None,
     world: Sequence[WorldBlock] | None = None,
 ) -> Rollout:
     """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
+
+    ``guidance``, ``estimator``, ``controller``, ``sensor``: one block (vehicle 0's) or, for
+    a fleet (``vehicles.count > 1``), a mapping ``{vehicle index: block}`` (an index outside
+    ``0 .. vehicles.count - 1`` is a ``ValueError``). A vehicle given no block of a kind gets
+    ours, built as for vehicle 0 (vehicle ``i``'s guidance at its own altitude, see
+    ``vehicles.altitude_step``). Only vehicle 0's blocks are log sources (their columns
+    would clash), and in a fleet every guidance needs a ``speed`` attribute (the phase
+    coordinator sets it). Loss handling (``initiation.enabled``, ``search.enabled``,
+    :func:`standoff_mj.sim.loss.wrap_loss_handling`) wraps every vehicle's own blocks, those
+    built here only.
 
     Defaults: target from ``[target]``; the gimbal camera (``[camera]``) and the EKF
     (``[ekf]``), or with ``estimation.source = "truth"`` no camera and a
@@ -591,13 +646,26 @@ def build_rollout(
     ``models/scene_rotors.xml``), its :class:`~standoff_mj.world.rotors.RotorSpeedModel` at
     the controller's inner rate.
 
+    ``navigator`` (one, vehicle 0's, or ``{index: navigator}``): by default, with
+    ``navigation.source = "estimate"``, every vehicle gets its own
+    :func:`~standoff_mj.estimation.nav.navigator_from_scenario` on its own sensors, flies on
+    it (guidance, velocity and inner loops, phase coordination), points its camera through
+    it and reports the camera pose from it (``[sensors]``); the log's ``fleet_nav_pos``
+    holds every vehicle's estimated position when every vehicle has a navigator.
+
     Random streams, children of the seed in this order so that adding a feature never
     shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
-    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet's
-    wind observers, one per further vehicle.
+    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet,
+    one wind-observer IMU per further vehicle, then a (navigator, camera pose) pair per
+    further vehicle.
     """
     s = scenario
     n = s.vehicles.count
+    args = {"guidance": guidance, "estimator": estimator, "controller": controller,
+            "sensor": sensor}  # fmt: skip
+    given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
+    kinds = tuple(given)
+    guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
     if sim is None and n == 1:
         w = s.world.scene
         if w != "default":
@@ -607,9 +675,6 @@ def build_rollout(
     # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
     sims = fleet_simulations(n, first=sim)
     sim = sims[0]
-    names: dict[str, str] = {}
-    # The blocks built here (loss handling wraps only those).
-    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
     rng = np.random.default_rng(s.seed)
     cam_rng, cue_rng, target_rng = rng.spawn(3)
     # Streams after vehicle 0's three, so a fleet leaves vehicle 0's draws alone.
@@ -617,28 +682,29 @@ def build_rollout(
     nav_rng, pose_rng = rng.spawn(2)
     (wind_rng,) = rng.spawn(1)
     (wind_obs_rng,) = rng.spawn(1)
-    if navigator is None and s.navigation.source == "estimate":
-        navigator = navigator_from_scenario(s, sim, nav_rng)
+    # The further vehicles' streams, after every older one: their wind observers' IMUs,
+    # then (navigator, camera pose) per vehicle. Spawned whether used or not, so that the
+    # position of a later stream does not depend on the features a run uses.
+    obs_rngs = rng.spawn(n - 1) if n > 1 else []
+    nav_rngs = [rng.spawn(2) for _ in range(1, n)]
+    navs = _per_vehicle("navigator", navigator, n)
+    for i in range(n):
+        if i not in navs and s.navigation.source == "estimate":
+            navs[i] = navigator_from_scenario(s, sims[i], nav_rng if i == 0 else nav_rngs[i - 1][0])
+    navigator = navs.get(0)
     if target is None:
         target = s.target.build(target_rng, s.duration)
     cue = _cue(s, target, cue_rng)
     truth_fed = estimator is None and s.estimation.source == "truth"
-    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
-    if controller is None:
-        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
-    if (
-        sensor is None
-        and not truth_fed
-        and (estimator is None or getattr(estimator, "rate_hz", None) is None)
-    ):
-        names["sensor"] = "camera.rate_hz"
-        ours.add("sensor")
+    names = _rate_names(s, sensor=sensor, estimator=estimator, controller=controller)
+    ours = _ours(names, guidance=guidance, estimator=estimator)
     sensor, estimator, guidance, controller = _vehicle_blocks(
         s, sim, 0, target, cue, cam_rng, s.guidance,
         sensor=sensor, estimator=estimator, guidance=guidance, controller=controller,
         pose=camera_pose(s.sensors, navigator, pose_rng),
     )  # fmt: skip
-    if s.initiation.enabled or s.search.enabled:
+    loss = s.initiation.enabled or s.search.enabled
+    if loss:
         from standoff_mj.sim.loss import wrap_loss_handling
 
         guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
@@ -654,15 +720,22 @@ def build_rollout(
     if n > 1:
         comm_rng = extra[0]
         dim = s.guidance.dimension
-        # The further vehicles' wind-observer IMU streams: after every older stream.
-        obs_rngs = rng.spawn(n - 1) if observe else [None] * (n - 1)
         for i in range(1, n):
             gp = _vehicle_guidance(s, i)
-            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp)
-            wo = _wind_observer(s, sims[i], None, obs_rngs[i - 1], i) if observe else (None,) * 3
+            mine = {k: given[k].get(i) for k in kinds}
+            names_i = _rate_names(s, **{k: mine[k] for k in ("sensor", "estimator", "controller")})
+            nav = navs.get(i)
+            pose = camera_pose(s.sensors, nav, nav_rngs[i - 1][1])
+            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp, **mine, pose=pose)
+            if loss:  # each vehicle's own loss handling, around its own blocks
+                ours_i = _ours(names_i, guidance=mine["guidance"], estimator=mine["estimator"])
+                g_i, e_i, s_i = wrap_loss_handling(s, sims[i], blocks[2], blocks[1], blocks[0],
+                                                   ours=ours_i)  # fmt: skip
+                blocks = (s_i, e_i, g_i, blocks[3])
+            wo = _wind_observer(s, sims[i], nav, obs_rngs[i - 1], i) if observe else (None,) * 3
             fleet.append(VehicleChain(i, sims[i], None, sensor=blocks[0], estimator=blocks[1],
-                                      guidance=blocks[2], controller=blocks[3],
-                                      wind_observer=wo[0], specific_force=wo[1],
+                                      guidance=blocks[2], controller=blocks[3], navigator=nav,
+                                      names=names_i, wind_observer=wo[0], specific_force=wo[1],
                                       rotor_drag=wo[2]))  # fmt: skip
         c = s.coop
         ekf_fed = not truth_fed and isinstance(estimator, TargetEKF)
@@ -717,6 +790,18 @@ def build_rollout(
     for ch in fleet:
         ch._truth = ro._truth
     return ro
+
+
+def _nav_position(nav: Navigator) -> Callable[[float], tuple[float, float, float]]:
+    """``(t)`` -> the navigator's position estimate [m, world ENU] at the log time ``t`` [s]:
+    its own log row's (carried to ``t``) where it logs ``nav_pos``, else its estimate."""
+    cols = nav.log_columns if isinstance(nav, LogSource) else {}
+    if cols.get("nav_pos") == (3,):
+        names = list(cols)
+        k = sum(math.prod(cols[c]) for c in names[: names.index("nav_pos")])
+        row = nav.log_row
+        return lambda t: tuple(row(t)[k : k + 3])  # type: ignore[return-value]
+    return lambda t: nav.estimate().position_w
 
 
 class _ImuSpecificForce:
