@@ -37,13 +37,22 @@ def main() -> int:
     for copy, (d, f) in FIGURES.items():
         shutil.copyfile(RENDERS / d / f, RENDERS / copy)
         print(f"renders/{copy} <- renders/{d}/{f}")
+    import imageio_ffmpeg  # the ffmpeg our videos are made with (mediapy's reader needs -vsync)
     import mediapy
+    import numpy as np
 
     for copy, (d, at) in FRAMES.items():
-        video = mediapy.read_video(RENDERS / d / "video.mp4")
-        k = min(int(at * video.metadata.fps), len(video) - 1)
-        mediapy.write_image(RENDERS / copy, video[k])
-        print(f"renders/{copy} <- renders/{d}/video.mp4 at {k / video.metadata.fps:.1f} s")
+        frames = imageio_ffmpeg.read_frames(str(RENDERS / d / "video.mp4"))
+        meta = next(frames)
+        w, h = meta["size"]
+        k = int(at * meta["fps"])
+        for i, raw in enumerate(frames):
+            frame = raw
+            if i >= k:
+                break
+        mediapy.write_image(RENDERS / copy, np.frombuffer(frame, np.uint8).reshape(h, w, 3))
+        frames.close()
+        print(f"renders/{copy} <- renders/{d}/video.mp4 at {i / meta['fps']:.1f} s")
     return 0
 
 
