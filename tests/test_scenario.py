@@ -171,3 +171,27 @@ def test_show_comments_every_key_with_its_unit_and_reads_back():
     flat += [f"target.{f.name}" for c in TARGET_PROFILES.values() for f in dataclasses.fields(c)]
     assert not [k for k in flat if k not in keys.KEYS], "keys without a unit/meaning"
     assert "[m] standoff radius" in sc.to_toml(sc.load("paper-3d"), comments=True)
+
+
+def test_every_section_field_declares_its_unit_and_meaning():
+    # Issue #23: a key's unit and meaning are its field's declaration, nowhere else.
+    from dataclasses import dataclass, field
+
+    from standoff_mj.config import keys
+    from standoff_mj.params import key
+
+    assert keys.undeclared() == []
+    assert keys.KEYS["sensors.accel.noise_density"] == (
+        "m/s^2/sqrt(Hz)", "accelerometer white noise density"
+    )  # fmt: skip
+
+    @dataclass(frozen=True)
+    class Section:
+        declared: float = field(default=1.0, metadata=key("m", "a declared key"))
+        bare: float = 2.0  # a new field without a declaration
+
+    @dataclass(frozen=True)
+    class Root:
+        section: Section = field(default_factory=Section)
+
+    assert keys.undeclared(Root) == ["section.bare"]

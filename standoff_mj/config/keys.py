@@ -1,294 +1,97 @@
 """Every scenario key with its unit and a one-line meaning (``standoff-mj show`` prints them).
 
-``KEYS[path] = (unit, meaning)``; ``[target]`` keys are listed once for every profile
-that has them. A test checks that every key of every profile has an entry.
+``KEYS[path] = (unit, meaning)``, read from the fields' declarations
+(:func:`standoff_mj.params.key`) by walking :class:`~standoff_mj.config.scenario.Scenario`;
+``[target]`` is flat, so its keys are every profile's fields.
 """
 
 from __future__ import annotations
 
-KEYS: dict[str, tuple[str, str]] = {
-    "name": ("", "scenario name (default output folder, plot titles)"),
-    "description": ("", "one-line description"),
-    "duration": ("s", "simulated time"),
-    "seed": ("", "random seed: the same seed gives the same run, bit for bit"),
-    "model": ("", "'6dof' (MuJoCo quadrotor) or 'kinematic' (the paper's models)"),
-    "uav.position": ("m, world ENU", "start position of the UAV"),
-    "uav.yaw": ("rad", "start heading, from +x towards +y"),
-    "uav.velocity": ("m/s, world ENU", "start velocity"),
-    "guidance.radius": ("m", "standoff radius R (horizontal)"),
-    "guidance.height": ("m", "standoff height H above the target (3-D)"),
-    "guidance.speed": ("m/s", "commanded speed v0"),
-    "guidance.kappa": ("-", "vertical convergence gain of eq. 31 (3-D)"),
-    "guidance.direction": ("", "+1 counter-clockwise, -1 clockwise orbit (seen from above)"),
-    "guidance.dimension": ("", "2 (constant altitude, eq. 19) or 3 (eq. 31)"),
-    "guidance.altitude": ("m", "flight altitude in 2-D"),
-    "guidance.altitude_gain": ("1/s", "2-D altitude-hold gain"),
-    "guidance.climb_rate_max": ("m/s", "2-D altitude-hold climb/descent limit"),
-    "guidance.feedforward_dt": ("s", "step of the acceleration feed-forward difference; 0 off"),
-    "guidance.feedforward": ("", "acceleration feed-forward: 'difference' (forward) or 'analytic'"),
-    "guidance.target_speed_margin": ("-", "target speed estimates clipped to this fraction of v0"),
-    "control.velocity.kp_xy": ("1/s", "horizontal velocity P gain"),
-    "control.velocity.ki_xy": ("1/s^2", "horizontal velocity I gain"),
-    "control.velocity.kp_z": ("1/s", "vertical velocity P gain"),
-    "control.velocity.ki_z": ("1/s^2", "vertical velocity I gain"),
-    "control.velocity.integrator_limit": ("m/s^2", "velocity integrator bound"),
-    "control.velocity.tilt_max": ("rad", "tilt limit"),
-    "control.velocity.thrust_min_fraction": ("-", "minimum collective thrust, fraction of max"),
-    "control.velocity.descent_rate_max": ("m/s", "commanded descent-rate limit (inf: none)"),
-    "control.velocity.drag_airspeed": ("", "drag feed-forward on airspeed (wind estimate)"),
-    "control.velocity.wind_estimate": (
-        "",
-        "wind for drag_airspeed: 'observer' (accelerometer drag) or 'truth' (at the vehicle)",
-    ),
-    "control.velocity.wind_time_constant": ("s", "low-pass time constant of the wind observer"),
-    "control.attitude.kp_rp": ("1/s", "roll/pitch attitude P gain"),
-    "control.attitude.kp_yaw": ("1/s", "yaw attitude P gain"),
-    "control.attitude.rate_max_rp": ("rad/s", "roll/pitch rate limit"),
-    "control.attitude.rate_max_yaw": ("rad/s", "yaw rate limit"),
-    "control.rate.kp_rp": ("1/s", "roll/pitch rate P gain (on angular acceleration)"),
-    "control.rate.ki_rp": ("1/s^2", "roll/pitch rate I gain"),
-    "control.rate.kd_rp": ("-", "roll/pitch rate D gain"),
-    "control.rate.kp_yaw": ("1/s", "yaw rate P gain"),
-    "control.rate.ki_yaw": ("1/s^2", "yaw rate I gain"),
-    "control.rate.kd_yaw": ("-", "yaw rate D gain"),
-    "control.rate.integrator_limit": ("rad/s^2", "rate integrator bound"),
-    "control.rate.integrator_limit_yaw": (
-        "rad/s^2",
-        "yaw integrator bound, below the yaw authority km m g / Jz (inf: as above)",
-    ),
-    "control.rate.d_cutoff_hz": (
-        "Hz",
-        "low-pass cutoff of the D term (30: PX4's IMU_DGYRO_CUTOFF; inf: unfiltered)",
-    ),
-    "control.rate.freeze_on_saturation": (
-        "",
-        "hold rate integrators while the mixer saturates (false: wind up)",
-    ),
-    "control.velocity_hz": ("Hz", "velocity loop rate (period a whole number of physics steps)"),
-    "control.attitude_hz": ("Hz", "attitude loop rate"),
-    "control.rate_hz": ("Hz", "rate loop and mixer rate"),
-    "camera.rate_hz": ("Hz", "frame rate of the gimbal camera"),
-    "camera.pixel_noise_px": ("px", "1-sigma noise of the box centre"),
-    "camera.size_noise_px": ("px", "1-sigma noise of the box size"),
-    "camera.miss_probability": ("-", "probability that a visible target is not detected"),
-    "camera.outlier_probability": ("-", "probability of a false detection anywhere in the frame"),
-    "camera.latency_s": ("s", "detection latency (whole frames)"),
-    "camera.max_range_m": ("m", "no detection beyond this range"),
-    "camera.min_box_px": ("px", "no detection of a smaller box"),
-    "camera.tilt_min_deg": ("deg", "gimbal tilt lower limit (negative: down)"),
-    "camera.tilt_max_deg": ("deg", "gimbal tilt upper limit"),
-    "camera.max_slew_rate_deg_s": ("deg/s", "gimbal slew-rate limit (inf: none)"),
-    "camera.detector": ("", "'model' (truth projected + noise) or 'rendered' (frames searched)"),
-    "camera.render_width": ("px", "rendered frame width (rendered detector)"),
-    "camera.render_height": ("px", "rendered frame height (rendered detector)"),
-    "world.scene": ("", "'default' (ground, target) or 'street' (buildings, look-alike cars)"),
-    "ekf.dim": ("", "2 (ground target, known height) or 3; follows guidance.dimension if unset"),
-    "ekf.measurement": ("", "'camera' (box u, v, size) or 'ground' (back-projected position)"),
-    "ekf.accel_intensity": ("m^2/s^3", "process noise: white-acceleration PSD q per axis"),
-    "ekf.init_velocity_std": ("m/s", "1-sigma of the initial velocity"),
-    "ekf.gate_probability": ("-", "chi-square gate probability"),
-    "ekf.lost_after_s": ("s", "track declared lost after this long without an update"),
-    "ekf.coast_after_s": ("s", "status 'coasting' after this long without an update"),
-    "ekf.pixel_noise_px": ("px", "measurement noise the filter assumes (centre)"),
-    "ekf.size_noise_px": ("px", "measurement noise the filter assumes (size)"),
-    "ekf.cue_position_std_m": ("m", "1-sigma of the hand-off cue before the first detection"),
-    "ekf.pose_horizontal_std_m": (
-        "m",
-        "1-sigma of the camera position error (GNSS bias); 0 with all pose_* off: exact pose",
-    ),
-    "ekf.pose_vertical_std_m": ("m", "1-sigma of the camera height error"),
-    "ekf.pose_tilt_std_rad": ("rad", "1-sigma of the camera orientation error about world x and y"),
-    "ekf.pose_yaw_std_rad": ("rad", "1-sigma of the camera orientation error about world z"),
-    "ekf.pose_position_time_constant_s": ("s", "correlation time of the camera position error"),
-    "ekf.pose_attitude_time_constant_s": ("s", "correlation time of the camera orientation error"),
-    "ekf.pose_cov_scale": (
-        "-",
-        "factor on the detections' live pose covariance (navigator's); 1 = as reported",
-    ),
-    "ekf.pose_misalignment_std_rad": (
-        "rad",
-        "1-sigma per axis of the camera mounting misalignment (camera-frame constant states)",
-    ),
-    "ekf.pose_model": (
-        "",
-        "'gauss_markov' (6 pose states) or 'navigator' (the navigator's error states, "
-        "moved by its own error transition; needs navigation.source = 'estimate')",
-    ),
-    "ekf.init_fuse_cue": (
-        "",
-        "the first track starts from the hand-off cue (cue_position_std_m), the box fused into it",
-    ),
-    "ekf.range_noise_m": ("m", "rangefinder noise the filter assumes"),
-    "ekf.ground_height_m": ("m", "known ground height for the ground pseudo-measurement (3-D)"),
-    "ekf.ground_height_std_m": ("m", "1-sigma of the ground pseudo-measurement; 0 off"),
-    "ekf.log_covariance": ("", "log the full target covariance (target_est_cov, (6, 6))"),
-    "initiation.continuity_test": (
-        "",
-        "restart a lost track only on a car whose position and velocity continue the last fix",
-    ),
-    "initiation.enabled": ("", "M-of-N gated track initiation before the EKF (re)starts"),
-    "initiation.confirm_m": ("frames", "M of M-of-N: consistent gated candidates needed"),
-    "initiation.confirm_n": ("frames", "N of M-of-N: within the last N camera frames"),
-    "initiation.gate_probability": ("-", "chi-square gate (2 dof) on a candidate's position"),
-    "initiation.max_speed_m_s": ("m/s", "fastest plausible target (gate growth, consistency)"),
-    "initiation.consistency_m": ("m", "position noise of one back-projected candidate"),
-    "initiation.max_gate_m": ("m", "largest gate radius (a long loss)"),
-    "initiation.predict_std_m": ("m", "1-sigma cap of a lost track's prediction gate"),
-    "initiation.motion_window_s": ("s", "outside that gate a candidate must move for this long"),
-    "initiation.min_speed_m_s": ("m/s", "... at least this fast (slower: a parked look-alike)"),
-    "initiation.clutter_radius_m": ("m", "clutter-map cell around rejected look-alikes; 0 off"),
-    "initiation.clutter_memory_s": ("s", "a clutter point is forgotten this long after last seen"),
-    "search.enabled": ("", "orbit the prediction, then search with the gimbal scanning"),
-    "search.hold_std_m": ("m", "orbit the prediction while its horizontal 1-sigma <= this"),
-    "search.k_sigma": ("-", "scanned region radius at the search start, in 1-sigma"),
-    "search.grow_m_s": ("m/s", "growth of the scanned region (and of the cue's sigma)"),
-    "search.max_region_m": ("m", "largest scanned region radius"),
-    "search.expand_m_s": ("m/s", "growth of the orbit radius while searching"),
-    "search.max_radius_m": ("m", "largest search orbit radius (>= guidance.radius)"),
-    "search.scan_spacing_m": ("m", "ring spacing of the gimbal's spiral scan"),
-    "search.scan_speed_m_s": ("m/s", "ground speed of the gimbal's aim point while scanning"),
-    "estimation.source": ("", "'ekf' (fly on the estimate) or 'truth' (reference runs)"),
-    "sensors.profile": (
-        "",
-        "sensor figures: 'ideal' (no errors) or 'realistic' (docs/sensors-and-navigation.md)",
-    ),
-    "sensors.gyro.noise_density": ("rad/s/sqrt(Hz)", "gyro white noise density"),
-    "sensors.gyro.bias_instability": ("rad/s", "gyro bias instability B (Allan floor 0.664 B)"),
-    "sensors.gyro.bias_correlation_time_s": ("s", "gyro bias correlation time (Gauss-Markov)"),
-    "sensors.gyro.bias_random_walk": ("rad/s/s/sqrt(Hz)", "gyro bias random walk"),
-    "sensors.gyro.turn_on_bias": ("rad/s", "gyro 1-sigma turn-on bias (per seed)"),
-    "sensors.accel.noise_density": ("m/s^2/sqrt(Hz)", "accelerometer white noise density"),
-    "sensors.accel.bias_instability": (
-        "m/s^2",
-        "accelerometer bias instability B (Allan floor 0.664 B)",
-    ),
-    "sensors.accel.bias_correlation_time_s": (
-        "s",
-        "accelerometer bias correlation time (Gauss-Markov)",
-    ),
-    "sensors.accel.bias_random_walk": ("m/s^2/s/sqrt(Hz)", "accelerometer bias random walk"),
-    "sensors.accel.turn_on_bias": ("m/s^2", "accelerometer 1-sigma turn-on bias (per seed)"),
-    "sensors.mag.noise_density": ("T/sqrt(Hz)", "magnetometer white noise density"),
-    "sensors.mag.bias_instability": ("T", "magnetometer bias instability B (Allan floor 0.664 B)"),
-    "sensors.mag.bias_correlation_time_s": (
-        "s",
-        "magnetometer bias correlation time (Gauss-Markov)",
-    ),
-    "sensors.mag.bias_random_walk": ("T/s/sqrt(Hz)", "magnetometer bias random walk"),
-    "sensors.mag.turn_on_bias": ("T", "magnetometer 1-sigma turn-on bias (per seed)"),
-    "sensors.baro.noise_density": ("m/sqrt(Hz)", "barometric height white noise density"),
-    "sensors.baro.bias_instability": (
-        "m",
-        "barometric height bias instability B (Allan floor 0.664 B)",
-    ),
-    "sensors.baro.bias_correlation_time_s": (
-        "s",
-        "barometric height bias correlation time (Gauss-Markov)",
-    ),
-    "sensors.baro.bias_random_walk": ("m/s/sqrt(Hz)", "barometric height bias random walk"),
-    "sensors.baro.turn_on_bias": ("m", "barometric height 1-sigma turn-on bias (per seed)"),
-    "sensors.gnss.rate_hz": ("Hz", "GNSS fix rate (period a whole multiple of the IMU period)"),
-    "sensors.gnss.latency_s": ("s", "GNSS delivery delay (whole IMU periods)"),
-    "sensors.gnss.horizontal_noise_m": ("m", "GNSS white horizontal position noise, 1-sigma"),
-    "sensors.gnss.vertical_noise_m": ("m", "GNSS white vertical position noise, 1-sigma"),
-    "sensors.gnss.horizontal_bias_m": ("m", "GNSS wandering horizontal bias, 1-sigma"),
-    "sensors.gnss.vertical_bias_m": ("m", "GNSS wandering vertical bias, 1-sigma"),
-    "sensors.gnss.bias_correlation_time_s": ("s", "GNSS bias correlation time"),
-    "sensors.gnss.velocity_noise_m_s": ("m/s", "GNSS white velocity noise per axis, 1-sigma"),
-    "sensors.gimbal.encoder_noise_rad": ("rad", "gimbal encoder white noise, 1-sigma"),
-    "sensors.gimbal.encoder_resolution_rad": ("rad", "gimbal encoder quantum (0: continuous)"),
-    "sensors.gimbal.misalignment_rad": (
-        "rad",
-        "camera mounting misalignment per axis, 1-sigma, fixed per seed",
-    ),
-    "sensors.gimbal.stabilisation_lag_s": ("s", "stabiliser lag: pointing error = body rate x lag"),
-    "sensors.gimbal.slew_time_constant_s": ("s", "first-order pointing time constant"),
-    "sensors.gimbal.time_offset_s": ("s", "camera/IMU timestamp offset"),
-    "sensors.rangefinder.enabled": ("", "fit a laser rangefinder boresighted with the camera"),
-    "sensors.rangefinder.noise_m": ("m", "rangefinder range noise, 1-sigma"),
-    "sensors.rangefinder.max_range_m": ("m", "rangefinder maximum range"),
-    "navigation.source": (
-        "",
-        "'truth' (fly on the true own state) or 'estimate' (GNSS/INS navigator)",
-    ),
-    "navigation.rate_hz": ("Hz", "IMU sample and strapdown rate"),
-    "navigation.covariance_hz": ("Hz", "navigator covariance propagation rate"),
-    "navigation.mag_hz": ("Hz", "magnetometer rate"),
-    "navigation.baro_hz": ("Hz", "barometer rate"),
-    "navigation.init_velocity_std_m_s": ("m/s", "1-sigma of the initial velocity estimate"),
-    "navigation.init_tilt_std_rad": ("rad", "1-sigma of the initial roll/pitch estimate"),
-    "navigation.init_yaw_std_rad": ("rad", "1-sigma of the initial yaw estimate"),
-    "navigation.noise_scale": (
-        "-",
-        "navigator's assumed sensor figures / the sensors' (1: matched)",
-    ),
-    "wind.velocity": ("m/s, world ENU", "steady wind (at shear_reference_height if sheared)"),
-    "wind.turbulence": ("", "Dryden turbulence: none, light, moderate, severe (MIL-HDBK-1797)"),
-    "wind.turbulence_altitude": ("m", "altitude above ground of the Dryden scales and intensities"),
-    "wind.turbulence_airspeed": ("m/s", "airspeed of Taylor's frozen turbulence (space to time)"),
-    "wind.shear": ("", "wind shear with height: none or log (logarithmic profile)"),
-    "wind.shear_reference_height": ("m", "height at which wind.velocity holds (20 ft)"),
-    "wind.roughness_length": ("m", "surface roughness z0 of the log profile"),
-    "wind.gust_amplitude": ("m/s, world ENU", "peak of the 1-cosine gust (0: none)"),
-    "wind.gust_start": ("s", "start of the first gust"),
-    "wind.gust_duration": ("s", "length of one 1-cosine gust"),
-    "wind.gust_period": ("s", "gust repeat period (inf: once)"),
-    "wind.update_hz": ("Hz", "rate at which a varying wind is applied"),
-    "rotors.model": ("", "'force_lag' (thrust actuators, 30 ms lag) or 'speed' (rotor speed)"),
-    "rotors.thrust_map": (
-        "",
-        "'inflow' (drive gives the commanded N at the axial airspeed), 'static'",
-    ),
-    "rotors.tau_up": ("s", "spin-up time constant (speed model; unset: the MJCF's 0.0125)"),
-    "rotors.tau_down": ("s", "spin-down time constant (speed model; unset: the MJCF's 0.025)"),
-    "kinematic.model": ("", "'point_mass' or 'unicycle' (paper section 4)"),
-    "kinematic.w_max": ("rad/s", "unicycle turn-rate limit"),
-    "kinematic.k1": ("1/s", "unicycle heading gain"),
-    "kinematic.dt": ("s", "kinematic integration step"),
-    "output.log_hz": ("Hz", "log rate (a whole divisor of the physics rate)"),
-    "output.video": ("", "render a composite mp4"),
-    "output.plots": ("", "write the figure set"),
-    "output.video_fps": ("Hz", "video frame rate"),
-    "output.time_lapse": ("-", "simulated seconds per video second"),
-    "output.video_width": ("px", "video width (even)"),
-    "output.video_height": ("px", "video height (even)"),
-    "output.video_vehicle": ("", "the fleet vehicle the chase and onboard views follow"),
-    "vehicles.count": ("", "number of quadrotors in the world (1: a single vehicle)"),
-    "vehicles.altitude_step": ("m", "vehicle i flies altitude (2-D) / height (3-D) + i * step"),
-    "vehicles.start_offset": ("m, world ENU", "vehicle i starts at uav.position + i * offset"),
-    "vehicles.drop_index": ("", "vehicle whose camera fails and leaves the ring (-1: none)"),
-    "vehicles.drop_time": ("s", "when vehicles.drop_index drops out"),
-    "coop.spacing": ("rad", "'equal' (2 pi / N) or the orbit-phase gap between neighbours"),
-    "coop.gain": ("m/s per rad", "speed per phase-gap error, v = v0 + k (e_i - e_i-1)"),
-    "coop.speed_band": ("-", "speeds within v0 (1 +- band)"),
-    "coop.fusion": ("", "'none' (own EKF each), 'central' (one EKF, all detections), 'ci'"),
-    "coop.comm_rate_hz": ("Hz", "rate of coordination and fusion messages"),
-    "coop.latency_s": ("s", "latency of every message"),
-    "coop.loss_probability": ("-", "probability that a message is lost"),
-    "coop.min_separation": ("m", "runs whose vehicles come closer are flagged"),
-    "target.profile": (
-        "",
-        "stationary, constant_velocity, circle, s_turn, stop_and_go, stop_and_turn, "
-        "random_acceleration",
-    ),  # fmt: skip
-    "target.cue_error": ("m", "1-sigma per axis of the hand-off position error"),
-    "target.position": ("m, world ENU", "start position (circle: the centre)"),
-    "target.velocity": ("m/s, world ENU", "velocity (constant_velocity; random: at t = 0)"),
-    "target.speed": ("m/s", "speed (constant_velocity: rescales velocity)"),
-    "target.heading": ("rad", "heading, from +x towards +y"),
-    "target.turn_radius": ("m", "circle radius"),
-    "target.turn_direction": ("", "+1 counter-clockwise, -1 clockwise"),
-    "target.amplitude": ("rad", "S-turn heading swing"),
-    "target.period": ("s", "S-turn period"),
-    "target.go_duration": ("s", "moving time per stop-and-go cycle"),
-    "target.stop_duration": ("s", "standstill (stop-and-go: per cycle; stop-and-turn: once)"),
-    "target.accel": ("m/s^2", "stop-and-go ramp / stop-and-turn braking and pull-away accel"),
-    "target.stop_distance": ("m", "stop-and-turn: distance along heading to the stop point"),
-    "target.new_heading": ("rad", "stop-and-turn: heading after the stop"),
-    "target.intensity": ("m^2/s^3", "random acceleration PSD per axis"),
-    "target.sample_dt": ("s", "random acceleration sample spacing"),
-    "target.noise_axes": ("", "random acceleration on 2 (horizontal) or 3 axes"),
-}
+import dataclasses
+import typing
+from collections.abc import Iterator
+from typing import Any
+
+from standoff_mj.config.scenario import Scenario
+from standoff_mj.config.target import TARGET_PROFILES, TargetSpec
+from standoff_mj.params import declaration
+
+__all__ = ["KEYS", "comment", "walk", "undeclared"]
+
+_MISSING = object()
+
+
+class Key(typing.NamedTuple):
+    """One scenario key: its path, the class and field declaring it, and its default
+    (``{profile: default}`` for a ``[target]`` key)."""
+
+    path: str
+    owner: type
+    field: dataclasses.Field
+    default: Any
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return _MISSING
+
+
+def walk(cls: type = Scenario, prefix: str = "", value: Any = _MISSING) -> Iterator[Key]:
+    """Every key of the dataclass ``cls`` (``value``: the instance whose values are the
+    defaults; ``cls()`` if not given), depth first in field order; a field holding a
+    dataclass is a section, walked under its name."""
+    if value is _MISSING:
+        value = cls()
+    if cls is TargetSpec:
+        yield from _walk_target(prefix)
+        return
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        path = f"{prefix}{f.name}"
+        sub = getattr(value, f.name)
+        if dataclasses.is_dataclass(hints[f.name]):
+            yield from walk(type(sub), f"{path}.", sub)
+        else:
+            yield Key(path, cls, f, sub)
+
+
+def _walk_target(prefix: str) -> Iterator[Key]:
+    own = {f.name: f for f in dataclasses.fields(TargetSpec)}
+    yield Key(f"{prefix}profile", TargetSpec, own["profile"], TargetSpec().profile)
+    by_name: dict[str, tuple[type, dataclasses.Field, dict[str, Any]]] = {}
+    for name, mcls in TARGET_PROFILES.items():
+        for f in dataclasses.fields(mcls):
+            by_name.setdefault(f.name, (mcls, f, {}))[2][name] = _default(f)
+    for name, (mcls, f, defaults) in by_name.items():
+        yield Key(f"{prefix}{name}", mcls, f, defaults)
+    yield Key(f"{prefix}cue_error", TargetSpec, own["cue_error"], TargetSpec().cue_error)
+
+
+def undeclared(cls: type = Scenario) -> list[str]:
+    """Key paths of ``cls`` whose field declares no unit and meaning, or whose ``[target]``
+    profiles declare one key two ways."""
+    bad = [k.path for k in walk(cls) if declaration(k.owner, k.field) is None]
+    if cls is Scenario:
+        for mcls in TARGET_PROFILES.values():
+            for f in dataclasses.fields(mcls):
+                if declaration(mcls, f) != KEYS.get(f"target.{f.name}"):
+                    bad.append(f"target.{f.name} ({mcls.__name__})")
+    return bad
+
+
+def _table() -> dict[str, tuple[str, str]]:
+    out = {}
+    for k in walk():
+        d = declaration(k.owner, k.field)
+        if d is not None:
+            out[k.path] = d
+    return out
+
+
+KEYS: dict[str, tuple[str, str]] = _table()
 
 
 def comment(path: str) -> str:

@@ -9,9 +9,10 @@ Public key paths (used by scripts with ``--set``): ``duration`` [s], ``seed``,
 ``guidance.radius`` [m], ``guidance.height`` [m], ``guidance.speed`` [m/s],
 ``guidance.kappa``, ``guidance.direction`` (+1/-1), ``target.profile``, ``target.speed``
 [m/s] (magnitude of the target's velocity, direction kept), ``wind.velocity``
-[m/s, 3-vector]. Every key with its unit and meaning: :mod:`standoff_mj.config.keys`
-(``standoff-mj show`` prints them as comments). ``[target]`` holds one profile's fields
-only (:mod:`standoff_mj.config.target`).
+[m/s, 3-vector]. Every key's unit and meaning are declared on its dataclass field
+(:func:`standoff_mj.params.key`); :mod:`standoff_mj.config.keys` collects them
+(``standoff-mj show`` prints them as comments, docs/scenario-keys.md lists them).
+``[target]`` holds one profile's fields only (:mod:`standoff_mj.config.target`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from standoff_mj import params
 from standoff_mj.config.target import TARGET_PROFILES, ScenarioWarning, TargetSpec  # noqa: F401
 from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
@@ -50,142 +52,199 @@ class ScenarioError(ValueError):
 # ----------------------------------------------------------------------------- sections
 @dataclass(frozen=True)
 class UavSpec:
-    """Initial UAV state. position [m, world ENU]; yaw [rad]; velocity [m/s, world ENU]."""
+    """Initial UAV state (``[uav]``)."""
 
-    position: tuple[float, float, float] = (400.0, 400.0, 100.0)
-    yaw: float = 0.0
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position: tuple[float, float, float] = field(
+        default=(400.0, 400.0, 100.0),
+        metadata=params.key("m, world ENU", "start position of the UAV"),
+    )
+    yaw: float = field(default=0.0, metadata=params.key("rad", "start heading, from +x towards +y"))
+    velocity: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0), metadata=params.key("m/s, world ENU", "start velocity")
+    )
 
 
 @dataclass(frozen=True)
 class WindSpec(WindParams):
-    """Wind: the keys are :class:`standoff_mj.world.wind.WindParams`'s fields (one source;
-    the world block takes this section as it is)."""
+    """Wind (``[wind]``): :class:`standoff_mj.world.wind_params.WindParams`'s fields (one
+    source; the world block takes this section as it is)."""
 
 
 @dataclass(frozen=True)
 class RotorsSpec:
-    """Rotor model. model: ``force_lag`` (thrust actuators, 30 ms symmetric lag,
-    models/quadrotor.xml) or ``speed`` (rotor-speed dynamics, rotor drag, inflow,
-    models/quadrotor_rotors.xml). tau_up, tau_down [s]: overrides of the speed model's
-    spin-up / spin-down time constants (unset: the model's). thrust_map: ``inflow`` (the
-    motor drive delivers the commanded thrust at the rotor's axial airspeed) or ``static``
-    (still-air map speed = sqrt(T / kT); thrust falls with inflow)."""
+    """Rotor model (``[rotors]``): ``force_lag`` flies models/quadrotor.xml, ``speed``
+    models/quadrotor_rotors.xml (rotor-speed dynamics, rotor drag, inflow). The ``static``
+    thrust map runs the still-air map speed = sqrt(T / kT), so thrust falls with inflow."""
 
-    model: str = "force_lag"
-    thrust_map: str = "inflow"
-    tau_up: float | None = None
-    tau_down: float | None = None
+    model: str = field(
+        default="force_lag",
+        metadata=params.key(
+            "", "'force_lag' (thrust actuators, 30 ms lag) or 'speed' (rotor speed)"
+        ),
+    )
+    thrust_map: str = field(
+        default="inflow",
+        metadata=params.key(
+            "", "'inflow' (drive gives the commanded N at the axial airspeed), 'static'"
+        ),
+    )
+    tau_up: float | None = field(
+        default=None,
+        metadata=params.key("s", "spin-up time constant (speed model; unset: the MJCF's 0.0125)"),
+    )
+    tau_down: float | None = field(
+        default=None,
+        metadata=params.key("s", "spin-down time constant (speed model; unset: the MJCF's 0.025)"),
+    )
 
 
 @dataclass(frozen=True)
 class EstimationSpec:
-    """Which target state guidance flies on. source: ``ekf`` (default) or ``truth``."""
+    """Which target state guidance flies on (``[estimation]``)."""
 
-    source: str = "ekf"
+    source: str = field(
+        default="ekf",
+        metadata=params.key("", "'ekf' (fly on the estimate) or 'truth' (reference runs)"),
+    )
 
 
 @dataclass(frozen=True)
 class WorldSpec:
-    """The world flown in. scene: ``default`` (ground and the target: the presets' world) or
-    ``street`` (buildings that hide the target, a road, look-alike cars; see
-    :mod:`standoff_mj.world.scenes`)."""
+    """The world flown in (``[world]``; scenes: :mod:`standoff_mj.world.scenes`)."""
 
-    scene: str = "default"
+    scene: str = field(
+        default="default",
+        metadata=params.key(
+            "", "'default' (ground, target) or 'street' (buildings, look-alike cars)"
+        ),
+    )
 
 
 @dataclass(frozen=True)
 class NavigationSpec(NavParams):
-    """What own state the vehicle flies on. source: ``truth`` (default: the paper's known
-    states) or ``estimate`` (the GNSS/INS navigator of :mod:`standoff_mj.estimation.nav`
-    on the ``[sensors]`` figures); the other keys are :class:`NavParams`."""
+    """What own state the vehicle flies on (``[navigation]``): the truth, or the GNSS/INS
+    navigator of :mod:`standoff_mj.estimation.nav` on the ``[sensors]`` figures, whose
+    settings are the :class:`NavParams` fields."""
 
-    source: str = "truth"
+    source: str = field(
+        default="truth",
+        metadata=params.key(
+            "", "'truth' (fly on the true own state) or 'estimate' (GNSS/INS navigator)"
+        ),
+    )
 
 
 @dataclass(frozen=True)
 class KinematicSpec:
-    """Kinematic model (section 4). w_max [rad/s] turn-rate limit; k1 [1/s] heading gain;
-    dt [s] integration step; model: ``point_mass`` or ``unicycle``."""
+    """The kinematic models of the paper's section 4 (``[kinematic]``)."""
 
-    model: str = "point_mass"
-    w_max: float = 0.1
-    k1: float = 0.5
-    dt: float = 0.01
+    model: str = field(
+        default="point_mass",
+        metadata=params.key("", "'point_mass' or 'unicycle' (paper section 4)"),
+    )
+    w_max: float = field(default=0.1, metadata=params.key("rad/s", "unicycle turn-rate limit"))
+    k1: float = field(default=0.5, metadata=params.key("1/s", "unicycle heading gain"))
+    dt: float = field(default=0.01, metadata=params.key("s", "kinematic integration step"))
 
 
 @dataclass(frozen=True)
 class VehicleSpec:
-    """The fleet (docs/cooperative.md). count: vehicles in the world (1 = one vehicle, as
-    before). altitude_step [m]: vehicle i flies guidance.altitude (2-D) or guidance.height
-    (3-D) + i * altitude_step, the separation rule. start_offset [m, world ENU]: vehicle i
-    starts at uav.position + i * start_offset, raised by i * altitude_step. drop_index,
-    drop_time [s]: that vehicle's camera fails and it leaves the ring at that time (-1: none).
-    """
+    """The fleet (``[vehicles]``, docs/cooperative.md). Vehicle i also starts raised by
+    i * altitude_step; a dropped vehicle's camera fails and it leaves the ring."""
 
-    count: int = 1
-    altitude_step: float = 10.0
-    start_offset: tuple[float, float, float] = (0.0, -150.0, 0.0)
-    drop_index: int = -1
-    drop_time: float = math.inf
+    count: int = field(
+        default=1,
+        metadata=params.key("", "number of quadrotors in the world (1: a single vehicle)"),
+    )
+    altitude_step: float = field(
+        default=10.0,
+        metadata=params.key("m", "vehicle i flies altitude (2-D) / height (3-D) + i * step"),
+    )
+    start_offset: tuple[float, float, float] = field(
+        default=(0.0, -150.0, 0.0),
+        metadata=params.key("m, world ENU", "vehicle i starts at uav.position + i * offset"),
+    )
+    drop_index: int = field(
+        default=-1,
+        metadata=params.key("", "vehicle whose camera fails and leaves the ring (-1: none)"),
+    )
+    drop_time: float = field(
+        default=math.inf, metadata=params.key("s", "when vehicles.drop_index drops out")
+    )
 
 
 @dataclass(frozen=True)
 class CoopSpec:
-    """Cooperation of a fleet (vehicles.count > 1; docs/cooperative.md).
+    """Cooperation of a fleet (``[coop]``, vehicles.count > 1; docs/cooperative.md).
 
-    spacing: ``"equal"`` (2 pi / N in orbit phase) or the phase gap [rad] between
-    consecutive vehicles. gain [m/s per rad] and speed_band [-]: the speed law
-    v_i = sat(v0 + gain (e_i - e_{i-1})) within v0 (1 +- speed_band). fusion: ``"none"``
-    (each flies on its own EKF), ``"central"`` (one EKF over every detection) or ``"ci"``
-    (covariance intersection of the vehicles' estimates). comm_rate_hz [Hz]: coordination
-    and fusion rate; latency_s [s] and loss_probability [-] of each message.
-    min_separation [m]: the run is flagged if two vehicles come closer.
+    The speed law: v_i = sat(v0 + gain (e_i - e_{i-1})) within v0 (1 +- speed_band), e_i the
+    orbit-phase error. ``ci`` fusion: covariance intersection of the vehicles' estimates.
     """
 
-    spacing: str | float = "equal"
-    gain: float = 4.0
-    speed_band: float = 0.2
-    fusion: str = "none"
-    comm_rate_hz: float = 10.0
-    latency_s: float = 0.1
-    loss_probability: float = 0.0
-    min_separation: float = 5.0
+    spacing: str | float = field(
+        default="equal",
+        metadata=params.key("rad", "'equal' (2 pi / N) or the orbit-phase gap between neighbours"),
+    )
+    gain: float = field(
+        default=4.0,
+        metadata=params.key("m/s per rad", "speed per phase-gap error, v = v0 + k (e_i - e_i-1)"),
+    )
+    speed_band: float = field(default=0.2, metadata=params.key("-", "speeds within v0 (1 +- band)"))
+    fusion: str = field(
+        default="none",
+        metadata=params.key("", "'none' (own EKF each), 'central' (one EKF, all detections), 'ci'"),
+    )
+    comm_rate_hz: float = field(
+        default=10.0, metadata=params.key("Hz", "rate of coordination and fusion messages")
+    )
+    latency_s: float = field(default=0.1, metadata=params.key("s", "latency of every message"))
+    loss_probability: float = field(
+        default=0.0, metadata=params.key("-", "probability that a message is lost")
+    )
+    min_separation: float = field(
+        default=5.0, metadata=params.key("m", "runs whose vehicles come closer are flagged")
+    )
 
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """Outputs. log_hz [Hz]: log rate (a whole divisor of the physics rate);
-    video: render a composite mp4; plots: write the figure set;
-    video_fps [Hz], time_lapse [-] (sim seconds per video second), video_width/height [px];
-    video_vehicle: the fleet vehicle the chase and onboard views follow."""
+    """What a run writes besides its log (``[output]``)."""
 
-    log_hz: float = 25.0
-    video: bool = False
-    plots: bool = False
-    video_fps: float = 20.0
-    time_lapse: float = 8.0
-    video_width: int = 960
-    video_height: int = 360
-    video_vehicle: int = 0
+    log_hz: float = field(
+        default=25.0, metadata=params.key("Hz", "log rate (a whole divisor of the physics rate)")
+    )
+    video: bool = field(default=False, metadata=params.key("", "render a composite mp4"))
+    plots: bool = field(default=False, metadata=params.key("", "write the figure set"))
+    video_fps: float = field(default=20.0, metadata=params.key("Hz", "video frame rate"))
+    time_lapse: float = field(
+        default=8.0, metadata=params.key("-", "simulated seconds per video second")
+    )
+    video_width: int = field(default=960, metadata=params.key("px", "video width (even)"))
+    video_height: int = field(default=360, metadata=params.key("px", "video height (even)"))
+    video_vehicle: int = field(
+        default=0, metadata=params.key("", "the fleet vehicle the chase and onboard views follow")
+    )
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete run description.
+    """A complete run description: the top-level keys and one field per section; every
+    key's unit and meaning are its field's declaration (docs/scenario-keys.md)."""
 
-    name, description; duration [s] (> 0); seed (int >= 0); model: ``6dof`` or
-    ``kinematic``; uav, guidance, control, target, camera, ekf, initiation
-    (:class:`standoff_mj.estimation.initiation.InitiationParams`), search
-    (:class:`standoff_mj.guidance.search.SearchParams`), estimation, wind, world, rotors,
-    kinematic, output, vehicles, coop: the sections above.
-    """
-
-    name: str = "custom"
-    description: str = ""
-    duration: float = 400.0
-    seed: int = 0
-    model: str = "6dof"
+    name: str = field(
+        default="custom",
+        metadata=params.key("", "scenario name (default output folder, plot titles)"),
+    )
+    description: str = field(default="", metadata=params.key("", "one-line description"))
+    duration: float = field(default=400.0, metadata=params.key("s", "simulated time"))
+    seed: int = field(
+        default=0,
+        metadata=params.key("", "random seed: the same seed gives the same run, bit for bit"),
+    )
+    model: str = field(
+        default="6dof",
+        metadata=params.key("", "'6dof' (MuJoCo quadrotor) or 'kinematic' (the paper's models)"),
+    )
     uav: UavSpec = field(default_factory=UavSpec)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
     control: ControlParams = field(default_factory=ControlParams)

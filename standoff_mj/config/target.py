@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from standoff_mj import params
+
 __all__ = [
     "TARGET_PROFILES",
     "TargetSpec",
@@ -38,12 +40,31 @@ class ScenarioWarning(UserWarning):
 
 Vec = tuple[float, float, float]
 
+# One declaration per [target] key: the table is flat, so a key that several profiles
+# share (position, speed, stop_duration ...) means one thing, written once.
+_POSITION = params.key("m, world ENU", "start position (circle: the centre)")
+_VELOCITY = params.key("m/s, world ENU", "velocity (constant_velocity; random: at t = 0)")
+_SPEED = params.key("m/s", "speed (constant_velocity: rescales velocity)")
+_HEADING = params.key("rad", "heading, from +x towards +y")
+_TURN_RADIUS = params.key("m", "circle radius")
+_TURN_DIRECTION = params.key("", "+1 counter-clockwise, -1 clockwise")
+_AMPLITUDE = params.key("rad", "S-turn heading swing")
+_PERIOD = params.key("s", "S-turn period")
+_GO_DURATION = params.key("s", "moving time per stop-and-go cycle")
+_STOP_DURATION = params.key("s", "standstill (stop-and-go: per cycle; stop-and-turn: once)")
+_ACCEL = params.key("m/s^2", "stop-and-go ramp / stop-and-turn braking and pull-away accel")
+_STOP_DISTANCE = params.key("m", "stop-and-turn: distance along heading to the stop point")
+_NEW_HEADING = params.key("rad", "stop-and-turn: heading after the stop")
+_INTENSITY = params.key("m^2/s^3", "random acceleration PSD per axis")
+_SAMPLE_DT = params.key("s", "random acceleration sample spacing")
+_NOISE_AXES = params.key("", "random acceleration on 2 (horizontal) or 3 axes")
+
 
 @dataclass(frozen=True)
 class StationaryTarget:
     """position [m, world ENU]: where the target stands."""
 
-    position: Vec = (0.0, 0.0, 0.0)
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -59,8 +80,8 @@ class ConstantVelocityTarget:
     """position [m, world ENU] at t = 0; velocity [m/s, world ENU]. ``target.speed = V``
     (in a file or ``--set``) rescales ``velocity`` to V m/s, keeping its direction."""
 
-    position: Vec = (0.0, 0.0, 0.0)
-    velocity: Vec = (0.0, 0.0, 0.0)
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
+    velocity: Vec = field(default=(0.0, 0.0, 0.0), metadata=_VELOCITY)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -76,10 +97,10 @@ class CircleTarget:
     """position: circle centre [m, world ENU]; turn_radius [m]; speed [m/s] (required);
     turn_direction: +1 counter-clockwise, -1 clockwise (seen from above)."""
 
-    speed: float
-    position: Vec = (0.0, 0.0, 0.0)
-    turn_radius: float = 150.0
-    turn_direction: int = 1
+    speed: float = field(metadata=_SPEED)
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
+    turn_radius: float = field(default=150.0, metadata=_TURN_RADIUS)
+    turn_direction: int = field(default=1, metadata=_TURN_DIRECTION)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -95,11 +116,11 @@ class STurnTarget:
     """position [m] at t = 0; speed [m/s] (required); heading: mean heading [rad];
     amplitude: heading swing [rad]; period [s] of the swing."""
 
-    speed: float
-    position: Vec = (0.0, 0.0, 0.0)
-    heading: float = 0.0
-    amplitude: float = 0.6
-    period: float = 60.0
+    speed: float = field(metadata=_SPEED)
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
+    heading: float = field(default=0.0, metadata=_HEADING)
+    amplitude: float = field(default=0.6, metadata=_AMPLITUDE)
+    period: float = field(default=60.0, metadata=_PERIOD)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -115,12 +136,12 @@ class StopAndGoTarget:
     """position [m] at t = 0; heading [rad]; speed: cruise speed [m/s] (required);
     go_duration, stop_duration [s] per cycle; accel: ramp acceleration [m/s^2]."""
 
-    speed: float
-    position: Vec = (0.0, 0.0, 0.0)
-    heading: float = 0.0
-    go_duration: float = 30.0
-    stop_duration: float = 15.0
-    accel: float = 1.0
+    speed: float = field(metadata=_SPEED)
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
+    heading: float = field(default=0.0, metadata=_HEADING)
+    go_duration: float = field(default=30.0, metadata=_GO_DURATION)
+    stop_duration: float = field(default=15.0, metadata=_STOP_DURATION)
+    accel: float = field(default=1.0, metadata=_ACCEL)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -140,13 +161,13 @@ class StopAndTurnTarget:
     stop_distance [m] to the stop point; stop_duration [s] standing; new_heading [rad]
     after it; accel [m/s^2] braking and pulling away (lost-and-found)."""
 
-    speed: float
-    position: Vec = (0.0, 0.0, 0.0)
-    heading: float = 0.0
-    stop_distance: float = 300.0
-    stop_duration: float = 20.0
-    new_heading: float = 1.5707963267948966
-    accel: float = 1.0
+    speed: float = field(metadata=_SPEED)
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
+    heading: float = field(default=0.0, metadata=_HEADING)
+    stop_distance: float = field(default=300.0, metadata=_STOP_DISTANCE)
+    stop_duration: float = field(default=20.0, metadata=_STOP_DURATION)
+    new_heading: float = field(default=1.5707963267948966, metadata=_NEW_HEADING)
+    accel: float = field(default=1.0, metadata=_ACCEL)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -167,11 +188,11 @@ class RandomAccelerationTarget:
     noise_axes: 2 (horizontal) or 3. Its speed has no bound: ``max_speed`` is the start
     speed plus three sigma of the velocity random walk over the run."""
 
-    position: Vec = (0.0, 0.0, 0.0)
-    velocity: Vec = (0.0, 0.0, 0.0)
-    intensity: float = 0.05
-    sample_dt: float = 0.1
-    noise_axes: int = 2
+    position: Vec = field(default=(0.0, 0.0, 0.0), metadata=_POSITION)
+    velocity: Vec = field(default=(0.0, 0.0, 0.0), metadata=_VELOCITY)
+    intensity: float = field(default=0.05, metadata=_INTENSITY)
+    sample_dt: float = field(default=0.1, metadata=_SAMPLE_DT)
+    noise_axes: int = field(default=2, metadata=_NOISE_AXES)
 
     def build(self, rng, duration):
         from standoff_mj.world import target as tg
@@ -228,9 +249,11 @@ class TargetSpec:
     motion read through: ``spec.speed``, ``spec.position``.
     """
 
-    profile: str = "stationary"
+    profile: str = field(default="stationary", metadata=params.key("", ", ".join(TARGET_PROFILES)))
     motion: Any = field(default_factory=StationaryTarget)
-    cue_error: float = 10.0
+    cue_error: float = field(
+        default=10.0, metadata=params.key("m", "1-sigma per axis of the hand-off position error")
+    )
 
     def __getattr__(self, name: str):
         motion = self.__dict__.get("motion")

@@ -9,7 +9,7 @@ gain, as in PX4's ``mc_att_control``, because yaw authority is small.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from standoff_mj.control.inner_kernel import make_params
 from standoff_mj.control.inner_kernel import rate_command as _kernel_rate_command
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
 from standoff_mj.frames import Quat, Vec3
+from standoff_mj.params import key
 from standoff_mj.validate import positive
 
 
@@ -25,10 +26,10 @@ class AttitudeGains:
     """kp_rp, kp_yaw: proportional gains [1/s] (rad/s per rad); rate_max_rp, rate_max_yaw:
     body-rate setpoint limits [rad/s]."""
 
-    kp_rp: float = 6.0
-    kp_yaw: float = 2.5
-    rate_max_rp: float = 4.0
-    rate_max_yaw: float = 1.5
+    kp_rp: float = field(default=6.0, metadata=key("1/s", "roll/pitch attitude P gain"))
+    kp_yaw: float = field(default=2.5, metadata=key("1/s", "yaw attitude P gain"))
+    rate_max_rp: float = field(default=4.0, metadata=key("rad/s", "roll/pitch rate limit"))
+    rate_max_yaw: float = field(default=1.5, metadata=key("rad/s", "yaw rate limit"))
 
     def __post_init__(self) -> None:
         for name in ("kp_rp", "kp_yaw", "rate_max_rp", "rate_max_yaw"):

@@ -23,6 +23,7 @@ from standoff_mj.control.rate import RateController, RateGains
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
 from standoff_mj.control.velocity import VelocityController, VelocityGains
 from standoff_mj.frames import Quat, Vec3, quat_from_yaw
+from standoff_mj.params import key
 from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
 from standoff_mj.validate import steps_per_period
 
@@ -37,9 +38,12 @@ class ControlParams:
     velocity: VelocityGains = field(default_factory=VelocityGains)
     attitude: AttitudeGains = field(default_factory=AttitudeGains)
     rate: RateGains = field(default_factory=RateGains)
-    velocity_hz: float = 50.0
-    attitude_hz: float = 250.0
-    rate_hz: float = 250.0
+    velocity_hz: float = field(
+        default=50.0,
+        metadata=key("Hz", "velocity loop rate (period a whole number of physics steps)"),
+    )
+    attitude_hz: float = field(default=250.0, metadata=key("Hz", "attitude loop rate"))
+    rate_hz: float = field(default=250.0, metadata=key("Hz", "rate loop and mixer rate"))
 
 
 class Cascade:

@@ -7,13 +7,14 @@ not change with the vehicle's size.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from standoff_mj.control import inner_kernel as ik
 from standoff_mj.control.setpoints import RateSetpoint, TorqueSetpoint
 from standoff_mj.frames import Vec3
+from standoff_mj.params import key
 from standoff_mj.validate import non_negative, positive
 
 
@@ -32,16 +33,31 @@ class RateGains:
     of issue 13, on by default (docs/rotors-and-air.md has the presets before and after).
     """
 
-    kp_rp: float = 25.0
-    ki_rp: float = 6.0
-    kd_rp: float = 0.3
-    kp_yaw: float = 8.0
-    ki_yaw: float = 2.0
-    kd_yaw: float = 0.0
-    integrator_limit: float = 20.0
-    integrator_limit_yaw: float = 7.0
-    d_cutoff_hz: float = 30.0
-    freeze_on_saturation: bool = True
+    kp_rp: float = field(
+        default=25.0, metadata=key("1/s", "roll/pitch rate P gain (on angular acceleration)")
+    )
+    ki_rp: float = field(default=6.0, metadata=key("1/s^2", "roll/pitch rate I gain"))
+    kd_rp: float = field(default=0.3, metadata=key("-", "roll/pitch rate D gain"))
+    kp_yaw: float = field(default=8.0, metadata=key("1/s", "yaw rate P gain"))
+    ki_yaw: float = field(default=2.0, metadata=key("1/s^2", "yaw rate I gain"))
+    kd_yaw: float = field(default=0.0, metadata=key("-", "yaw rate D gain"))
+    integrator_limit: float = field(default=20.0, metadata=key("rad/s^2", "rate integrator bound"))
+    integrator_limit_yaw: float = field(
+        default=7.0,
+        metadata=key(
+            "rad/s^2", "yaw integrator bound, below the yaw authority km m g / Jz (inf: as above)"
+        ),
+    )
+    d_cutoff_hz: float = field(
+        default=30.0,
+        metadata=key(
+            "Hz", "low-pass cutoff of the D term (30: PX4's IMU_DGYRO_CUTOFF; inf: unfiltered)"
+        ),
+    )
+    freeze_on_saturation: bool = field(
+        default=True,
+        metadata=key("", "hold rate integrators while the mixer saturates (false: wind up)"),
+    )
 
     def __post_init__(self) -> None:
         for name in ("kp_rp", "kp_yaw", "integrator_limit"):

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import math
 import types
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from standoff_mj.control.setpoints import AttitudeSetpoint
 from standoff_mj.frames import Vec3, body_z_axis, mat_to_quat
 from standoff_mj.jit import compile_kernels
+from standoff_mj.params import key
 from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
 from standoff_mj.validate import in_range, non_negative, positive
 
@@ -41,17 +42,31 @@ class VelocityGains:
     wind_time_constant: the observer's low-pass time constant [s].
     """
 
-    kp_xy: float = 1.6
-    ki_xy: float = 0.4
-    kp_z: float = 3.0
-    ki_z: float = 1.0
-    integrator_limit: float = 4.0
-    tilt_max: float = math.radians(45.0)
-    thrust_min_fraction: float = 0.08
-    descent_rate_max: float = math.inf
-    drag_airspeed: bool = True
-    wind_estimate: str = "observer"
-    wind_time_constant: float = 0.5
+    kp_xy: float = field(default=1.6, metadata=key("1/s", "horizontal velocity P gain"))
+    ki_xy: float = field(default=0.4, metadata=key("1/s^2", "horizontal velocity I gain"))
+    kp_z: float = field(default=3.0, metadata=key("1/s", "vertical velocity P gain"))
+    ki_z: float = field(default=1.0, metadata=key("1/s^2", "vertical velocity I gain"))
+    integrator_limit: float = field(default=4.0, metadata=key("m/s^2", "velocity integrator bound"))
+    tilt_max: float = field(default=math.radians(45.0), metadata=key("rad", "tilt limit"))
+    thrust_min_fraction: float = field(
+        default=0.08, metadata=key("-", "minimum collective thrust, fraction of max")
+    )
+    descent_rate_max: float = field(
+        default=math.inf, metadata=key("m/s", "commanded descent-rate limit (inf: none)")
+    )
+    drag_airspeed: bool = field(
+        default=True, metadata=key("", "drag feed-forward on airspeed (wind estimate)")
+    )
+    wind_estimate: str = field(
+        default="observer",
+        metadata=key(
+            "",
+            "wind for drag_airspeed: 'observer' (accelerometer drag) or 'truth' (at the vehicle)",
+        ),
+    )
+    wind_time_constant: float = field(
+        default=0.5, metadata=key("s", "low-pass time constant of the wind observer")
+    )
 
     def __post_init__(self) -> None:
         for name in ("kp_xy", "kp_z", "integrator_limit"):

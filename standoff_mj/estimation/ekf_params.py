@@ -3,9 +3,10 @@ that loading a scenario imports neither filterpy nor scipy."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
+from standoff_mj.params import key
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.validate import finite, non_negative, positive
 
@@ -69,30 +70,103 @@ class EKFParams:
     target covariance (column ``target_est_cov``, (6, 6), order x y z vx vy vz).
     """
 
-    dim: int = 2
-    measurement: str = "camera"
-    accel_intensity: float = 0.5
-    init_velocity_std: float = 5.0
-    gate_probability: float = 0.997
-    lost_after_s: float = 3.0
-    coast_after_s: float = 0.25
-    pixel_noise_px: float = 1.0
-    size_noise_px: float = 1.0
-    cue_position_std_m: float = 50.0
-    pose_horizontal_std_m: float = 0.0
-    pose_vertical_std_m: float = 0.0
-    pose_tilt_std_rad: float = 0.0
-    pose_yaw_std_rad: float = 0.0
-    pose_position_time_constant_s: float = 300.0
-    pose_attitude_time_constant_s: float = 30.0
-    pose_cov_scale: float = 1.0
-    pose_misalignment_std_rad: float = 0.0
-    pose_model: str = "gauss_markov"
-    init_fuse_cue: bool = False
-    range_noise_m: float = 1.0
-    ground_height_m: float = 0.0
-    ground_height_std_m: float = 0.0
-    log_covariance: bool = False
+    dim: int = field(
+        default=2,
+        metadata=key(
+            "", "2 (ground target, known height) or 3; follows guidance.dimension if unset"
+        ),
+    )
+    measurement: str = field(
+        default="camera",
+        metadata=key("", "'camera' (box u, v, size) or 'ground' (back-projected position)"),
+    )
+    accel_intensity: float = field(
+        default=0.5, metadata=key("m^2/s^3", "process noise: white-acceleration PSD q per axis")
+    )
+    init_velocity_std: float = field(
+        default=5.0, metadata=key("m/s", "1-sigma of the initial velocity")
+    )
+    gate_probability: float = field(default=0.997, metadata=key("-", "chi-square gate probability"))
+    lost_after_s: float = field(
+        default=3.0, metadata=key("s", "track declared lost after this long without an update")
+    )
+    coast_after_s: float = field(
+        default=0.25, metadata=key("s", "status 'coasting' after this long without an update")
+    )
+    pixel_noise_px: float = field(
+        default=1.0, metadata=key("px", "measurement noise the filter assumes (centre)")
+    )
+    size_noise_px: float = field(
+        default=1.0, metadata=key("px", "measurement noise the filter assumes (size)")
+    )
+    cue_position_std_m: float = field(
+        default=50.0, metadata=key("m", "1-sigma of the hand-off cue before the first detection")
+    )
+    pose_horizontal_std_m: float = field(
+        default=0.0,
+        metadata=key(
+            "m",
+            "1-sigma of the camera position error (GNSS bias); 0 with all pose_* off: exact pose",
+        ),
+    )
+    pose_vertical_std_m: float = field(
+        default=0.0, metadata=key("m", "1-sigma of the camera height error")
+    )
+    pose_tilt_std_rad: float = field(
+        default=0.0,
+        metadata=key("rad", "1-sigma of the camera orientation error about world x and y"),
+    )
+    pose_yaw_std_rad: float = field(
+        default=0.0, metadata=key("rad", "1-sigma of the camera orientation error about world z")
+    )
+    pose_position_time_constant_s: float = field(
+        default=300.0, metadata=key("s", "correlation time of the camera position error")
+    )
+    pose_attitude_time_constant_s: float = field(
+        default=30.0, metadata=key("s", "correlation time of the camera orientation error")
+    )
+    pose_cov_scale: float = field(
+        default=1.0,
+        metadata=key(
+            "-", "factor on the detections' live pose covariance (navigator's); 1 = as reported"
+        ),
+    )
+    pose_misalignment_std_rad: float = field(
+        default=0.0,
+        metadata=key(
+            "rad",
+            "1-sigma per axis of the camera mounting misalignment (camera-frame constant states)",
+        ),
+    )
+    pose_model: str = field(
+        default="gauss_markov",
+        metadata=key(
+            "",
+            "'gauss_markov' (6 pose states) or 'navigator' (the navigator's error states, "
+            "moved by its own error transition; needs navigation.source = 'estimate')",
+        ),
+    )
+    init_fuse_cue: bool = field(
+        default=False,
+        metadata=key(
+            "",
+            "the first track starts from the hand-off cue (cue_position_std_m), the box fused "
+            "into it",
+        ),
+    )
+    range_noise_m: float = field(
+        default=1.0, metadata=key("m", "rangefinder noise the filter assumes")
+    )
+    ground_height_m: float = field(
+        default=0.0,
+        metadata=key("m", "known ground height for the ground pseudo-measurement (3-D)"),
+    )
+    ground_height_std_m: float = field(
+        default=0.0, metadata=key("m", "1-sigma of the ground pseudo-measurement; 0 off")
+    )
+    log_covariance: bool = field(
+        default=False, metadata=key("", "log the full target covariance (target_est_cov, (6, 6))")
+    )
 
     @property
     def pose_states(self) -> bool:

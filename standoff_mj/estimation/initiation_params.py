@@ -4,8 +4,9 @@ the tracker so that loading a scenario imports no estimator."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from standoff_mj.params import key
 from standoff_mj.validate import positive
 
 __all__ = ["InitiationParams"]
@@ -33,19 +34,47 @@ class InitiationParams:
     inside the prediction gate, and anywhere inside the searching gate).
     """
 
-    enabled: bool = False
-    confirm_m: int = 5
-    confirm_n: int = 10
-    gate_probability: float = 0.997
-    max_speed_m_s: float = 6.0
-    consistency_m: float = 2.0
-    max_gate_m: float = 200.0
-    predict_std_m: float = 8.0
-    motion_window_s: float = 3.0
-    min_speed_m_s: float = 1.0
-    clutter_radius_m: float = 8.0
-    clutter_memory_s: float = 120.0
-    continuity_test: bool = True
+    enabled: bool = field(
+        default=False, metadata=key("", "M-of-N gated track initiation before the EKF (re)starts")
+    )
+    confirm_m: int = field(
+        default=5, metadata=key("frames", "M of M-of-N: consistent gated candidates needed")
+    )
+    confirm_n: int = field(
+        default=10, metadata=key("frames", "N of M-of-N: within the last N camera frames")
+    )
+    gate_probability: float = field(
+        default=0.997, metadata=key("-", "chi-square gate (2 dof) on a candidate's position")
+    )
+    max_speed_m_s: float = field(
+        default=6.0, metadata=key("m/s", "fastest plausible target (gate growth, consistency)")
+    )
+    consistency_m: float = field(
+        default=2.0, metadata=key("m", "position noise of one back-projected candidate")
+    )
+    max_gate_m: float = field(default=200.0, metadata=key("m", "largest gate radius (a long loss)"))
+    predict_std_m: float = field(
+        default=8.0, metadata=key("m", "1-sigma cap of a lost track's prediction gate")
+    )
+    motion_window_s: float = field(
+        default=3.0, metadata=key("s", "outside that gate a candidate must move for this long")
+    )
+    min_speed_m_s: float = field(
+        default=1.0, metadata=key("m/s", "... at least this fast (slower: a parked look-alike)")
+    )
+    clutter_radius_m: float = field(
+        default=8.0, metadata=key("m", "clutter-map cell around rejected look-alikes; 0 off")
+    )
+    clutter_memory_s: float = field(
+        default=120.0, metadata=key("s", "a clutter point is forgotten this long after last seen")
+    )
+    continuity_test: bool = field(
+        default=True,
+        metadata=key(
+            "",
+            "restart a lost track only on a car whose position and velocity continue the last fix",
+        ),
+    )
 
     def __post_init__(self) -> None:
         own = "initiation"

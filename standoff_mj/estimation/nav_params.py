@@ -3,8 +3,9 @@ filter so that loading a scenario imports no estimator or scipy."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from standoff_mj.params import key
 from standoff_mj.validate import positive
 
 __all__ = ["NavParams"]
@@ -23,14 +24,25 @@ class NavParams:
     this factor (1 = matched; tests set it wrong to see the filter become inconsistent).
     """
 
-    rate_hz: float = 250.0
-    covariance_hz: float = 50.0
-    mag_hz: float = 25.0
-    baro_hz: float = 25.0
-    init_velocity_std_m_s: float = 0.1
-    init_tilt_std_rad: float = 0.005
-    init_yaw_std_rad: float = 0.01
-    noise_scale: float = 1.0
+    rate_hz: float = field(default=250.0, metadata=key("Hz", "IMU sample and strapdown rate"))
+    covariance_hz: float = field(
+        default=50.0, metadata=key("Hz", "navigator covariance propagation rate")
+    )
+    mag_hz: float = field(default=25.0, metadata=key("Hz", "magnetometer rate"))
+    baro_hz: float = field(default=25.0, metadata=key("Hz", "barometer rate"))
+    init_velocity_std_m_s: float = field(
+        default=0.1, metadata=key("m/s", "1-sigma of the initial velocity estimate")
+    )
+    init_tilt_std_rad: float = field(
+        default=0.005, metadata=key("rad", "1-sigma of the initial roll/pitch estimate")
+    )
+    init_yaw_std_rad: float = field(
+        default=0.01, metadata=key("rad", "1-sigma of the initial yaw estimate")
+    )
+    noise_scale: float = field(
+        default=1.0,
+        metadata=key("-", "navigator's assumed sensor figures / the sensors' (1: matched)"),
+    )
 
     def __post_init__(self) -> None:
         own = "NavParams"

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 import types
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from standoff_mj.guidance.fields import _check_positive, corrected_command_acceleration
 from standoff_mj.jit import compile_kernels
+from standoff_mj.params import key
 from standoff_mj.signals import VelocitySetpoint
 
 
@@ -40,18 +41,35 @@ class GuidanceParams:
     this fraction of v0 so that eq. (29) keeps a root on a noisy estimate [-].
     """
 
-    radius: float = 300.0
-    height: float = 100.0
-    speed: float = 20.0
-    kappa: float = 1.0
-    direction: int = 1
-    dimension: int = 2
-    altitude: float = 100.0
-    altitude_gain: float = 1.0
-    climb_rate_max: float = 5.0
-    feedforward_dt: float = 0.02
-    target_speed_margin: float = 0.9
-    feedforward: str = "difference"
+    radius: float = field(default=300.0, metadata=key("m", "standoff radius R (horizontal)"))
+    height: float = field(
+        default=100.0, metadata=key("m", "standoff height H above the target (3-D)")
+    )
+    speed: float = field(default=20.0, metadata=key("m/s", "commanded speed v0"))
+    kappa: float = field(
+        default=1.0, metadata=key("-", "vertical convergence gain of eq. 31 (3-D)")
+    )
+    direction: int = field(
+        default=1, metadata=key("", "+1 counter-clockwise, -1 clockwise orbit (seen from above)")
+    )
+    dimension: int = field(
+        default=2, metadata=key("", "2 (constant altitude, eq. 19) or 3 (eq. 31)")
+    )
+    altitude: float = field(default=100.0, metadata=key("m", "flight altitude in 2-D"))
+    altitude_gain: float = field(default=1.0, metadata=key("1/s", "2-D altitude-hold gain"))
+    climb_rate_max: float = field(
+        default=5.0, metadata=key("m/s", "2-D altitude-hold climb/descent limit")
+    )
+    feedforward_dt: float = field(
+        default=0.02, metadata=key("s", "step of the acceleration feed-forward difference; 0 off")
+    )
+    target_speed_margin: float = field(
+        default=0.9, metadata=key("-", "target speed estimates clipped to this fraction of v0")
+    )
+    feedforward: str = field(
+        default="difference",
+        metadata=key("", "acceleration feed-forward: 'difference' (forward) or 'analytic'"),
+    )
 
     def __post_init__(self) -> None:
         for name in ("radius", "height", "speed", "kappa", "altitude", "altitude_gain",

@@ -33,10 +33,11 @@ that candidate instead (the confirmation needs several frames of it). It also lo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from standoff_mj.guidance.law import GuidanceLaw
+from standoff_mj.params import key
 from standoff_mj.signals import Detection, TrackStatus, VehicleState, VelocitySetpoint
 from standoff_mj.validate import non_negative, positive
 
@@ -59,15 +60,32 @@ class SearchParams:
     on the ground (slow enough that a target stays in view for the confirmation frames).
     """
 
-    enabled: bool = False
-    hold_std_m: float = 15.0
-    k_sigma: float = 3.0
-    grow_m_s: float = 4.0
-    max_region_m: float = 250.0
-    expand_m_s: float = 1.0
-    max_radius_m: float = 300.0
-    scan_spacing_m: float = 40.0
-    scan_speed_m_s: float = 300.0
+    enabled: bool = field(
+        default=False,
+        metadata=key("", "orbit the prediction, then search with the gimbal scanning"),
+    )
+    hold_std_m: float = field(
+        default=15.0, metadata=key("m", "orbit the prediction while its horizontal 1-sigma <= this")
+    )
+    k_sigma: float = field(
+        default=3.0, metadata=key("-", "scanned region radius at the search start, in 1-sigma")
+    )
+    grow_m_s: float = field(
+        default=4.0, metadata=key("m/s", "growth of the scanned region (and of the cue's sigma)")
+    )
+    max_region_m: float = field(default=250.0, metadata=key("m", "largest scanned region radius"))
+    expand_m_s: float = field(
+        default=1.0, metadata=key("m/s", "growth of the orbit radius while searching")
+    )
+    max_radius_m: float = field(
+        default=300.0, metadata=key("m", "largest search orbit radius (>= guidance.radius)")
+    )
+    scan_spacing_m: float = field(
+        default=40.0, metadata=key("m", "ring spacing of the gimbal's spiral scan")
+    )
+    scan_speed_m_s: float = field(
+        default=300.0, metadata=key("m/s", "ground speed of the gimbal's aim point while scanning")
+    )
 
     def __post_init__(self) -> None:
         own = "search"

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from standoff_mj.frames import Mat3, Vec3, quat_to_mat, wrap_angle
+from standoff_mj.params import key
 from standoff_mj.sensing.geometry import ray_plane_distance
 from standoff_mj.signals import Detection, VehicleState
 from standoff_mj.validate import non_negative, positive, probability
@@ -167,20 +168,39 @@ class CameraParams:
     pixels whatever the size).
     """
 
-    rate_hz: float = 25.0  # 40 ms: a whole number of 4 ms inner-loop ticks
-    pixel_noise_px: float = 1.0
-    size_noise_px: float = 1.0
-    miss_probability: float = 0.05
-    outlier_probability: float = 0.0
-    latency_s: float = 0.0
-    max_range_m: float = 2500.0
-    min_box_px: float = 3.0
-    tilt_min_deg: float = -90.0
-    tilt_max_deg: float = 20.0
-    max_slew_rate_deg_s: float = math.inf
-    detector: str = "model"
-    render_width: int = 320
-    render_height: int = 240
+    rate_hz: float = field(
+        default=25.0, metadata=key("Hz", "frame rate of the gimbal camera")
+    )  # 40 ms: a whole number of 4 ms inner-loop ticks
+    pixel_noise_px: float = field(
+        default=1.0, metadata=key("px", "1-sigma noise of the box centre")
+    )
+    size_noise_px: float = field(default=1.0, metadata=key("px", "1-sigma noise of the box size"))
+    miss_probability: float = field(
+        default=0.05, metadata=key("-", "probability that a visible target is not detected")
+    )
+    outlier_probability: float = field(
+        default=0.0, metadata=key("-", "probability of a false detection anywhere in the frame")
+    )
+    latency_s: float = field(default=0.0, metadata=key("s", "detection latency (whole frames)"))
+    max_range_m: float = field(default=2500.0, metadata=key("m", "no detection beyond this range"))
+    min_box_px: float = field(default=3.0, metadata=key("px", "no detection of a smaller box"))
+    tilt_min_deg: float = field(
+        default=-90.0, metadata=key("deg", "gimbal tilt lower limit (negative: down)")
+    )
+    tilt_max_deg: float = field(default=20.0, metadata=key("deg", "gimbal tilt upper limit"))
+    max_slew_rate_deg_s: float = field(
+        default=math.inf, metadata=key("deg/s", "gimbal slew-rate limit (inf: none)")
+    )
+    detector: str = field(
+        default="model",
+        metadata=key("", "'model' (truth projected + noise) or 'rendered' (frames searched)"),
+    )
+    render_width: int = field(
+        default=320, metadata=key("px", "rendered frame width (rendered detector)")
+    )
+    render_height: int = field(
+        default=240, metadata=key("px", "rendered frame height (rendered detector)")
+    )
 
     def __post_init__(self) -> None:
         own = "CameraParams"

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from standoff_mj.frames import Vec3
+from standoff_mj.params import key
 from standoff_mj.sensing.imu import sensor_slice
 from standoff_mj.validate import non_negative, positive
 
@@ -34,14 +35,30 @@ class GnssSpec:
     velocity_noise_m_s: white velocity noise per axis, 1-sigma [m/s] >= 0.
     """
 
-    rate_hz: float = 5.0
-    latency_s: float = 0.0
-    horizontal_noise_m: float = 0.0
-    vertical_noise_m: float = 0.0
-    horizontal_bias_m: float = 0.0
-    vertical_bias_m: float = 0.0
-    bias_correlation_time_s: float = 300.0
-    velocity_noise_m_s: float = 0.0
+    rate_hz: float = field(
+        default=5.0, metadata=key("Hz", "GNSS fix rate (period a whole multiple of the IMU period)")
+    )
+    latency_s: float = field(
+        default=0.0, metadata=key("s", "GNSS delivery delay (whole IMU periods)")
+    )
+    horizontal_noise_m: float = field(
+        default=0.0, metadata=key("m", "GNSS white horizontal position noise, 1-sigma")
+    )
+    vertical_noise_m: float = field(
+        default=0.0, metadata=key("m", "GNSS white vertical position noise, 1-sigma")
+    )
+    horizontal_bias_m: float = field(
+        default=0.0, metadata=key("m", "GNSS wandering horizontal bias, 1-sigma")
+    )
+    vertical_bias_m: float = field(
+        default=0.0, metadata=key("m", "GNSS wandering vertical bias, 1-sigma")
+    )
+    bias_correlation_time_s: float = field(
+        default=300.0, metadata=key("s", "GNSS bias correlation time")
+    )
+    velocity_noise_m_s: float = field(
+        default=0.0, metadata=key("m/s", "GNSS white velocity noise per axis, 1-sigma")
+    )
 
     def __post_init__(self) -> None:
         own = "GnssSpec"

@@ -20,10 +20,12 @@ drawn in blocks (one Generator call per block), so a seed always gives the same 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
+from standoff_mj.params import key
 from standoff_mj.validate import non_negative, positive
 
 __all__ = ["ErrorSpec", "ErrorProcess", "GM_STD_PER_B", "allan_deviation"]
@@ -43,11 +45,24 @@ class ErrorSpec:
     >= 0. All zero: an ideal sensor.
     """
 
-    noise_density: float = 0.0
-    bias_instability: float = 0.0
-    bias_correlation_time_s: float = 100.0
-    bias_random_walk: float = 0.0
-    turn_on_bias: float = 0.0
+    # The keys' units and meanings name the sensor: each subclass fills these in.
+    KEY_VARS: ClassVar[dict[str, str]] = {"unit": "unit", "sensor": "sensor"}
+
+    noise_density: float = field(
+        default=0.0, metadata=key("{unit}/sqrt(Hz)", "{sensor} white noise density")
+    )
+    bias_instability: float = field(
+        default=0.0, metadata=key("{unit}", "{sensor} bias instability B (Allan floor 0.664 B)")
+    )
+    bias_correlation_time_s: float = field(
+        default=100.0, metadata=key("s", "{sensor} bias correlation time (Gauss-Markov)")
+    )
+    bias_random_walk: float = field(
+        default=0.0, metadata=key("{unit}/s/sqrt(Hz)", "{sensor} bias random walk")
+    )
+    turn_on_bias: float = field(
+        default=0.0, metadata=key("{unit}", "{sensor} 1-sigma turn-on bias (per seed)")
+    )
 
     def __post_init__(self) -> None:
         own = type(self).__name__

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
+from standoff_mj.params import key
 from standoff_mj.sensing.gnss import GnssSpec
 from standoff_mj.sensing.noise import ErrorSpec
 from standoff_mj.validate import non_negative, positive
@@ -34,20 +36,28 @@ _G = 9.80665
 class GyroSpec(ErrorSpec):
     """Gyro error figures [rad/s, rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)] (:class:`ErrorSpec`)."""
 
+    KEY_VARS: ClassVar[dict[str, str]] = {"unit": "rad/s", "sensor": "gyro"}
+
 
 @dataclass(frozen=True, slots=True)
 class AccelSpec(ErrorSpec):
     """Accelerometer error figures [m/s^2 ...] (:class:`ErrorSpec`)."""
+
+    KEY_VARS: ClassVar[dict[str, str]] = {"unit": "m/s^2", "sensor": "accelerometer"}
 
 
 @dataclass(frozen=True, slots=True)
 class MagSpec(ErrorSpec):
     """Magnetometer error figures [T ...]; turn_on_bias = hard-iron residual."""
 
+    KEY_VARS: ClassVar[dict[str, str]] = {"unit": "T", "sensor": "magnetometer"}
+
 
 @dataclass(frozen=True, slots=True)
 class BaroSpec(ErrorSpec):
     """Barometric altitude error figures [m, m/sqrt(Hz) ...]."""
+
+    KEY_VARS: ClassVar[dict[str, str]] = {"unit": "m", "sensor": "barometric height"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,12 +73,23 @@ class GimbalSpec:
     offset [s] (the pose attached to a frame is the pose this much later) >= 0.
     """
 
-    encoder_noise_rad: float = 0.0
-    encoder_resolution_rad: float = 0.0
-    misalignment_rad: float = 0.0
-    stabilisation_lag_s: float = 0.0
-    slew_time_constant_s: float = 0.0
-    time_offset_s: float = 0.0
+    encoder_noise_rad: float = field(
+        default=0.0, metadata=key("rad", "gimbal encoder white noise, 1-sigma")
+    )
+    encoder_resolution_rad: float = field(
+        default=0.0, metadata=key("rad", "gimbal encoder quantum (0: continuous)")
+    )
+    misalignment_rad: float = field(
+        default=0.0,
+        metadata=key("rad", "camera mounting misalignment per axis, 1-sigma, fixed per seed"),
+    )
+    stabilisation_lag_s: float = field(
+        default=0.0, metadata=key("s", "stabiliser lag: pointing error = body rate x lag")
+    )
+    slew_time_constant_s: float = field(
+        default=0.0, metadata=key("s", "first-order pointing time constant")
+    )
+    time_offset_s: float = field(default=0.0, metadata=key("s", "camera/IMU timestamp offset"))
 
     def __post_init__(self) -> None:
         for name in ("encoder_noise_rad", "encoder_resolution_rad", "misalignment_rad",
@@ -93,9 +114,11 @@ class RangefinderSpec:
     [m] > 0. A return needs the target within its bounding radius of the beam axis.
     """
 
-    enabled: bool = False
-    noise_m: float = 0.5
-    max_range_m: float = 1500.0
+    enabled: bool = field(
+        default=False, metadata=key("", "fit a laser rangefinder boresighted with the camera")
+    )
+    noise_m: float = field(default=0.5, metadata=key("m", "rangefinder range noise, 1-sigma"))
+    max_range_m: float = field(default=1500.0, metadata=key("m", "rangefinder maximum range"))
 
     def __post_init__(self) -> None:
         positive("RangefinderSpec", "noise_m", self.noise_m)
@@ -106,7 +129,13 @@ class RangefinderSpec:
 class SensorsSpec:
     """The ``[sensors]`` section: a profile name and every figure (overridable)."""
 
-    profile: str = "ideal"
+    profile: str = field(
+        default="ideal",
+        metadata=key(
+            "",
+            "sensor figures: 'ideal' (no errors) or 'realistic' (docs/sensors-and-navigation.md)",
+        ),
+    )
     gyro: GyroSpec = field(default_factory=GyroSpec)
     accel: AccelSpec = field(default_factory=AccelSpec)
     mag: MagSpec = field(default_factory=MagSpec)

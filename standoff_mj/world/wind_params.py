@@ -4,7 +4,9 @@ table, apart from the Dryden generator so that loading a scenario imports no sci
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from standoff_mj.params import key
 
 __all__ = ["SEVERITIES", "WindParams"]
 
@@ -16,28 +18,47 @@ SEVERITIES = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
 @dataclass(frozen=True)
 class WindParams:
     """Wind of a run; the scenario's ``[wind]`` section is this dataclass
-    (:class:`standoff_mj.config.scenario.WindSpec`), so the field names are its keys.
+    (:class:`standoff_mj.config.scenario.WindSpec`), so the field names are its keys. Drag
+    acts on velocity relative to the wind; turbulence is Dryden (MIL-HDBK-1797 low
+    altitude), gusts are 1-cosine."""
 
-    velocity [m/s, world ENU]: steady wind (at ``shear_reference_height`` when sheared);
-    drag acts on velocity relative to the wind. turbulence: none / light / moderate /
-    severe (Dryden, MIL-HDBK-1797 low altitude); turbulence_altitude [m above ground] and
-    turbulence_airspeed [m/s] fix its scales; shear: none / log; shear_reference_height,
-    roughness_length [m]; gust_amplitude [m/s, world ENU], gust_start, gust_duration,
-    gust_period [s] (1-cosine; inf period: once); update_hz [Hz]: rate at which a varying
-    wind is applied."""
-
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    turbulence: str = "none"
-    turbulence_altitude: float = 100.0
-    turbulence_airspeed: float = 20.0
-    shear: str = "none"
-    shear_reference_height: float = 6.096
-    roughness_length: float = 0.0457
-    gust_amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gust_start: float = 0.0
-    gust_duration: float = 1.0
-    gust_period: float = math.inf
-    update_hz: float = 100.0
+    velocity: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0),
+        metadata=key("m/s, world ENU", "steady wind (at shear_reference_height if sheared)"),
+    )
+    turbulence: str = field(
+        default="none",
+        metadata=key("", "Dryden turbulence: none, light, moderate, severe (MIL-HDBK-1797)"),
+    )
+    turbulence_altitude: float = field(
+        default=100.0,
+        metadata=key("m", "altitude above ground of the Dryden scales and intensities"),
+    )
+    turbulence_airspeed: float = field(
+        default=20.0, metadata=key("m/s", "airspeed of Taylor's frozen turbulence (space to time)")
+    )
+    shear: str = field(
+        default="none",
+        metadata=key("", "wind shear with height: none or log (logarithmic profile)"),
+    )
+    shear_reference_height: float = field(
+        default=6.096, metadata=key("m", "height at which wind.velocity holds (20 ft)")
+    )
+    roughness_length: float = field(
+        default=0.0457, metadata=key("m", "surface roughness z0 of the log profile")
+    )
+    gust_amplitude: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0),
+        metadata=key("m/s, world ENU", "peak of the 1-cosine gust (0: none)"),
+    )
+    gust_start: float = field(default=0.0, metadata=key("s", "start of the first gust"))
+    gust_duration: float = field(default=1.0, metadata=key("s", "length of one 1-cosine gust"))
+    gust_period: float = field(
+        default=math.inf, metadata=key("s", "gust repeat period (inf: once)")
+    )
+    update_hz: float = field(
+        default=100.0, metadata=key("Hz", "rate at which a varying wind is applied")
+    )
 
     @property
     def varies(self) -> bool:
