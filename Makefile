@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: readme-images demo test validate validate-vision validate-fleet bench lint format clean
+.PHONY: readme-images scenario-keys demo test validate validate-vision validate-fleet bench lint format clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -41,6 +41,10 @@ validate-vision: $(STAMP)
 # The README's images are copies of make demo's files (tools/readme_images.py maps each).
 readme-images: $(STAMP)
 	$(BIN)/python tools/readme_images.py
+
+# docs/scenario-keys.md: the table of every scenario key, from the fields' declarations.
+scenario-keys: $(STAMP)
+	$(BIN)/python -m standoff_mj.config.keys
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -195,3 +195,13 @@ def test_every_section_field_declares_its_unit_and_meaning():
         section: Section = field(default_factory=Section)
 
     assert keys.undeclared(Root) == ["section.bare"]
+
+
+def test_scenario_keys_doc_is_the_generated_table():
+    from standoff_mj.config import keys
+
+    text = keys.DOCS.read_text()
+    assert text == keys.markdown_table(), "stale: run python -m standoff_mj.config.keys"
+    rows = [line.split(" | ")[0] for line in text.splitlines() if line.startswith("| `")]
+    assert rows == [f"| `{k}`" for k in keys.KEYS]  # every key, once
+    assert "| `guidance.radius` | m | `300.0` | standoff radius R (horizontal) |" in text

@@ -2,21 +2,26 @@
 
 ``KEYS[path] = (unit, meaning)``, read from the fields' declarations
 (:func:`standoff_mj.params.key`) by walking :class:`~standoff_mj.config.scenario.Scenario`;
-``[target]`` is flat, so its keys are every profile's fields.
+``[target]`` is flat, so its keys are every profile's fields. :func:`markdown_table` is
+docs/scenario-keys.md (``python -m standoff_mj.config.keys`` rewrites it).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import sys
 import typing
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
-from standoff_mj.config.scenario import Scenario
+from standoff_mj.config.scenario import Scenario, _toml_value
 from standoff_mj.config.target import TARGET_PROFILES, TargetSpec
 from standoff_mj.params import declaration
 
-__all__ = ["KEYS", "comment", "walk", "undeclared"]
+__all__ = ["KEYS", "DOCS", "comment", "walk", "undeclared", "markdown_table"]
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "scenario-keys.md"
 
 _MISSING = object()
 
@@ -100,3 +105,48 @@ def comment(path: str) -> str:
     if not text:
         return ""
     return f"# [{unit}] {text}" if unit else f"# {text}"
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "unset"
+    if v is _MISSING:
+        return "required"
+    return f"`{_toml_value(list(v) if isinstance(v, tuple) else v)}`"
+
+
+def _default_cell(k: Key) -> str:
+    if not isinstance(k.default, dict):
+        return _cell(k.default)
+    cells = {p: _cell(v) for p, v in k.default.items()}
+    if len(set(cells.values())) == 1 and len(cells) > 1:
+        which = "every profile" if len(cells) == len(TARGET_PROFILES) else ", ".join(cells)
+        return f"{next(iter(cells.values()))} ({which})"
+    return "; ".join(f"{p}: {c}" for p, c in cells.items())
+
+
+def markdown_table() -> str:
+    """docs/scenario-keys.md: every key with its unit, default and meaning."""
+    lines = [
+        "# Scenario keys",
+        "",
+        "Every key of a scenario file with its unit, its default and what it means. Generated",
+        "from the fields' declarations by `python -m standoff_mj.config.keys`: do not edit",
+        "(a test checks that it is current). Defaults are those of a scenario that sets",
+        "nothing: `[sensors]` is the `ideal` profile, `ekf.dim` follows `guidance.dimension`.",
+        "`[target]` holds one profile's keys, so a target key's default is given per profile.",
+        "Unit `-`: dimensionless; none: a word or a switch.",
+        "",
+        "| key | unit | default | meaning |",
+        "| --- | --- | --- | --- |",
+    ]
+    for k in walk():
+        unit, meaning = KEYS[k.path]
+        row = [f"`{k.path}`", unit, _default_cell(k), meaning]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    DOCS.write_text(markdown_table())
+    print(f"wrote {DOCS}", file=sys.stderr)
