@@ -1,6 +1,7 @@
 """Scenarios: every preset parses, validates, round-trips through TOML and flies briefly."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -205,3 +206,47 @@ def test_scenario_keys_doc_is_the_generated_table():
     rows = [line.split(" | ")[0] for line in text.splitlines() if line.startswith("| `")]
     assert rows == [f"| `{k}`" for k in keys.KEYS]  # every key, once
     assert "| `guidance.radius` | m | `300.0` | standoff radius R (horizontal) |" in text
+
+
+SELF_CHECKS = [
+    ("RotorsSpec", {"model": "jet"}, "rotors.model"),
+    ("RotorsSpec", {"thrust_map": "ideal"}, "rotors.thrust_map"),
+    ("RotorsSpec", {"model": "speed", "tau_up": -0.01}, "rotors.tau_up"),
+    ("RotorsSpec", {"tau_down": 0.02}, "rotors.tau_down"),  # speed model only
+    ("KinematicSpec", {"model": "bicycle"}, "kinematic.model"),
+    ("KinematicSpec", {"dt": 0.0}, "kinematic.dt"),
+    ("OutputSpec", {"log_hz": -1.0}, "output.log_hz"),
+    ("OutputSpec", {"video_width": 961}, "output.video_width"),
+    ("VehicleSpec", {"count": 0}, "vehicles.count"),
+    ("VehicleSpec", {"count": 2, "drop_index": 2}, "vehicles.drop_index"),
+    ("VehicleSpec", {"drop_time": 0.0}, "vehicles.drop_time"),
+    ("CoopSpec", {"spacing": "tight"}, "coop.spacing"),
+    ("CoopSpec", {"speed_band": 1.0}, "coop.speed_band"),
+    ("CoopSpec", {"fusion": "kalman"}, "coop.fusion"),
+    ("CoopSpec", {"loss_probability": 1.0}, "coop.loss_probability"),
+    ("WindSpec", {"turbulence": "extreme"}, "wind.turbulence"),
+    ("WindSpec", {"turbulence_altitude": -5.0}, "wind.turbulence_altitude"),
+    ("WindParams", {"gust_duration": 5.0, "gust_period": 2.0}, "wind.gust_duration"),
+    ("WindParams", {"shear_reference_height": 0.01}, "wind.shear_reference_height"),
+    ("EstimationSpec", {"source": "oracle"}, "estimation.source"),
+    ("WorldSpec", {"scene": "moon"}, "world.scene"),
+    ("NavigationSpec", {"source": "gps"}, "navigation.source"),
+]
+
+
+@pytest.mark.parametrize(("cls", "kwargs", "key"), SELF_CHECKS, ids=[k for *_, k in SELF_CHECKS])
+def test_a_section_built_from_python_checks_its_own_fields(cls, kwargs, key):
+    # Issue #23: these were checked only when a whole Scenario was built.
+    from standoff_mj.world import wind_params
+
+    section = getattr(wind_params if cls == "WindParams" else sc, cls)
+    section()  # the defaults pass
+    with pytest.raises(ValueError, match=rf"^{re.escape(key)}: "):
+        section(**kwargs)
+
+
+def test_a_section_error_names_the_key_path_from_a_file():
+    with pytest.raises(sc.ScenarioError, match=r"^wind\.turbulence: must be one of none, light"):
+        sc.parse_toml('[wind]\nturbulence = "extreme"\n')
+    with pytest.raises(sc.ScenarioError, match=r"^coop\.spacing: must be > 0 rad, got -1\.0$"):
+        sc.parse_toml("[coop]\nspacing = -1.0\n")

@@ -35,7 +35,7 @@ from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.sensing.profiles import SensorsSpec, profile
-from standoff_mj.world.wind_params import SEVERITIES, WindParams
+from standoff_mj.world.wind_params import WindParams
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -97,6 +97,18 @@ class RotorsSpec:
         metadata=params.key("s", "spin-down time constant (speed model; unset: the MJCF's 0.025)"),
     )
 
+    def __post_init__(self) -> None:
+        if self.model not in ("force_lag", "speed"):
+            _fail("rotors.model", f"must be 'force_lag' or 'speed', got {self.model!r}")
+        if self.thrust_map not in ("inflow", "static"):
+            _fail("rotors.thrust_map", f"must be 'inflow' or 'static', got {self.thrust_map!r}")
+        for name in ("tau_up", "tau_down"):
+            v = getattr(self, name)
+            if v is not None and not (_real(v) and math.isfinite(v) and v > 0):
+                _fail(f"rotors.{name}", f"must be a time constant > 0 s, got {v!r}")
+            if v is not None and self.model != "speed":
+                _fail(f"rotors.{name}", "applies to rotors.model = 'speed' only")
+
 
 @dataclass(frozen=True)
 class EstimationSpec:
@@ -106,6 +118,10 @@ class EstimationSpec:
         default="ekf",
         metadata=params.key("", "'ekf' (fly on the estimate) or 'truth' (reference runs)"),
     )
+
+    def __post_init__(self) -> None:
+        if self.source not in ("ekf", "truth"):
+            _fail("estimation.source", f"must be 'ekf' or 'truth', got {self.source!r}")
 
 
 @dataclass(frozen=True)
@@ -118,6 +134,12 @@ class WorldSpec:
             "", "'default' (ground, target) or 'street' (buildings, look-alike cars)"
         ),
     )
+
+    def __post_init__(self) -> None:
+        from standoff_mj.world.scenes import SCENES
+
+        if self.scene not in SCENES:
+            _fail("world.scene", f"must be one of {', '.join(SCENES)}, got {self.scene!r}")
 
 
 @dataclass(frozen=True)
@@ -133,6 +155,11 @@ class NavigationSpec(NavParams):
         ),
     )
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.source not in ("truth", "estimate"):
+            _fail("navigation.source", f"must be 'truth' or 'estimate', got {self.source!r}")
+
 
 @dataclass(frozen=True)
 class KinematicSpec:
@@ -145,6 +172,14 @@ class KinematicSpec:
     w_max: float = field(default=0.1, metadata=params.key("rad/s", "unicycle turn-rate limit"))
     k1: float = field(default=0.5, metadata=params.key("1/s", "unicycle heading gain"))
     dt: float = field(default=0.01, metadata=params.key("s", "kinematic integration step"))
+
+    def __post_init__(self) -> None:
+        if self.model not in ("point_mass", "unicycle"):
+            _fail("kinematic.model", f"must be 'point_mass' or 'unicycle', got {self.model!r}")
+        for name in ("w_max", "k1", "dt"):
+            v = getattr(self, name)
+            if not (_real(v) and math.isfinite(v) and v > 0):
+                _fail(f"kinematic.{name}", f"must be > 0, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -171,6 +206,21 @@ class VehicleSpec:
     drop_time: float = field(
         default=math.inf, metadata=params.key("s", "when vehicles.drop_index drops out")
     )
+
+    def __post_init__(self) -> None:
+        n = self.count
+        if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= 16):
+            _fail("vehicles.count", f"must be an integer in [1, 16], got {n!r}")
+        if not (_real(self.altitude_step) and math.isfinite(self.altitude_step)
+                and self.altitude_step >= 0):  # fmt: skip
+            _fail("vehicles.altitude_step", f"must be >= 0 m, got {self.altitude_step!r}")
+        if not all(_real(x) and math.isfinite(x) for x in self.start_offset):
+            _fail("vehicles.start_offset", f"must be finite, got {self.start_offset!r}")
+        d = self.drop_index
+        if isinstance(d, bool) or not isinstance(d, int) or not (-1 <= d < n):
+            _fail("vehicles.drop_index", f"must be -1 (none) or in [0, {n - 1}], got {d!r}")
+        if not (_real(self.drop_time) and self.drop_time > 0):  # inf: never
+            _fail("vehicles.drop_time", f"must be > 0 s, got {self.drop_time!r}")
 
 
 @dataclass(frozen=True)
@@ -205,6 +255,29 @@ class CoopSpec:
         default=5.0, metadata=params.key("m", "runs whose vehicles come closer are flagged")
     )
 
+    def __post_init__(self) -> None:
+        sp = self.spacing
+        if isinstance(sp, str):
+            if sp != "equal":
+                _fail("coop.spacing", f'must be "equal" or a number of radians, got {sp!r}')
+        elif not (_real(sp) and math.isfinite(sp) and sp > 0):
+            _fail("coop.spacing", f"must be > 0 rad, got {sp!r}")
+        for name in ("gain", "comm_rate_hz"):
+            x = getattr(self, name)
+            if not (_real(x) and math.isfinite(x) and x > 0):
+                _fail(f"coop.{name}", f"must be > 0, got {x!r}")
+        if not (_real(self.speed_band) and 0.0 < self.speed_band < 1.0):
+            _fail("coop.speed_band", f"must be in (0, 1), got {self.speed_band!r}")
+        if self.fusion not in ("none", "central", "ci"):
+            _fail("coop.fusion", f"must be 'none', 'central' or 'ci', got {self.fusion!r}")
+        if not (_real(self.latency_s) and math.isfinite(self.latency_s) and self.latency_s >= 0):
+            _fail("coop.latency_s", f"must be >= 0 s, got {self.latency_s!r}")
+        if not (_real(self.loss_probability) and 0.0 <= self.loss_probability < 1.0):
+            _fail("coop.loss_probability", f"must be in [0, 1), got {self.loss_probability!r}")
+        m = self.min_separation
+        if not (_real(m) and math.isfinite(m) and m >= 0):
+            _fail("coop.min_separation", f"must be >= 0 m, got {m!r}")
+
 
 @dataclass(frozen=True)
 class OutputSpec:
@@ -224,6 +297,18 @@ class OutputSpec:
     video_vehicle: int = field(
         default=0, metadata=params.key("", "the fleet vehicle the chase and onboard views follow")
     )
+
+    def __post_init__(self) -> None:
+        for name in ("log_hz", "video_fps", "time_lapse"):
+            v = getattr(self, name)
+            if not (_real(v) and math.isfinite(v) and v > 0):
+                _fail(f"output.{name}", f"must be > 0, got {v!r}")
+        for name in ("video_width", "video_height"):
+            v = getattr(self, name)
+            if not (_real(v) and 16 <= v <= 4096) or v % 2:
+                _fail(
+                    f"output.{name}", f"must be an even number of pixels in [16, 4096], got {v!r}"
+                )
 
 
 @dataclass(frozen=True)
@@ -272,6 +357,10 @@ class Scenario:
         return self.ekf
 
 
+def _real(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _fail(path: str, msg: str) -> typing.NoReturn:
     raise ScenarioError(f"{path}: {msg}")
 
@@ -302,36 +391,16 @@ def _check(s: Scenario) -> None:
             f"must equal guidance.dimension ({s.guidance.dimension}): a {s.ekf.dim}-D filter "
             f"cannot serve {s.guidance.dimension}-D guidance, got {s.ekf.dim}",
         )
-    if s.estimation.source not in ("ekf", "truth"):
-        _fail("estimation.source", f"must be 'ekf' or 'truth', got {s.estimation.source!r}")
-    from standoff_mj.world.scenes import SCENES
-
-    if s.world.scene not in SCENES:
-        _fail("world.scene", f"must be one of {', '.join(SCENES)}, got {s.world.scene!r}")
     if s.camera.detector == "rendered" and s.model == "kinematic":
         _fail(
             "camera.detector", "'rendered' needs model = '6dof' (the kinematic model has no camera)"
         )
-    if s.navigation.source not in ("truth", "estimate"):
-        _fail("navigation.source", f"must be 'truth' or 'estimate', got {s.navigation.source!r}")
     if s.ekf.pose_model == "navigator" and s.navigation.source != "estimate":
         _fail(
             "ekf.pose_model",
             "'navigator' needs navigation.source = 'estimate' (the detections carry its "
             f"error model), got navigation.source = {s.navigation.source!r}",
         )
-    _check_wind(s.wind)
-    r = s.rotors
-    if r.model not in ("force_lag", "speed"):
-        _fail("rotors.model", f"must be 'force_lag' or 'speed', got {r.model!r}")
-    if r.thrust_map not in ("inflow", "static"):
-        _fail("rotors.thrust_map", f"must be 'inflow' or 'static', got {r.thrust_map!r}")
-    for name in ("tau_up", "tau_down"):
-        v = getattr(r, name)
-        if v is not None and not (math.isfinite(v) and v > 0):
-            _fail(f"rotors.{name}", f"must be a time constant > 0 s, got {v!r}")
-        if v is not None and r.model != "speed":
-            _fail(f"rotors.{name}", "applies to rotors.model = 'speed' only")
     if s.vehicles.count > 1:
         for key, value, default in (
             ("world.scene", s.world.scene, "default"),
@@ -358,22 +427,8 @@ def _check(s: Scenario) -> None:
     if (s.search.enabled or s.initiation.enabled) and s.estimation.source != "ekf":
         key = "search.enabled" if s.search.enabled else "initiation.enabled"
         _fail(key, "needs estimation.source = 'ekf' (a truth-fed run never loses the target)")
-    if s.kinematic.model not in ("point_mass", "unicycle"):
-        _fail("kinematic.model", f"must be 'point_mass' or 'unicycle', got {s.kinematic.model!r}")
-    for name in ("w_max", "k1", "dt"):
-        v = getattr(s.kinematic, name)
-        if not (math.isfinite(v) and v > 0):
-            _fail(f"kinematic.{name}", f"must be > 0, got {v!r}")
-    o = s.output
-    for name in ("log_hz", "video_fps", "time_lapse"):
-        v = getattr(o, name)
-        if not (math.isfinite(v) and v > 0):
-            _fail(f"output.{name}", f"must be > 0, got {v!r}")
-    for name in ("video_width", "video_height"):
-        v = getattr(o, name)
-        if not (16 <= v <= 4096) or v % 2:
-            _fail(f"output.{name}", f"must be an even number of pixels in [16, 4096], got {v!r}")
     _check_fleet(s, vt)
+    o = s.output
     if not (0 <= o.video_vehicle < s.vehicles.count) or isinstance(o.video_vehicle, bool):
         _fail(
             "output.video_vehicle",
@@ -386,81 +441,22 @@ def _check(s: Scenario) -> None:
         )
 
 
-def _check_wind(w: WindSpec) -> None:
-    levels = ("none", *SEVERITIES)
-    if w.turbulence not in levels:
-        _fail("wind.turbulence", f"must be one of {', '.join(levels)}, got {w.turbulence!r}")
-    if w.shear not in ("none", "log"):
-        _fail("wind.shear", f"must be 'none' or 'log', got {w.shear!r}")
-    if not (math.isfinite(w.turbulence_altitude) and w.turbulence_altitude >= 0):
-        _fail(
-            "wind.turbulence_altitude",
-            f"must be an altitude >= 0 m above ground, got {w.turbulence_altitude!r}",
-        )
-    for name in ("turbulence_airspeed", "shear_reference_height", "roughness_length",
-                 "gust_duration", "gust_period", "update_hz"):  # fmt: skip
-        v = getattr(w, name)
-        if not v > 0 or (name != "gust_period" and not math.isfinite(v)):
-            _fail(f"wind.{name}", f"must be > 0, got {v!r}")
-    if w.shear_reference_height <= w.roughness_length:
-        _fail(
-            "wind.shear_reference_height",
-            f"must be above wind.roughness_length ({w.roughness_length!r} m), "
-            f"got {w.shear_reference_height!r}",
-        )
-    if not (math.isfinite(w.gust_start) and w.gust_start >= 0):
-        _fail("wind.gust_start", f"must be >= 0 s, got {w.gust_start!r}")
-    if w.gust_duration > w.gust_period:
-        _fail("wind.gust_duration", f"must not exceed wind.gust_period, got {w.gust_duration!r}")
-
-
 def _check_fleet(s: Scenario, vt: float) -> None:
-    """The ``[vehicles]`` and ``[coop]`` keys."""
+    """The ``[vehicles]`` and ``[coop]`` rules that involve other sections."""
     v, c = s.vehicles, s.coop
     n = v.count
-    if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= 16):
-        _fail("vehicles.count", f"must be an integer in [1, 16], got {n!r}")
-    if not (math.isfinite(v.altitude_step) and v.altitude_step >= 0):
-        _fail("vehicles.altitude_step", f"must be >= 0 m, got {v.altitude_step!r}")
-    if not all(math.isfinite(x) for x in v.start_offset):
-        _fail("vehicles.start_offset", f"must be finite, got {v.start_offset!r}")
-    if not (-1 <= v.drop_index < n) or isinstance(v.drop_index, bool):
-        _fail("vehicles.drop_index", f"must be -1 (none) or in [0, {n - 1}], got {v.drop_index!r}")
-    if not v.drop_time > 0:
-        _fail("vehicles.drop_time", f"must be > 0 s, got {v.drop_time!r}")
-    if isinstance(c.spacing, str):
-        if c.spacing != "equal":
-            _fail("coop.spacing", f'must be "equal" or a number of radians, got {c.spacing!r}')
-    else:
-        sp = c.spacing
-        if not (math.isfinite(sp) and sp > 0):
-            _fail("coop.spacing", f"must be > 0 rad, got {sp!r}")
-        if (n - 1) * sp >= 2.0 * math.pi:
-            _fail(
-                "coop.spacing",
-                f"{sp!r} rad cannot fit {n} vehicles on the circle ((count - 1) * spacing = "
-                f"{(n - 1) * sp:.4g} rad must be below 2 pi)",
-            )
-    for name in ("gain", "comm_rate_hz"):
-        x = getattr(c, name)
-        if not (math.isfinite(x) and x > 0):
-            _fail(f"coop.{name}", f"must be > 0, got {x!r}")
-    if not (0.0 < c.speed_band < 1.0):
-        _fail("coop.speed_band", f"must be in (0, 1), got {c.speed_band!r}")
+    if not isinstance(c.spacing, str) and (n - 1) * c.spacing >= 2.0 * math.pi:
+        _fail(
+            "coop.spacing",
+            f"{c.spacing!r} rad cannot fit {n} vehicles on the circle ((count - 1) * spacing = "
+            f"{(n - 1) * c.spacing:.4g} rad must be below 2 pi)",
+        )
     if n > 1 and s.guidance.speed * (1.0 - c.speed_band) <= vt:
         _fail(
             "coop.speed_band",
             f"{c.speed_band!r} lets the speed fall to {s.guidance.speed * (1 - c.speed_band):.6g}"
             f" m/s, at or below the target's {vt:.6g} m/s (eq. 29 has no root there)",
         )
-    if c.fusion not in ("none", "central", "ci"):
-        _fail("coop.fusion", f"must be 'none', 'central' or 'ci', got {c.fusion!r}")
-    if not (math.isfinite(c.latency_s) and c.latency_s >= 0):
-        _fail("coop.latency_s", f"must be >= 0 s, got {c.latency_s!r}")
-    if not (0.0 <= c.loss_probability < 1.0):
-        _fail("coop.loss_probability", f"must be in [0, 1), got {c.loss_probability!r}")
-    if not (math.isfinite(c.min_separation) and c.min_separation >= 0):
-        _fail("coop.min_separation", f"must be >= 0 m, got {c.min_separation!r}")
     if n > 1 and s.model == "6dof" and s.estimation.source != "ekf" and c.fusion != "none":
         _fail("coop.fusion", "fuses camera estimates: needs estimation.source = 'ekf'")
 

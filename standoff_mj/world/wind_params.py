@@ -4,6 +4,7 @@ table, apart from the Dryden generator so that loading a scenario imports no sci
 from __future__ import annotations
 
 import math
+import typing
 from dataclasses import dataclass, field
 
 from standoff_mj.params import key
@@ -13,6 +14,15 @@ __all__ = ["SEVERITIES", "WindParams"]
 
 # MIL-HDBK-1797: wind speed at 20 ft for the three turbulence levels [kt].
 SEVERITIES = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
+
+
+def _finite(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _fail(name: str, msg: str) -> typing.NoReturn:
+    # ``from_dict`` passes a message that starts with the key path through unchanged.
+    raise ValueError(f"wind.{name}: {msg}")
 
 
 @dataclass(frozen=True)
@@ -59,6 +69,33 @@ class WindParams:
     update_hz: float = field(
         default=100.0, metadata=key("Hz", "rate at which a varying wind is applied")
     )
+
+    def __post_init__(self) -> None:
+        # Errors name the scenario key (wind.*): the section is this dataclass.
+        levels = ("none", *SEVERITIES)
+        if self.turbulence not in levels:
+            _fail("turbulence", f"must be one of {', '.join(levels)}, got {self.turbulence!r}")
+        if self.shear not in ("none", "log"):
+            _fail("shear", f"must be 'none' or 'log', got {self.shear!r}")
+        h = self.turbulence_altitude
+        if not (_finite(h) and h >= 0):
+            _fail("turbulence_altitude", f"must be an altitude >= 0 m above ground, got {h!r}")
+        for name in ("turbulence_airspeed", "shear_reference_height", "roughness_length",
+                     "gust_duration", "gust_period", "update_hz"):  # fmt: skip
+            v = getattr(self, name)
+            ok = _finite(v) or (name == "gust_period" and v == math.inf)  # inf: one gust
+            if not (ok and v > 0):
+                _fail(name, f"must be > 0, got {v!r}")
+        if self.shear_reference_height <= self.roughness_length:
+            _fail(
+                "shear_reference_height",
+                f"must be above wind.roughness_length ({self.roughness_length!r} m), "
+                f"got {self.shear_reference_height!r}",
+            )
+        if not (_finite(self.gust_start) and self.gust_start >= 0):
+            _fail("gust_start", f"must be >= 0 s, got {self.gust_start!r}")
+        if self.gust_duration > self.gust_period:
+            _fail("gust_duration", f"must not exceed wind.gust_period, got {self.gust_duration!r}")
 
     @property
     def varies(self) -> bool:
