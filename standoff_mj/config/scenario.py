@@ -9,9 +9,10 @@ Public key paths (used by scripts with ``--set``): ``duration`` [s], ``seed``,
 ``guidance.radius`` [m], ``guidance.height`` [m], ``guidance.speed`` [m/s],
 ``guidance.kappa``, ``guidance.direction`` (+1/-1), ``target.profile``, ``target.speed``
 [m/s] (magnitude of the target's velocity, direction kept), ``wind.velocity``
-[m/s, 3-vector]. Every key with its unit and meaning: :mod:`standoff_mj.config.keys`
-(``standoff-mj show`` prints them as comments). ``[target]`` holds one profile's fields
-only (:mod:`standoff_mj.config.target`).
+[m/s, 3-vector]. Every key's unit and meaning are declared on its dataclass field
+(:func:`standoff_mj.params.key`); :mod:`standoff_mj.config.keys` collects them
+(``standoff-mj show`` prints them as comments, docs/scenario-keys.md lists them).
+``[target]`` holds one profile's fields only (:mod:`standoff_mj.config.target`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from standoff_mj import params
 from standoff_mj.config.target import TARGET_PROFILES, ScenarioWarning, TargetSpec  # noqa: F401
 from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
@@ -33,7 +35,7 @@ from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.sensing.profiles import SensorsSpec, profile
-from standoff_mj.world.wind_params import SEVERITIES, WindParams
+from standoff_mj.world.wind_params import WindParams
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,142 +52,284 @@ class ScenarioError(ValueError):
 # ----------------------------------------------------------------------------- sections
 @dataclass(frozen=True)
 class UavSpec:
-    """Initial UAV state. position [m, world ENU]; yaw [rad]; velocity [m/s, world ENU]."""
+    """Initial UAV state (``[uav]``)."""
 
-    position: tuple[float, float, float] = (400.0, 400.0, 100.0)
-    yaw: float = 0.0
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position: tuple[float, float, float] = field(
+        default=(400.0, 400.0, 100.0),
+        metadata=params.key("m, world ENU", "start position of the UAV"),
+    )
+    yaw: float = field(default=0.0, metadata=params.key("rad", "start heading, from +x towards +y"))
+    velocity: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0), metadata=params.key("m/s, world ENU", "start velocity")
+    )
 
 
 @dataclass(frozen=True)
 class WindSpec(WindParams):
-    """Wind: the keys are :class:`standoff_mj.world.wind.WindParams`'s fields (one source;
-    the world block takes this section as it is)."""
+    """Wind (``[wind]``): :class:`standoff_mj.world.wind_params.WindParams`'s fields (one
+    source; the world block takes this section as it is)."""
 
 
 @dataclass(frozen=True)
 class RotorsSpec:
-    """Rotor model. model: ``force_lag`` (thrust actuators, 30 ms symmetric lag,
-    models/quadrotor.xml) or ``speed`` (rotor-speed dynamics, rotor drag, inflow,
-    models/quadrotor_rotors.xml). tau_up, tau_down [s]: overrides of the speed model's
-    spin-up / spin-down time constants (unset: the model's). thrust_map: ``inflow`` (the
-    motor drive delivers the commanded thrust at the rotor's axial airspeed) or ``static``
-    (still-air map speed = sqrt(T / kT); thrust falls with inflow)."""
+    """Rotor model (``[rotors]``): ``force_lag`` flies models/quadrotor.xml, ``speed``
+    models/quadrotor_rotors.xml (rotor-speed dynamics, rotor drag, inflow). The ``static``
+    thrust map runs the still-air map speed = sqrt(T / kT), so thrust falls with inflow."""
 
-    model: str = "force_lag"
-    thrust_map: str = "inflow"
-    tau_up: float | None = None
-    tau_down: float | None = None
+    model: str = field(
+        default="force_lag",
+        metadata=params.key(
+            "", "'force_lag' (thrust actuators, 30 ms lag) or 'speed' (rotor speed)"
+        ),
+    )
+    thrust_map: str = field(
+        default="inflow",
+        metadata=params.key(
+            "", "'inflow' (drive gives the commanded N at the axial airspeed), 'static'"
+        ),
+    )
+    tau_up: float | None = field(
+        default=None,
+        metadata=params.key("s", "spin-up time constant (speed model; unset: the MJCF's 0.0125)"),
+    )
+    tau_down: float | None = field(
+        default=None,
+        metadata=params.key("s", "spin-down time constant (speed model; unset: the MJCF's 0.025)"),
+    )
+
+    def __post_init__(self) -> None:
+        if self.model not in ("force_lag", "speed"):
+            _fail("rotors.model", f"must be 'force_lag' or 'speed', got {self.model!r}")
+        if self.thrust_map not in ("inflow", "static"):
+            _fail("rotors.thrust_map", f"must be 'inflow' or 'static', got {self.thrust_map!r}")
+        for name in ("tau_up", "tau_down"):
+            v = getattr(self, name)
+            if v is not None and not (_real(v) and math.isfinite(v) and v > 0):
+                _fail(f"rotors.{name}", f"must be a time constant > 0 s, got {v!r}")
+            if v is not None and self.model != "speed":
+                _fail(f"rotors.{name}", "applies to rotors.model = 'speed' only")
 
 
 @dataclass(frozen=True)
 class EstimationSpec:
-    """Which target state guidance flies on. source: ``ekf`` (default) or ``truth``."""
+    """Which target state guidance flies on (``[estimation]``)."""
 
-    source: str = "ekf"
+    source: str = field(
+        default="ekf",
+        metadata=params.key("", "'ekf' (fly on the estimate) or 'truth' (reference runs)"),
+    )
+
+    def __post_init__(self) -> None:
+        if self.source not in ("ekf", "truth"):
+            _fail("estimation.source", f"must be 'ekf' or 'truth', got {self.source!r}")
 
 
 @dataclass(frozen=True)
 class WorldSpec:
-    """The world flown in. scene: ``default`` (ground and the target: the presets' world) or
-    ``street`` (buildings that hide the target, a road, look-alike cars; see
-    :mod:`standoff_mj.world.scenes`)."""
+    """The world flown in (``[world]``; scenes: :mod:`standoff_mj.world.scenes`)."""
 
-    scene: str = "default"
+    scene: str = field(
+        default="default",
+        metadata=params.key(
+            "", "'default' (ground, target) or 'street' (buildings, look-alike cars)"
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        from standoff_mj.world.scenes import SCENES
+
+        if self.scene not in SCENES:
+            _fail("world.scene", f"must be one of {', '.join(SCENES)}, got {self.scene!r}")
 
 
 @dataclass(frozen=True)
 class NavigationSpec(NavParams):
-    """What own state the vehicle flies on. source: ``truth`` (default: the paper's known
-    states) or ``estimate`` (the GNSS/INS navigator of :mod:`standoff_mj.estimation.nav`
-    on the ``[sensors]`` figures); the other keys are :class:`NavParams`."""
+    """What own state the vehicle flies on (``[navigation]``): the truth, or the GNSS/INS
+    navigator of :mod:`standoff_mj.estimation.nav` on the ``[sensors]`` figures, whose
+    settings are the :class:`NavParams` fields."""
 
-    source: str = "truth"
+    source: str = field(
+        default="truth",
+        metadata=params.key(
+            "", "'truth' (fly on the true own state) or 'estimate' (GNSS/INS navigator)"
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.source not in ("truth", "estimate"):
+            _fail("navigation.source", f"must be 'truth' or 'estimate', got {self.source!r}")
 
 
 @dataclass(frozen=True)
 class KinematicSpec:
-    """Kinematic model (section 4). w_max [rad/s] turn-rate limit; k1 [1/s] heading gain;
-    dt [s] integration step; model: ``point_mass`` or ``unicycle``."""
+    """The kinematic models of the paper's section 4 (``[kinematic]``)."""
 
-    model: str = "point_mass"
-    w_max: float = 0.1
-    k1: float = 0.5
-    dt: float = 0.01
+    model: str = field(
+        default="point_mass",
+        metadata=params.key("", "'point_mass' or 'unicycle' (paper section 4)"),
+    )
+    w_max: float = field(default=0.1, metadata=params.key("rad/s", "unicycle turn-rate limit"))
+    k1: float = field(default=0.5, metadata=params.key("1/s", "unicycle heading gain"))
+    dt: float = field(default=0.01, metadata=params.key("s", "kinematic integration step"))
+
+    def __post_init__(self) -> None:
+        if self.model not in ("point_mass", "unicycle"):
+            _fail("kinematic.model", f"must be 'point_mass' or 'unicycle', got {self.model!r}")
+        for name in ("w_max", "k1", "dt"):
+            v = getattr(self, name)
+            if not (_real(v) and math.isfinite(v) and v > 0):
+                _fail(f"kinematic.{name}", f"must be > 0, got {v!r}")
 
 
 @dataclass(frozen=True)
 class VehicleSpec:
-    """The fleet (docs/cooperative.md). count: vehicles in the world (1 = one vehicle, as
-    before). altitude_step [m]: vehicle i flies guidance.altitude (2-D) or guidance.height
-    (3-D) + i * altitude_step, the separation rule. start_offset [m, world ENU]: vehicle i
-    starts at uav.position + i * start_offset, raised by i * altitude_step. drop_index,
-    drop_time [s]: that vehicle's camera fails and it leaves the ring at that time (-1: none).
-    """
+    """The fleet (``[vehicles]``, docs/cooperative.md). Vehicle i also starts raised by
+    i * altitude_step; a dropped vehicle's camera fails and it leaves the ring."""
 
-    count: int = 1
-    altitude_step: float = 10.0
-    start_offset: tuple[float, float, float] = (0.0, -150.0, 0.0)
-    drop_index: int = -1
-    drop_time: float = math.inf
+    count: int = field(
+        default=1,
+        metadata=params.key("", "number of quadrotors in the world (1: a single vehicle)"),
+    )
+    altitude_step: float = field(
+        default=10.0,
+        metadata=params.key("m", "vehicle i flies altitude (2-D) / height (3-D) + i * step"),
+    )
+    start_offset: tuple[float, float, float] = field(
+        default=(0.0, -150.0, 0.0),
+        metadata=params.key("m, world ENU", "vehicle i starts at uav.position + i * offset"),
+    )
+    drop_index: int = field(
+        default=-1,
+        metadata=params.key("", "vehicle whose camera fails and leaves the ring (-1: none)"),
+    )
+    drop_time: float = field(
+        default=math.inf, metadata=params.key("s", "when vehicles.drop_index drops out")
+    )
+
+    def __post_init__(self) -> None:
+        n = self.count
+        if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= 16):
+            _fail("vehicles.count", f"must be an integer in [1, 16], got {n!r}")
+        if not (_real(self.altitude_step) and math.isfinite(self.altitude_step)
+                and self.altitude_step >= 0):  # fmt: skip
+            _fail("vehicles.altitude_step", f"must be >= 0 m, got {self.altitude_step!r}")
+        if not all(_real(x) and math.isfinite(x) for x in self.start_offset):
+            _fail("vehicles.start_offset", f"must be finite, got {self.start_offset!r}")
+        d = self.drop_index
+        if isinstance(d, bool) or not isinstance(d, int) or not (-1 <= d < n):
+            _fail("vehicles.drop_index", f"must be -1 (none) or in [0, {n - 1}], got {d!r}")
+        if not (_real(self.drop_time) and self.drop_time > 0):  # inf: never
+            _fail("vehicles.drop_time", f"must be > 0 s, got {self.drop_time!r}")
 
 
 @dataclass(frozen=True)
 class CoopSpec:
-    """Cooperation of a fleet (vehicles.count > 1; docs/cooperative.md).
+    """Cooperation of a fleet (``[coop]``, vehicles.count > 1; docs/cooperative.md).
 
-    spacing: ``"equal"`` (2 pi / N in orbit phase) or the phase gap [rad] between
-    consecutive vehicles. gain [m/s per rad] and speed_band [-]: the speed law
-    v_i = sat(v0 + gain (e_i - e_{i-1})) within v0 (1 +- speed_band). fusion: ``"none"``
-    (each flies on its own EKF), ``"central"`` (one EKF over every detection) or ``"ci"``
-    (covariance intersection of the vehicles' estimates). comm_rate_hz [Hz]: coordination
-    and fusion rate; latency_s [s] and loss_probability [-] of each message.
-    min_separation [m]: the run is flagged if two vehicles come closer.
+    The speed law: v_i = sat(v0 + gain (e_i - e_{i-1})) within v0 (1 +- speed_band), e_i the
+    orbit-phase error. ``ci`` fusion: covariance intersection of the vehicles' estimates.
     """
 
-    spacing: str | float = "equal"
-    gain: float = 4.0
-    speed_band: float = 0.2
-    fusion: str = "none"
-    comm_rate_hz: float = 10.0
-    latency_s: float = 0.1
-    loss_probability: float = 0.0
-    min_separation: float = 5.0
+    spacing: str | float = field(
+        default="equal",
+        metadata=params.key("rad", "'equal' (2 pi / N) or the orbit-phase gap between neighbours"),
+    )
+    gain: float = field(
+        default=4.0,
+        metadata=params.key("m/s per rad", "speed per phase-gap error, v = v0 + k (e_i - e_i-1)"),
+    )
+    speed_band: float = field(default=0.2, metadata=params.key("-", "speeds within v0 (1 +- band)"))
+    fusion: str = field(
+        default="none",
+        metadata=params.key("", "'none' (own EKF each), 'central' (one EKF, all detections), 'ci'"),
+    )
+    comm_rate_hz: float = field(
+        default=10.0, metadata=params.key("Hz", "rate of coordination and fusion messages")
+    )
+    latency_s: float = field(default=0.1, metadata=params.key("s", "latency of every message"))
+    loss_probability: float = field(
+        default=0.0, metadata=params.key("-", "probability that a message is lost")
+    )
+    min_separation: float = field(
+        default=5.0, metadata=params.key("m", "runs whose vehicles come closer are flagged")
+    )
+
+    def __post_init__(self) -> None:
+        sp = self.spacing
+        if isinstance(sp, str):
+            if sp != "equal":
+                _fail("coop.spacing", f'must be "equal" or a number of radians, got {sp!r}')
+        elif not (_real(sp) and math.isfinite(sp) and sp > 0):
+            _fail("coop.spacing", f"must be > 0 rad, got {sp!r}")
+        for name in ("gain", "comm_rate_hz"):
+            x = getattr(self, name)
+            if not (_real(x) and math.isfinite(x) and x > 0):
+                _fail(f"coop.{name}", f"must be > 0, got {x!r}")
+        if not (_real(self.speed_band) and 0.0 < self.speed_band < 1.0):
+            _fail("coop.speed_band", f"must be in (0, 1), got {self.speed_band!r}")
+        if self.fusion not in ("none", "central", "ci"):
+            _fail("coop.fusion", f"must be 'none', 'central' or 'ci', got {self.fusion!r}")
+        if not (_real(self.latency_s) and math.isfinite(self.latency_s) and self.latency_s >= 0):
+            _fail("coop.latency_s", f"must be >= 0 s, got {self.latency_s!r}")
+        if not (_real(self.loss_probability) and 0.0 <= self.loss_probability < 1.0):
+            _fail("coop.loss_probability", f"must be in [0, 1), got {self.loss_probability!r}")
+        m = self.min_separation
+        if not (_real(m) and math.isfinite(m) and m >= 0):
+            _fail("coop.min_separation", f"must be >= 0 m, got {m!r}")
 
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """Outputs. log_hz [Hz]: log rate (a whole divisor of the physics rate);
-    video: render a composite mp4; plots: write the figure set;
-    video_fps [Hz], time_lapse [-] (sim seconds per video second), video_width/height [px];
-    video_vehicle: the fleet vehicle the chase and onboard views follow."""
+    """What a run writes besides its log (``[output]``)."""
 
-    log_hz: float = 25.0
-    video: bool = False
-    plots: bool = False
-    video_fps: float = 20.0
-    time_lapse: float = 8.0
-    video_width: int = 960
-    video_height: int = 360
-    video_vehicle: int = 0
+    log_hz: float = field(
+        default=25.0, metadata=params.key("Hz", "log rate (a whole divisor of the physics rate)")
+    )
+    video: bool = field(default=False, metadata=params.key("", "render a composite mp4"))
+    plots: bool = field(default=False, metadata=params.key("", "write the figure set"))
+    video_fps: float = field(default=20.0, metadata=params.key("Hz", "video frame rate"))
+    time_lapse: float = field(
+        default=8.0, metadata=params.key("-", "simulated seconds per video second")
+    )
+    video_width: int = field(default=960, metadata=params.key("px", "video width (even)"))
+    video_height: int = field(default=360, metadata=params.key("px", "video height (even)"))
+    video_vehicle: int = field(
+        default=0, metadata=params.key("", "the fleet vehicle the chase and onboard views follow")
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("log_hz", "video_fps", "time_lapse"):
+            v = getattr(self, name)
+            if not (_real(v) and math.isfinite(v) and v > 0):
+                _fail(f"output.{name}", f"must be > 0, got {v!r}")
+        for name in ("video_width", "video_height"):
+            v = getattr(self, name)
+            if not (_real(v) and 16 <= v <= 4096) or v % 2:
+                _fail(
+                    f"output.{name}", f"must be an even number of pixels in [16, 4096], got {v!r}"
+                )
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete run description.
+    """A complete run description: the top-level keys and one field per section; every
+    key's unit and meaning are its field's declaration (docs/scenario-keys.md)."""
 
-    name, description; duration [s] (> 0); seed (int >= 0); model: ``6dof`` or
-    ``kinematic``; uav, guidance, control, target, camera, ekf, initiation
-    (:class:`standoff_mj.estimation.initiation.InitiationParams`), search
-    (:class:`standoff_mj.guidance.search.SearchParams`), estimation, wind, world, rotors,
-    kinematic, output, vehicles, coop: the sections above.
-    """
-
-    name: str = "custom"
-    description: str = ""
-    duration: float = 400.0
-    seed: int = 0
-    model: str = "6dof"
+    name: str = field(
+        default="custom",
+        metadata=params.key("", "scenario name (default output folder, plot titles)"),
+    )
+    description: str = field(default="", metadata=params.key("", "one-line description"))
+    duration: float = field(default=400.0, metadata=params.key("s", "simulated time"))
+    seed: int = field(
+        default=0,
+        metadata=params.key("", "random seed: the same seed gives the same run, bit for bit"),
+    )
+    model: str = field(
+        default="6dof",
+        metadata=params.key("", "'6dof' (MuJoCo quadrotor) or 'kinematic' (the paper's models)"),
+    )
     uav: UavSpec = field(default_factory=UavSpec)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
     control: ControlParams = field(default_factory=ControlParams)
@@ -211,6 +355,10 @@ class Scenario:
     def ekf_params(self) -> EKFParams:
         """The target EKF's parameters (``[ekf]``)."""
         return self.ekf
+
+
+def _real(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _fail(path: str, msg: str) -> typing.NoReturn:
@@ -243,36 +391,16 @@ def _check(s: Scenario) -> None:
             f"must equal guidance.dimension ({s.guidance.dimension}): a {s.ekf.dim}-D filter "
             f"cannot serve {s.guidance.dimension}-D guidance, got {s.ekf.dim}",
         )
-    if s.estimation.source not in ("ekf", "truth"):
-        _fail("estimation.source", f"must be 'ekf' or 'truth', got {s.estimation.source!r}")
-    from standoff_mj.world.scenes import SCENES
-
-    if s.world.scene not in SCENES:
-        _fail("world.scene", f"must be one of {', '.join(SCENES)}, got {s.world.scene!r}")
     if s.camera.detector == "rendered" and s.model == "kinematic":
         _fail(
             "camera.detector", "'rendered' needs model = '6dof' (the kinematic model has no camera)"
         )
-    if s.navigation.source not in ("truth", "estimate"):
-        _fail("navigation.source", f"must be 'truth' or 'estimate', got {s.navigation.source!r}")
     if s.ekf.pose_model == "navigator" and s.navigation.source != "estimate":
         _fail(
             "ekf.pose_model",
             "'navigator' needs navigation.source = 'estimate' (the detections carry its "
             f"error model), got navigation.source = {s.navigation.source!r}",
         )
-    _check_wind(s.wind)
-    r = s.rotors
-    if r.model not in ("force_lag", "speed"):
-        _fail("rotors.model", f"must be 'force_lag' or 'speed', got {r.model!r}")
-    if r.thrust_map not in ("inflow", "static"):
-        _fail("rotors.thrust_map", f"must be 'inflow' or 'static', got {r.thrust_map!r}")
-    for name in ("tau_up", "tau_down"):
-        v = getattr(r, name)
-        if v is not None and not (math.isfinite(v) and v > 0):
-            _fail(f"rotors.{name}", f"must be a time constant > 0 s, got {v!r}")
-        if v is not None and r.model != "speed":
-            _fail(f"rotors.{name}", "applies to rotors.model = 'speed' only")
     if s.vehicles.count > 1:
         for key, value, default in (
             ("world.scene", s.world.scene, "default"),
@@ -302,22 +430,8 @@ def _check(s: Scenario) -> None:
     if (s.search.enabled or s.initiation.enabled) and s.estimation.source != "ekf":
         key = "search.enabled" if s.search.enabled else "initiation.enabled"
         _fail(key, "needs estimation.source = 'ekf' (a truth-fed run never loses the target)")
-    if s.kinematic.model not in ("point_mass", "unicycle"):
-        _fail("kinematic.model", f"must be 'point_mass' or 'unicycle', got {s.kinematic.model!r}")
-    for name in ("w_max", "k1", "dt"):
-        v = getattr(s.kinematic, name)
-        if not (math.isfinite(v) and v > 0):
-            _fail(f"kinematic.{name}", f"must be > 0, got {v!r}")
-    o = s.output
-    for name in ("log_hz", "video_fps", "time_lapse"):
-        v = getattr(o, name)
-        if not (math.isfinite(v) and v > 0):
-            _fail(f"output.{name}", f"must be > 0, got {v!r}")
-    for name in ("video_width", "video_height"):
-        v = getattr(o, name)
-        if not (16 <= v <= 4096) or v % 2:
-            _fail(f"output.{name}", f"must be an even number of pixels in [16, 4096], got {v!r}")
     _check_fleet(s, vt)
+    o = s.output
     if not (0 <= o.video_vehicle < s.vehicles.count) or isinstance(o.video_vehicle, bool):
         _fail(
             "output.video_vehicle",
@@ -330,81 +444,22 @@ def _check(s: Scenario) -> None:
         )
 
 
-def _check_wind(w: WindSpec) -> None:
-    levels = ("none", *SEVERITIES)
-    if w.turbulence not in levels:
-        _fail("wind.turbulence", f"must be one of {', '.join(levels)}, got {w.turbulence!r}")
-    if w.shear not in ("none", "log"):
-        _fail("wind.shear", f"must be 'none' or 'log', got {w.shear!r}")
-    if not (math.isfinite(w.turbulence_altitude) and w.turbulence_altitude >= 0):
-        _fail(
-            "wind.turbulence_altitude",
-            f"must be an altitude >= 0 m above ground, got {w.turbulence_altitude!r}",
-        )
-    for name in ("turbulence_airspeed", "shear_reference_height", "roughness_length",
-                 "gust_duration", "gust_period", "update_hz"):  # fmt: skip
-        v = getattr(w, name)
-        if not v > 0 or (name != "gust_period" and not math.isfinite(v)):
-            _fail(f"wind.{name}", f"must be > 0, got {v!r}")
-    if w.shear_reference_height <= w.roughness_length:
-        _fail(
-            "wind.shear_reference_height",
-            f"must be above wind.roughness_length ({w.roughness_length!r} m), "
-            f"got {w.shear_reference_height!r}",
-        )
-    if not (math.isfinite(w.gust_start) and w.gust_start >= 0):
-        _fail("wind.gust_start", f"must be >= 0 s, got {w.gust_start!r}")
-    if w.gust_duration > w.gust_period:
-        _fail("wind.gust_duration", f"must not exceed wind.gust_period, got {w.gust_duration!r}")
-
-
 def _check_fleet(s: Scenario, vt: float) -> None:
-    """The ``[vehicles]`` and ``[coop]`` keys."""
+    """The ``[vehicles]`` and ``[coop]`` rules that involve other sections."""
     v, c = s.vehicles, s.coop
     n = v.count
-    if isinstance(n, bool) or not isinstance(n, int) or not (1 <= n <= 16):
-        _fail("vehicles.count", f"must be an integer in [1, 16], got {n!r}")
-    if not (math.isfinite(v.altitude_step) and v.altitude_step >= 0):
-        _fail("vehicles.altitude_step", f"must be >= 0 m, got {v.altitude_step!r}")
-    if not all(math.isfinite(x) for x in v.start_offset):
-        _fail("vehicles.start_offset", f"must be finite, got {v.start_offset!r}")
-    if not (-1 <= v.drop_index < n) or isinstance(v.drop_index, bool):
-        _fail("vehicles.drop_index", f"must be -1 (none) or in [0, {n - 1}], got {v.drop_index!r}")
-    if not v.drop_time > 0:
-        _fail("vehicles.drop_time", f"must be > 0 s, got {v.drop_time!r}")
-    if isinstance(c.spacing, str):
-        if c.spacing != "equal":
-            _fail("coop.spacing", f'must be "equal" or a number of radians, got {c.spacing!r}')
-    else:
-        sp = c.spacing
-        if not (math.isfinite(sp) and sp > 0):
-            _fail("coop.spacing", f"must be > 0 rad, got {sp!r}")
-        if (n - 1) * sp >= 2.0 * math.pi:
-            _fail(
-                "coop.spacing",
-                f"{sp!r} rad cannot fit {n} vehicles on the circle ((count - 1) * spacing = "
-                f"{(n - 1) * sp:.4g} rad must be below 2 pi)",
-            )
-    for name in ("gain", "comm_rate_hz"):
-        x = getattr(c, name)
-        if not (math.isfinite(x) and x > 0):
-            _fail(f"coop.{name}", f"must be > 0, got {x!r}")
-    if not (0.0 < c.speed_band < 1.0):
-        _fail("coop.speed_band", f"must be in (0, 1), got {c.speed_band!r}")
+    if not isinstance(c.spacing, str) and (n - 1) * c.spacing >= 2.0 * math.pi:
+        _fail(
+            "coop.spacing",
+            f"{c.spacing!r} rad cannot fit {n} vehicles on the circle ((count - 1) * spacing = "
+            f"{(n - 1) * c.spacing:.4g} rad must be below 2 pi)",
+        )
     if n > 1 and s.guidance.speed * (1.0 - c.speed_band) <= vt:
         _fail(
             "coop.speed_band",
             f"{c.speed_band!r} lets the speed fall to {s.guidance.speed * (1 - c.speed_band):.6g}"
             f" m/s, at or below the target's {vt:.6g} m/s (eq. 29 has no root there)",
         )
-    if c.fusion not in ("none", "central", "ci"):
-        _fail("coop.fusion", f"must be 'none', 'central' or 'ci', got {c.fusion!r}")
-    if not (math.isfinite(c.latency_s) and c.latency_s >= 0):
-        _fail("coop.latency_s", f"must be >= 0 s, got {c.latency_s!r}")
-    if not (0.0 <= c.loss_probability < 1.0):
-        _fail("coop.loss_probability", f"must be in [0, 1), got {c.loss_probability!r}")
-    if not (math.isfinite(c.min_separation) and c.min_separation >= 0):
-        _fail("coop.min_separation", f"must be >= 0 m, got {c.min_separation!r}")
     if n > 1 and s.model == "6dof" and s.estimation.source != "ekf" and c.fusion != "none":
         _fail("coop.fusion", "fuses camera estimates: needs estimation.source = 'ekf'")
 
