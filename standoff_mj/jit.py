@@ -5,7 +5,8 @@ runs interpreted and compiled with the same bits; each kernel module's tests che
 :func:`compile_kernels` builds them eagerly from their signatures (the build, 0.5-3.2 s per
 set measured, or its on-disk cache load, 0.02-0.3 s, happens where a block is constructed,
 never in a loop's first tick) and returns them as a namespace; the modules' own functions
-stay interpreted.
+stay interpreted. A kernel module declares its set once, with :func:`kernel_set`; the blocks
+call it where they are constructed and every later call returns the same build.
 
 Kernels may call kernels of other modules (given first, by the name the caller uses). numba's
 on-disk cache is keyed on the caller's own source file only, so a callee changed elsewhere
@@ -15,14 +16,23 @@ sources in its cache names, and any edit in any of them rebuilds the set.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import sys
+import threading
 import time
 import types
 from collections.abc import Callable
 
-__all__ = ["compile_kernels", "set_build_reporter", "cold_build_seconds"]
+__all__ = [
+    "KernelSet",
+    "cold_build_seconds",
+    "compile_kernels",
+    "kernel_set",
+    "kernel_sets",
+    "set_build_reporter",
+]
 
 # A cold build (no cache yet: the first run in a fresh checkout) takes ~8-12 s in all; the
 # CLI says so while it happens instead of sitting silent. Library users get no output.
@@ -89,3 +99,52 @@ def compile_kernels(signatures: Callable[[object], dict]) -> types.SimpleNamespa
     except RuntimeError:  # "no locator available": nowhere writable to cache (builds each time)
         done = build(cache=False)
     return types.SimpleNamespace(**done)
+
+
+_SETS: list[KernelSet] = []
+
+
+class KernelSet:
+    """A module's kernels, compiled by :func:`compile_kernels` at the first call and the same
+    namespace at every later one (the process's only build of them).
+
+    ``signatures(numba)`` is :func:`compile_kernels`'s argument. A lock makes concurrent first
+    calls (threads constructing blocks) wait for one build instead of racing two.
+    """
+
+    def __init__(self, signatures: Callable[[object], dict]) -> None:
+        self.signatures = signatures
+        self._ns: types.SimpleNamespace | None = None
+        self._lock = threading.Lock()
+        functools.update_wrapper(self, signatures)
+        _SETS.append(self)
+
+    def __call__(self) -> types.SimpleNamespace:
+        """The compiled kernels, as attributes of their names (built here the first time)."""
+        ns = self._ns
+        if ns is None:
+            with self._lock:
+                ns = self._ns
+                if ns is None:
+                    ns = self._ns = self.build()
+        return ns
+
+    @property
+    def built(self) -> bool:
+        """Whether this process has built the set (a call returns it without building)."""
+        return self._ns is not None
+
+    def build(self) -> types.SimpleNamespace:
+        """A new build of the set, not kept (calling the set keeps the first one)."""
+        return compile_kernels(self.signatures)
+
+
+def kernel_set(signatures: Callable[[object], dict]) -> KernelSet:
+    """Decorator: ``@kernel_set def compiled(numba): return {fn: signature, ...}`` makes
+    ``compiled()`` the module's kernels, built once per process (:class:`KernelSet`)."""
+    return KernelSet(signatures)
+
+
+def kernel_sets() -> tuple[KernelSet, ...]:
+    """Every kernel set declared in this process (imported modules only)."""
+    return tuple(_SETS)

@@ -3,11 +3,17 @@ inner loop's compiled fast path exactly where it may (standoff_mj.jit)."""
 
 import dataclasses
 import gc
+import importlib
 import math
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import standoff_mj
+from standoff_mj import jit as jit_mod
 from standoff_mj.config import scenario as sc
 from standoff_mj.control import Cascade, ControlParams, RateGains
 from standoff_mj.control import inner_kernel as ik
@@ -201,6 +207,65 @@ def test_compile_kernels_across_modules_carries_their_sources():
     tag = _sources_tag({"standoff_mj.control.velocity", "standoff_mj.frames"})
     assert k.velocity_command.py_func.__qualname__ == "velocity_command__" + tag
     assert ik.compiled().inner_tick.py_func.__qualname__ == "inner_tick"  # one module: none
+
+
+KERNEL_MODULES = (
+    "standoff_mj.world.rotor_kernel",
+    "standoff_mj.control.velocity",
+    "standoff_mj.control.inner_kernel",
+    "standoff_mj.estimation.kalman_kernel",
+    "standoff_mj.estimation.wind",
+    "standoff_mj.guidance.law",
+)
+
+
+def test_every_kernel_module_declares_its_set_with_jit_kernel_set():
+    """One mechanism: no module but jit.py calls compile_kernels or keeps a build cache of its
+    own, and the six kernel modules' ``compiled`` are the package's only kernel sets."""
+    root = Path(standoff_mj.__file__).parent
+    for path in root.rglob("*.py"):
+        if path.name != "jit.py":
+            src = path.read_text()
+            assert "compile_kernels" not in src and "_COMPILED" not in src, path
+    for name in KERNEL_MODULES:
+        assert isinstance(importlib.import_module(name).compiled, jit_mod.KernelSet), name
+    ours = {k.__module__ for k in jit_mod.kernel_sets() if k.__module__.startswith("standoff_mj")}
+    assert ours == set(KERNEL_MODULES)
+
+
+def test_each_kernel_set_builds_once_per_process(monkeypatch):
+    """After its first call a set returns the same namespace and never builds again (a second
+    build here would raise)."""
+    sets = [importlib.import_module(name).compiled for name in KERNEL_MODULES]
+    first = [k() for k in sets]
+
+    def no_second_build(signatures):
+        raise AssertionError(f"{signatures.__module__} built twice")
+
+    monkeypatch.setattr(jit_mod, "compile_kernels", no_second_build)
+    for k, ns in zip(sets, first, strict=True):
+        assert k.built and k() is ns
+
+
+def test_concurrent_first_calls_share_one_build(monkeypatch):
+    """Threads constructing blocks at once: one build, the same namespace for all."""
+    builds = []
+
+    def slow_build(signatures):
+        builds.append(signatures)
+        time.sleep(0.05)  # holds the build open while the other threads arrive
+        return object()
+
+    monkeypatch.setattr(jit_mod, "compile_kernels", slow_build)
+    monkeypatch.setattr(jit_mod, "_SETS", [])  # keeps the toy out of the registry
+    toy = jit_mod.KernelSet(lambda numba: {})
+    got = []
+    threads = [threading.Thread(target=lambda: got.append(toy())) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(builds) == 1 and len(got) == 8 and all(g is got[0] for g in got)
 
 
 def _spd(rng, n):

@@ -296,7 +296,7 @@ def test_compiled_kernel_gives_the_interpreted_bits(rsim):
     at 0 and beyond the speed range, both thrust maps, cold and warm inflow starts."""
     from standoff_mj.world import rotor_kernel as rk
 
-    jit = rk.compiled()
+    jit = rk.compiled().interval_update
     rng = np.random.default_rng(7)
     c = rsim.rotors
     hits = {"zero_lift": 0, "clamped": 0, "vortex": 0, "flying": 0}
@@ -331,19 +331,18 @@ def test_compiled_kernel_gives_the_interpreted_bits(rsim):
 
 def test_kernel_compiles_where_no_cache_can_be_written(monkeypatch):
     """With no writable cache location numba refuses ``cache=True`` ("no locator available",
-    a RuntimeError at decoration); rotor_kernel.compiled() then builds without the cache,
-    and the build gives the interpreted bits."""
+    a RuntimeError at decoration); the kernel set then builds without the cache, and the
+    build gives the interpreted bits."""
     import numba.core.caching as caching
 
     from standoff_mj.world import rotor_kernel as rk
 
     monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
-    monkeypatch.setattr(rk, "_COMPILED", None)
     with pytest.raises(RuntimeError, match="no locator"):  # the failure the fallback is for
         import numba
 
         numba.njit(cache=True)(lambda x: x)(1.0)
-    jit = rk.compiled()
+    jit = rk.compiled.build().interval_update  # not the set's kept build (made with the cache)
     assert not jit._cache_hits and jit._cache.__class__.__name__ == "NullCache"
     k = np.zeros(rk.K_SIZE)
     k[rk.K_KT], k[rk.K_LO], k[rk.K_HI], k[rk.K_RADIUS] = 1e-5, 100.0, 900.0, 0.12

@@ -37,11 +37,10 @@ from __future__ import annotations
 
 import functools
 import math
-import types
 
 import numpy as np
 
-from standoff_mj.jit import compile_kernels
+from standoff_mj.jit import kernel_set
 
 __all__ = [
     "BoundTick",
@@ -317,27 +316,18 @@ class BoundTick(functools.partial):
         return self.args[5]
 
 
-_COMPILED = None
-
-
-def compiled() -> types.SimpleNamespace:
+@kernel_set
+def compiled(numba) -> dict:
     """This module's functions compiled by numba (attributes of the same names), once per
     process, with their signatures given (any 1-D float64 layout), so the build (~2 s) or
     its on-disk cache load happens when a cascade is constructed, never in a loop's first
     tick."""
-    global _COMPILED
-    if _COMPILED is None:
-
-        def sigs(numba) -> dict:
-            f, v, b = numba.float64, numba.float64[:], numba.boolean
-            t3 = numba.types.UniTuple(f, 3)
-            return {
-                rate_command: t3(f, f, f, f, f, f, f, f, f, v),
-                rate_torque: t3(f, f, f, f, f, f, b, b, v, v),
-                mix: numba.types.Tuple((f, f, f, f, b, b))(f, f, f, f, v),
-                inner_tick: numba.void(f, f, f, f, f, f, f, v, v),
-                inner_tick_views: numba.void(v, v, v, v, v, f),
-            }
-
-        _COMPILED = compile_kernels(sigs)
-    return _COMPILED
+    f, v, b = numba.float64, numba.float64[:], numba.boolean
+    t3 = numba.types.UniTuple(f, 3)
+    return {
+        rate_command: t3(f, f, f, f, f, f, f, f, f, v),
+        rate_torque: t3(f, f, f, f, f, f, b, b, v, v),
+        mix: numba.types.Tuple((f, f, f, f, b, b))(f, f, f, f, v),
+        inner_tick: numba.void(f, f, f, f, f, f, f, v, v),
+        inner_tick_views: numba.void(v, v, v, v, v, f),
+    }

@@ -8,14 +8,13 @@ tilt limit (in the spirit of PX4's ``mc_pos_control`` velocity controller).
 from __future__ import annotations
 
 import math
-import types
 from dataclasses import dataclass
 
 import numpy as np
 
 from standoff_mj.control.setpoints import AttitudeSetpoint
 from standoff_mj.frames import Vec3, body_z_axis, mat_to_quat
-from standoff_mj.jit import compile_kernels
+from standoff_mj.jit import kernel_set
 from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
 from standoff_mj.validate import in_range, non_negative, positive
 
@@ -251,27 +250,18 @@ class VelocityController:
         return AttitudeSetpoint((q0, q1, q2, q3), thrust, sp.yaw_rate_ff)
 
 
-_COMPILED = None
-
-
-def compiled() -> types.SimpleNamespace:
+@kernel_set
+def compiled(numba) -> dict:
     """:func:`velocity_command` compiled by numba with its callees (``frames``'
     :func:`~standoff_mj.frames.mat_to_quat` and :func:`~standoff_mj.frames.body_z_axis`),
     once per process (:mod:`standoff_mj.jit`)."""
-    global _COMPILED
-    if _COMPILED is None:
-
-        def sigs(numba) -> dict:
-            f, v, b = numba.float64, numba.float64[:], numba.boolean
-            t3, t4 = numba.types.UniTuple(f, 3), numba.types.UniTuple(f, 4)
-            t9 = numba.types.UniTuple(f, 9)
-            return {
-                mat_to_quat: t4(t9),
-                body_z_axis: t3(t4),
-                thrust_vector_to_attitude: t4(t3, f),
-                _clamp: f(f, f),
-                velocity_command: numba.types.Tuple((f, f, f, f, f, b))(*(f,) * 14, v, v),
-            }
-
-        _COMPILED = compile_kernels(sigs)
-    return _COMPILED
+    f, v, b = numba.float64, numba.float64[:], numba.boolean
+    t3, t4 = numba.types.UniTuple(f, 3), numba.types.UniTuple(f, 4)
+    t9 = numba.types.UniTuple(f, 9)
+    return {
+        mat_to_quat: t4(t9),
+        body_z_axis: t3(t4),
+        thrust_vector_to_attitude: t4(t3, f),
+        _clamp: f(f, f),
+        velocity_command: numba.types.Tuple((f, f, f, f, f, b))(*(f,) * 14, v, v),
+    }

@@ -16,11 +16,9 @@ R (m, m).
 
 from __future__ import annotations
 
-import types
-
 import numpy as np
 
-from standoff_mj.jit import compile_kernels
+from standoff_mj.jit import kernel_set
 
 __all__ = ["compiled", "gated_update", "inverse", "mul", "mul_t", "predict"]
 
@@ -154,28 +152,19 @@ def gated_update(
     return nis, True
 
 
-_COMPILED = None
-
-
-def compiled() -> types.SimpleNamespace:
+@kernel_set
+def compiled(numba) -> dict:
     """:func:`predict`, :func:`inverse` and :func:`gated_update` compiled by numba (once
     per process, where an EKF is constructed; :mod:`standoff_mj.jit`)."""
-    global _COMPILED
-    if _COMPILED is None:
-
-        def sigs(numba) -> dict:
-            # C-contiguous 2-D arrays (what filterpy and the EKF allocate): the tighter type
-            # builds faster (with any layout and a slice assignment, since removed, the set
-            # took 9 s; now ~3 s).
-            f, c = numba.float64, numba.float64[:, ::1]
-            t = numba.types.Tuple
-            return {
-                mul: numba.void(c, c, c),
-                mul_t: numba.void(c, c, c),
-                predict: numba.void(c, c, c, c, c, c),
-                inverse: c(c),
-                gated_update: t((f, numba.boolean))(c, c, c, c, c, c, f, c, c, c, c, c, c),
-            }
-
-        _COMPILED = compile_kernels(sigs)
-    return _COMPILED
+    # C-contiguous 2-D arrays (what filterpy and the EKF allocate): the tighter type builds
+    # faster (with any layout and a slice assignment, since removed, the set took 9 s; now
+    # ~3 s).
+    f, c = numba.float64, numba.float64[:, ::1]
+    t = numba.types.Tuple
+    return {
+        mul: numba.void(c, c, c),
+        mul_t: numba.void(c, c, c),
+        predict: numba.void(c, c, c, c, c, c),
+        inverse: c(c),
+        gated_update: t((f, numba.boolean))(c, c, c, c, c, c, f, c, c, c, c, c, c),
+    }

@@ -30,11 +30,10 @@ activations). Output: the wind estimate [m/s, world ENU].
 from __future__ import annotations
 
 import math
-import types
 from dataclasses import dataclass
 
 from standoff_mj.frames import Vec3, quat_to_mat
-from standoff_mj.jit import compile_kernels
+from standoff_mj.jit import kernel_set
 from standoff_mj.signals import VehicleConstants, VehicleState
 from standoff_mj.validate import positive
 
@@ -126,28 +125,19 @@ def solve_wind(
     return (vx - ux, vy - uy)
 
 
-_COMPILED = None
-
-
-def compiled() -> types.SimpleNamespace:
+@kernel_set
+def compiled(numba) -> dict:
     """:func:`airspeed_given_norm` and :func:`solve_wind` (with ``frames``'
     :func:`~standoff_mj.frames.quat_to_mat`) compiled by numba, once per process, at a
     :class:`WindObserver`'s construction (:mod:`standoff_mj.jit`)."""
-    global _COMPILED
-    if _COMPILED is None:
-
-        def sigs(numba) -> dict:
-            f = numba.float64
-            t2 = numba.types.UniTuple(f, 2)
-            t4, t9 = numba.types.UniTuple(f, 4), numba.types.UniTuple(f, 9)
-            return {
-                quat_to_mat: t9(t4),
-                airspeed_given_norm: t2(f, f, f, f, f, f),
-                solve_wind: t2(*(f,) * 14),
-            }
-
-        _COMPILED = compile_kernels(sigs)
-    return _COMPILED
+    f = numba.float64
+    t2 = numba.types.UniTuple(f, 2)
+    t4, t9 = numba.types.UniTuple(f, 4), numba.types.UniTuple(f, 9)
+    return {
+        quat_to_mat: t9(t4),
+        airspeed_given_norm: t2(f, f, f, f, f, f),
+        solve_wind: t2(*(f,) * 14),
+    }
 
 
 class WindObserver:

@@ -10,13 +10,12 @@ setpoint facing the target.
 from __future__ import annotations
 
 import math
-import types
 from dataclasses import dataclass
 
 import numpy as np
 
 from standoff_mj.guidance.fields import _check_positive, corrected_command_acceleration
-from standoff_mj.jit import compile_kernels
+from standoff_mj.jit import kernel_set
 from standoff_mj.signals import VelocitySetpoint
 
 
@@ -241,24 +240,15 @@ def guidance_update(
     return cx, cy, cz, ax, ay, az, st[S_YAW], yaw_rate
 
 
-_COMPILED = None
-
-
-def compiled() -> types.SimpleNamespace:
+@kernel_set
+def compiled(numba) -> dict:
     """:func:`guidance_update` compiled by numba with its callees (this module's
     :func:`corrected_command`, ``fields``' :func:`~standoff_mj.guidance.fields.
     corrected_command_acceleration`), once per process (:mod:`standoff_mj.jit`)."""
-    global _COMPILED
-    if _COMPILED is None:
-
-        def sigs(numba) -> dict:
-            f, v = numba.float64, numba.float64[:]
-            t3 = numba.types.UniTuple(f, 3)
-            return {
-                corrected_command_acceleration: t3(*(f,) * 12),
-                corrected_command: t3(*(f,) * 12),
-                guidance_update: numba.types.UniTuple(f, 8)(*(f,) * 9, v, v),
-            }
-
-        _COMPILED = compile_kernels(sigs)
-    return _COMPILED
+    f, v = numba.float64, numba.float64[:]
+    t3 = numba.types.UniTuple(f, 3)
+    return {
+        corrected_command_acceleration: t3(*(f,) * 12),
+        corrected_command: t3(*(f,) * 12),
+        guidance_update: numba.types.UniTuple(f, 8)(*(f,) * 9, v, v),
+    }

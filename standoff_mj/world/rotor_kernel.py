@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from standoff_mj.jit import compile_kernels
+from standoff_mj.jit import kernel_set
 
 __all__ = ["compiled", "interval_update"]
 
@@ -187,21 +187,11 @@ def interval_update(
         st[S_VR] = 0.0
 
 
-_COMPILED = None
-
-
-def compiled():
-    """:func:`interval_update` compiled by numba, once per process and here, not at the first
-    call: the signature is given (any 1-D float64 layout, as MuJoCo's strided ``dynprm`` /
-    ``gainprm`` columns), so the build (~2 s) or its on-disk cache load (~0.6 s) happens when
-    the model is constructed, never in the loop's first tick (a paced run would stall).
-    """
-    global _COMPILED
-    if _COMPILED is None:
-
-        def sigs(numba) -> dict:
-            v, m = numba.float64[:], numba.float64[:, :]
-            return {interval_update: numba.void(v, v, v, v, v, v, v, v, v, m, v)}
-
-        _COMPILED = compile_kernels(sigs).interval_update
-    return _COMPILED
+@kernel_set
+def compiled(numba) -> dict:
+    """:func:`interval_update` compiled by numba, once per process, when the model is
+    constructed: the signature is given (any 1-D float64 layout, as MuJoCo's strided
+    ``dynprm`` / ``gainprm`` columns), so the build (~2 s) or its on-disk cache load (~0.6 s)
+    never happens in the loop's first tick (a paced run would stall)."""
+    v, m = numba.float64[:], numba.float64[:, :]
+    return {interval_update: numba.void(v, v, v, v, v, v, v, v, v, m, v)}

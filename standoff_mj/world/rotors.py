@@ -294,8 +294,9 @@ class RotorSpeedModel:
         self._st = np.zeros(rk.S_SIZE)
         # The kernel bound to its arrays once: a tick is one call, no attribute lookups.
         self._call = functools.partial(
-            rk.compiled(), self._ctrl_v, self._act_v, self._xmat, self._qvel_v, self._wind,
-            self._dyn_v, self._gain_v, self._xfrc, self._k, self._rot, self._st,
+            rk.compiled().interval_update, self._ctrl_v, self._act_v, self._xmat,
+            self._qvel_v, self._wind, self._dyn_v, self._gain_v, self._xfrc, self._k,
+            self._rot, self._st,
         )  # fmt: skip
         self.reset()
 
