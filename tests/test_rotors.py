@@ -329,6 +329,70 @@ def test_compiled_kernel_gives_the_interpreted_bits(rsim):
     assert all(n > 0 for n in hits.values()), hits  # every branch was reached
 
 
+def _inflow_before_23(s, th, mu, lc, li):
+    """blade_element._inflow as it was before issue #23 (a frozen reference)."""
+    a0 = s * th * (1.0 / 3.0 + 0.5 * mu * mu)
+    hs = 0.5 * s
+    if a0 - hs * lc <= 0.0:
+        return 0.0, 0.0
+    if li <= 0.0:
+        li = math.sqrt(0.5 * a0)
+    for _ in range(30):
+        lam = lc + li
+        sq = math.sqrt(mu * mu + lam * lam)
+        step = (2.0 * li * sq - a0 + hs * lam) / (2.0 * sq + 2.0 * li * lam / sq + hs)
+        li -= step
+        if li <= 0.0:
+            li = 1e-9
+        if abs(step) < 1e-13:
+            break
+    return li, a0 - hs * (lc + li)
+
+
+def test_rotor_kernel_and_blade_element_share_one_inflow_solve(rsim):
+    """One BEMT inflow solve: the rotor kernel calls blade_element.inflow (compiled into its
+    set, no Newton of its own), thrust_ratio gives the pre-#23 bits, and the kernel's inflow
+    ratio matches thrust_ratio's from cold and from far-off warm starts."""
+    from standoff_mj.world import blade_element as be
+    from standoff_mj.world import rotor_kernel as rk
+
+    assert rk.inflow is be.inflow
+    assert rk.compiled().inflow.py_func.__code__ is be.inflow.__code__
+    code = rk.interval_update.__code__
+    assert "inflow" in code.co_names and "step" not in code.co_varnames
+    jit = rk.compiled().interval_update
+    c = rsim.rotors
+    rm = RotorSpeedModel(rsim, 250.0)
+    s, th = 0.5 * c.blade_lift, c.blade_pitch
+    rng = np.random.default_rng(23)
+    n_flying = 0
+    for i in range(300):
+        xmat = np.zeros(9)
+        q = rng.normal(size=4)
+        mujoco.mju_quat2Mat(xmat, q / np.linalg.norm(q))
+        qvel = np.concatenate([rng.uniform(-25, 25, 2), rng.uniform(-12, 25, 1), np.zeros(3)])
+        act = rng.uniform(c.speed_idle, c.speed_max, 4)
+        li0 = 0.0 if i % 3 == 0 else rng.uniform(0.001, 0.2)  # cold, or far from the root
+        b = xmat.reshape(3, 3).T @ qvel[:3]
+        tip = act.mean() * c.radius
+        mu, lc = math.hypot(b[0], b[1]) / tip, max(b[2], -0.5 * rm.v_h) / tip
+        want = _ratio(c, mu, lc, li0)
+        li_old, ct_old = _inflow_before_23(s, th, mu, lc, li0)
+        assert want[3:] == ((li_old, ct_old) if ct_old > 0.0 else (0.0, 0.0))  # same bits
+        for fn in (rk.interval_update, jit):
+            st = np.zeros(rk.S_SIZE)
+            st[rk.S_LI] = li0
+            fn(np.full(4, 500.0), act.copy(), xmat, qvel, np.zeros(3), np.zeros(4),
+               np.zeros(4), np.zeros(6), rm._k, rm._rot, st)  # fmt: skip
+            # The kernel's mu^2 is (bx^2 + by^2) / tip^2, not hypot(.)^2: a few ulps apart,
+            # so the roots differ by up to 1.4e-17 (measured; li ~ 0.02-0.09). 1e-15 allows
+            # that and rejects a solve stopped at a 1e-6 step (the kernel's own before #23:
+            # 4e-13 off here).
+            assert abs(st[rk.S_LI] - want[3]) < 1e-15, (st[rk.S_LI], want[3])
+        n_flying += want[0] > 0.0
+    assert n_flying > 100, n_flying
+
+
 def test_kernel_compiles_where_no_cache_can_be_written(monkeypatch):
     """With no writable cache location numba refuses ``cache=True`` ("no locator available",
     a RuntimeError at decoration); the kernel set then builds without the cache, and the

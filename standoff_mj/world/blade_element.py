@@ -9,22 +9,27 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["thrust_ratio"]
+__all__ = ["inflow", "thrust_ratio"]
 
 
-def _inflow(s: float, th: float, mu: float, lc: float, li: float) -> tuple[float, float]:
+def inflow(a0: float, hs: float, mu2: float, lc: float, li: float) -> tuple[float, float]:
     """Glauert's uniform induced inflow: solve ``2 li sqrt(mu^2 + (lc + li)^2) = C_T`` with
-    ``C_T = s (th (1/3 + mu^2/2) - (lc + li)/2)`` for ``li`` by Newton from ``li``.
-    Returns ``(li, C_T)`` (C_T >= 0; ``li`` = 0 when the rotor gives no thrust)."""
-    a0 = s * th * (1.0 / 3.0 + 0.5 * mu * mu)
-    hs = 0.5 * s
-    if a0 - hs * lc <= 0.0:  # the inflow alone takes the blades to zero lift
+    ``C_T = a0 - hs (lc + li)`` for ``li`` by Newton from ``li`` (<= 0: hover's start).
+    ``a0 = s th (1/3 + mu^2/2)``, ``hs = s / 2``, ``mu2 = mu^2``. Returns ``(li, C_T)``
+    (``(0, 0)`` when the inflow alone takes the blades to zero lift; ``C_T <= 0`` means no
+    thrust). The one solve of the model: ``rotor_kernel`` compiles it into its kernel.
+    """
+    if a0 - hs * lc <= 0.0:
         return 0.0, 0.0
     if li <= 0.0:
         li = math.sqrt(0.5 * a0)
+    # Stopping under 1e-13 leaves li (0.024-0.086 in paper-2d-moving-turbulent) at its
+    # rounding, whatever the start. The rotor kernel's own copy stopped at 1e-6 (up to
+    # 3.6e-12 off, and dependent on the warm start); this rule costs it 3.1 steps an interval
+    # instead of 2.0, ~25 ns compiled (measured on that run's 15000 intervals, issue #23).
     for _ in range(30):
         lam = lc + li
-        sq = math.sqrt(mu * mu + lam * lam)
+        sq = math.sqrt(mu2 + lam * lam)
         h = 2.0 * li * sq - a0 + hs * lam
         step = h / (2.0 * sq + 2.0 * li * lam / sq + hs)
         li -= step
@@ -48,7 +53,7 @@ def thrust_ratio(
     the induced inflow (0: hover's). Returns ``(f, f_mu, f_lc, li, ct)``: the ratio, its
     partial derivatives in mu and lc, the induced inflow and C_T. ``f = 1`` at mu = lc = 0.
     """
-    li, ct = _inflow(s, theta, mu, lc, li)
+    li, ct = inflow(s * theta * (1.0 / 3.0 + 0.5 * mu * mu), 0.5 * s, mu * mu, lc, li)
     if ct <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0
     lam = lc + li

@@ -5,10 +5,10 @@
 and the rotors' speeds from MuJoCo's arrays and writes the speed commands, time constants,
 thrust gains and the aerodynamic wrench back into them. It is plain Python on floats and
 arrays, so the same source runs interpreted (``NUMBA_DISABLE_JIT=1``, or
-:func:`interval_update` itself) and compiled (:func:`compiled`); tests/test_rotors.py checks
-that both give the same bits. Compiled, one call costs ~1.4 us (about 0.8 us of it numba's
-dispatch of 11 array arguments) instead of ~9.5 us of interpreted float arithmetic, 250
-times per simulated second (BENCHMARKS.md).
+:func:`interval_update` itself) and compiled (``compiled().interval_update``);
+tests/test_rotors.py checks that both give the same bits. Compiled, one call costs ~1.4 us
+(about 0.8 us of it numba's dispatch of 11 array arguments) instead of ~9.5 us of
+interpreted float arithmetic, 250 times per simulated second (BENCHMARKS.md).
 
 Layout of the two vectors the model owns:
 
@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from standoff_mj.jit import kernel_set
+from standoff_mj.world.blade_element import inflow
 
 __all__ = ["compiled", "interval_update"]
 
@@ -73,8 +74,9 @@ def interval_update(
     by = r1 * ux + r4 * uy + r7 * uz
     bz = r2 * ux + r5 * uy + r8 * uz
 
-    # Thrust ratio at the mean speed and the centre of mass's airspeed (thrust_ratio,
-    # inlined), then per rotor to first order: f_i = (f + f_v dvz_i) (omega_i / omega_mean)^e.
+    # Thrust ratio at the mean speed and the centre of mass's airspeed (thrust_ratio's
+    # maths on mu^2 and the constants as k holds them, its inflow solve itself), then per
+    # rotor to first order: f_i = (f + f_v dvz_i) (omega_i / omega_mean)^e.
     wm = 0.25 * (act[0] + act[1] + act[2] + act[3])
     tip = wm * k[K_RADIUS]
     mu2 = (bx * bx + by * by) / (tip * tip)
@@ -83,43 +85,25 @@ def interval_update(
     lc = (vax_min if clamped else bz) / tip
     stp, hs, ct0 = k[K_ST], k[K_HS], k[K_CT0]
     a0 = stp * (1.0 / 3.0 + 0.5 * mu2)
-    li = st[S_LI]
+    li, ct = inflow(a0, hs, mu2, lc, st[S_LI])  # warm-started from the last interval
     f = 0.0
     f_v = 0.0
     f_w = 0.0
-    if a0 - hs * lc <= 0.0:  # the inflow alone takes the blades to zero lift
+    if ct <= 0.0:  # no thrust (zero lift: ct = 0)
         li = 0.0
     else:
-        if li <= 0.0:
-            li = math.sqrt(0.5 * a0)
-        # Newton on Glauert's 2 li sqrt(mu^2 + lam^2) = C_T, warm-started from the last
-        # interval: one or two steps. It converges quadratically (|next| ~ 10 step^2), so a
-        # step under 1e-6 leaves ~1e-11 of inflow ratio (1e-10 of thrust).
-        for _ in range(30):
-            lam = lc + li
-            sq = math.sqrt(mu2 + lam * lam)
-            step = (2.0 * li * sq - a0 + hs * lam) / (2.0 * sq + 2.0 * li * lam / sq + hs)
-            li -= step
-            if li <= 0.0:
-                li = 1e-9
-            if -1e-6 < step < 1e-6:
-                break
         lam = lc + li
         sq = math.sqrt(mu2 + lam * lam)
-        ct = a0 - hs * lam
-        if ct <= 0.0:
-            li = 0.0
-        else:
-            # Implicit derivatives (thrust_ratio): mu f_mu + lc f_lc = -d f / d ln(omega).
-            c1 = 2.0 * li * lam / sq
-            h_li = 2.0 * sq + c1 + hs
-            dli_lc = -(c1 + hs) / h_li
-            mu_dli_mu = -(2.0 * li * mu2 / sq - stp * mu2) / h_li  # mu * d li / d mu
-            c_lc = -hs * (1.0 + dli_lc)
-            mu_c_mu = stp * mu2 - hs * mu_dli_mu
-            f = ct / ct0
-            f_w = -(mu_c_mu + lc * c_lc) / ct0
-            f_v = 0.0 if clamped else c_lc / (ct0 * tip)  # per m/s of the rotor's own
+        # Implicit derivatives (thrust_ratio): mu f_mu + lc f_lc = -d f / d ln(omega).
+        c1 = 2.0 * li * lam / sq
+        h_li = 2.0 * sq + c1 + hs
+        dli_lc = -(c1 + hs) / h_li
+        mu_dli_mu = -(2.0 * li * mu2 / sq - stp * mu2) / h_li  # mu * d li / d mu
+        c_lc = -hs * (1.0 + dli_lc)
+        mu_c_mu = stp * mu2 - hs * mu_dli_mu
+        f = ct / ct0
+        f_w = -(mu_c_mu + lc * c_lc) / ct0
+        f_v = 0.0 if clamped else c_lc / (ct0 * tip)  # per m/s of the rotor's own
     st[S_LI] = li
     st[S_F] = f
 
@@ -189,9 +173,12 @@ def interval_update(
 
 @kernel_set
 def compiled(numba) -> dict:
-    """:func:`interval_update` compiled by numba, once per process, when the model is
-    constructed: the signature is given (any 1-D float64 layout, as MuJoCo's strided
-    ``dynprm`` / ``gainprm`` columns), so the build (~2 s) or its on-disk cache load (~0.6 s)
-    never happens in the loop's first tick (a paced run would stall)."""
-    v, m = numba.float64[:], numba.float64[:, :]
-    return {interval_update: numba.void(v, v, v, v, v, v, v, v, v, m, v)}
+    """:func:`interval_update` (with blade_element's :func:`~standoff_mj.world.blade_element.
+    inflow`) compiled by numba, once per process, when the model is constructed (the build,
+    ~2 s, or its cache load, ~0.6 s, never in the loop's first tick: a paced run would
+    stall). Any 1-D float64 layout, as MuJoCo's strided ``dynprm`` / ``gainprm`` columns."""
+    f, v, m = numba.float64, numba.float64[:], numba.float64[:, :]
+    return {
+        inflow: numba.types.UniTuple(f, 2)(f, f, f, f, f),
+        interval_update: numba.void(v, v, v, v, v, v, v, v, v, m, v),
+    }
