@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from standoff_mj.frames import Vec3
 
 
@@ -25,6 +27,15 @@ def positive(owner: str, name: str, value: float) -> None:
     """Raise ``ValueError`` unless ``value`` is a finite number > 0."""
     if not _number(value) or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{owner}.{name} must be > 0, got {value!r}")
+
+
+def positive_number(key: str, value: float) -> None:
+    """Raise ``ValueError`` unless ``value`` (numpy scalars too) is a finite number > 0;
+    ``key`` names it in the message (``guidance.radius``, or a function's argument)."""
+    if not isinstance(value, (int, float, np.floating, np.integer)) or not (
+        math.isfinite(value) and value > 0
+    ):
+        raise ValueError(f"{key} must be a finite number > 0, got {value!r}")
 
 
 def non_negative(owner: str, name: str, value: float) -> None:

@@ -115,6 +115,55 @@ def test_speed_correction_root(x, y, z, R, v, frac, ang, d, three):
     assert np.linalg.norm(a * g + vt) == pytest.approx(v, rel=1e-9)
 
 
+def test_speed_correction_is_the_kernels_root_over_arrays():
+    """fields.speed_correction (arrays) and command.speed_correction_root (the kernel's eq. 29)
+    give the same bits: the same operations in the same order (numpy's sum of 2-3 terms adds
+    left to right), in 2-D (gz = vtz = 0, as the kernel passes them) and 3-D, either sign of
+    g.v_t."""
+    from standoff_mj.guidance.command import speed_correction_root
+
+    rng = np.random.default_rng(29)
+    signs = set()
+    for dim in (2, 3):
+        g = rng.normal(0.0, 20.0, (400, dim))
+        vt = rng.normal(0.0, 4.0, (400, dim))
+        alpha = speed_correction(g, vt, 20.0)
+        for gi, vi, ai in zip(g, vt, alpha, strict=True):
+            gz, vz = (gi[2], vi[2]) if dim == 3 else (0.0, 0.0)
+            assert speed_correction_root(gi[0], gi[1], gz, vi[0], vi[1], vz, 20.0)[0] == ai
+            signs.add(bool(np.dot(gi, vi) > 0))
+    assert signs == {True, False}
+
+
+def test_guidance_modules_import_without_a_cycle_and_write_eq29_once():
+    """fields, law and command: no import cycle (TYPE_CHECKING imports count too), no private
+    name imported across them, and eq. 29's discriminant in command.py only."""
+    import ast
+    from pathlib import Path
+
+    import standoff_mj.guidance as pkg
+
+    root = Path(pkg.__file__).parent
+    edges = {}
+    for path in root.glob("*.py"):
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                "standoff_mj.guidance."
+            ):
+                deps.add(node.module.rsplit(".", 1)[1])
+                private = [a.name for a in node.names if a.name.startswith("_")]
+                assert not private, (path.name, node.module, private)
+        edges[path.stem] = deps
+
+    def reaches(a, b, seen=()):
+        return any(d == b or (d not in seen and reaches(d, b, (*seen, d))) for d in edges[a])
+
+    assert not [m for m in edges if reaches(m, m)], edges
+    writes = [p.name for p in root.glob("*.py") if "gb * gb - ga * gc" in p.read_text()]
+    assert writes == ["command.py"]
+
+
 def test_speed_correction_rejects_fast_target():
     g = lyapunov_field_2d([500.0, 0.0], 300, 20)
     with pytest.raises(ValueError, match=r"target speed 20 m/s.*UAV speed 20 m/s"):

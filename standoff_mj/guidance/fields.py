@@ -29,18 +29,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+# Importable from here as before (tests, benchmarks and docs name it so).
+from standoff_mj.guidance.command import (
+    corrected_command_acceleration as corrected_command_acceleration,
+)
+from standoff_mj.validate import positive_number
+
 if TYPE_CHECKING:
     from standoff_mj.guidance.law import GuidanceParams
 
 
 # --------------------------------------------------------------------------- checks
-def _check_positive(name: str, value: float) -> None:
-    if not isinstance(value, (int, float, np.floating, np.integer)) or not (
-        math.isfinite(value) and value > 0
-    ):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
 def _check_direction(direction: int) -> None:
     if direction not in (1, -1):
         raise ValueError(
@@ -80,8 +79,8 @@ def lyapunov_field_2d(rel_xy, radius: float, speed: float, direction: int = 1) -
     ``-v0 (r^2 - R^2) / (r^2 + R^2)``. The factor ``r`` is divided out
     analytically (unit radial vector), so ``rel = 0`` gives ``(v0, 0)``.
     """
-    _check_positive("radius", radius)
-    _check_positive("speed", speed)
+    positive_number("radius", radius)
+    positive_number("speed", speed)
     _check_direction(direction)
     rel = _points(rel_xy, 2, "rel_xy")
     r, ux, uy = _unit_radial(rel[..., 0], rel[..., 1])
@@ -103,8 +102,8 @@ def lyapunov_field_3d(
     ``z_r > 0`` (UAV above the target, the operating region; ERRATA #5).
     ``|g| >= v0``.
     """
-    _check_positive("height", height)
-    _check_positive("kappa", kappa)
+    positive_number("height", height)
+    positive_number("kappa", kappa)
     rel = _points(rel_xyz, 3, "rel_xyz")
     gxy = lyapunov_field_2d(rel[..., :2], radius, speed, direction)
     r2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
@@ -122,8 +121,8 @@ def ring_field(rel_xyz, radius: float, speed: float, gamma: float) -> np.ndarray
     ``gamma`` (non-zero) sets the rotation strength; its sign the orbit sense
     (``gamma > 0`` counter-clockwise).
     """
-    _check_positive("radius", radius)
-    _check_positive("speed", speed)
+    positive_number("radius", radius)
+    positive_number("speed", speed)
     if not (isinstance(gamma, (int, float, np.floating)) and math.isfinite(gamma) and gamma != 0):
         raise ValueError(
             f"gamma must be a finite non-zero number (0 leaves the field undefined on the ring), "
@@ -147,9 +146,10 @@ def speed_correction(field, target_velocity, speed: float) -> np.ndarray:
     Solves ``alpha^2 |g|^2 + 2 alpha g.v_t + |v_t|^2 - v0^2 = 0`` (``|g|^2`` as the
     leading coefficient, valid in 3-D: ERRATA #5). The positive root exists only
     while ``|v_t| < v0`` (ERRATA #6); otherwise ``ValueError`` names both speeds.
-    Returns alpha [-] with the leading shape of ``field``.
+    Returns alpha [-] with the leading shape of ``field``. The array form of
+    :func:`~standoff_mj.guidance.command.speed_correction_root` (the kernel's), same bits.
     """
-    _check_positive("speed", speed)
+    positive_number("speed", speed)
     g = np.asarray(field, dtype=float)
     vt = np.asarray(target_velocity, dtype=float)
     if vt.shape[-1] != g.shape[-1]:
@@ -178,8 +178,8 @@ def heading_rate_feedforward(distance, radius: float, speed: float, direction: i
     circle (ERRATA #3). For a moving target use the corrected command instead
     (:class:`GuidanceLaw` differences it).
     """
-    _check_positive("radius", radius)
-    _check_positive("speed", speed)
+    positive_number("radius", radius)
+    positive_number("speed", speed)
     _check_direction(direction)
     r = np.asarray(distance, dtype=float)
     return direction * 4.0 * speed * radius**3 / (r * r + radius * radius) ** 2
@@ -198,7 +198,9 @@ def lyapunov_3d(rel_xyz, radius: float, height: float) -> np.ndarray:
 
 
 def corrected_command(rel, target_velocity, params: GuidanceParams) -> np.ndarray:
-    """Eq. (26) (2-D) / (33) (3-D), vectorised: ``alpha g + v_t`` [m/s]."""
+    """Eq. (26) (2-D) / (33) (3-D), vectorised: ``alpha g + v_t`` [m/s]. The scalar kernel is
+    :func:`standoff_mj.guidance.command.corrected_command` (equal to rounding: its module
+    docstring says why not to the bit)."""
     if params.dimension == 2:
         g = lyapunov_field_2d(
             np.asarray(rel)[..., :2], params.radius, params.speed, params.direction
@@ -211,77 +213,3 @@ def corrected_command(rel, target_velocity, params: GuidanceParams) -> np.ndarra
         vt = np.asarray(target_velocity, dtype=float)
     alpha = speed_correction(g, vt, params.speed)
     return alpha[..., None] * g + vt
-
-
-def corrected_command_acceleration(
-    rx: float,
-    ry: float,
-    rz: float,
-    vtx: float,
-    vty: float,
-    vtz: float,
-    radius: float,
-    speed: float,
-    direction: int = 1,
-    dimension: int = 2,
-    height: float = 100.0,
-    kappa: float = 1.0,
-) -> tuple[float, float, float]:
-    """Derivative of the corrected command (eq. 26/33) along its own flow [m/s^2, world].
-
-    Analytic form of the acceleration feed-forward (ERRATA #3) for a constant-velocity
-    target: ``a = Dc w`` with ``c = alpha g + v_t`` and the relative flow ``w = c - v_t =
-    alpha g``. Differentiating eq. (29) along ``w`` gives ``d alpha = -alpha c.dg / g.c``
-    (``g.c = alpha |g|^2 + g.v_t`` is the square root of the discriminant of eq. 29, > 0), so
-
-        a = alpha (dg - (c.dg / g.c) g),    dg = Dg w
-
-    with ``Dg`` the Jacobian of eq. (19) / (31) written as ``g_xy = -f1(r) p + f2(r) J p``
-    (``J`` the +90 deg rotation, ``f1 = v0 (r^2 - R^2) / (r (r^2 + R^2))``, ``f2 = 2 d R v0 /
-    (r^2 + R^2)``). Inputs: relative position ``r = p_uav - p_target`` [m], target velocity
-    [m/s] (``|v_t| < speed``), the field's parameters (``speed`` = v0 [m/s]). In 2-D the z
-    inputs are ignored and ``az = 0``. Plain floats (the guidance block's hot path); at
-    ``r = 0`` (field undefined there) it returns zeros.
-    """
-    r2 = rx * rx + ry * ry
-    r = math.sqrt(r2)
-    if r == 0.0:
-        return 0.0, 0.0, 0.0
-    rr2 = radius * radius
-    q = r2 + rr2
-    v0 = speed
-    f1 = v0 * (r2 - rr2) / (r * q)
-    f2 = 2.0 * direction * radius * v0 / q
-    gx = -f1 * rx - f2 * ry
-    gy = -f1 * ry + f2 * rx
-    if dimension == 3:
-        zz = rz * rz - height * height
-        gz = -kappa * v0 * zz / q  # eq. (31), ERRATA #4
-    else:
-        gz = vtz = 0.0
-    # eq. (29), as GuidanceLaw.command computes it.
-    ga = gx * gx + gy * gy + gz * gz
-    gb = gx * vtx + gy * vty + gz * vtz
-    gc = vtx * vtx + vty * vty + vtz * vtz - v0 * v0
-    s = math.sqrt(gb * gb - ga * gc)
-    alpha = -gc / (gb + s) if gb > 0 else (s - gb) / ga
-    wx, wy, wz = alpha * gx, alpha * gy, alpha * gz  # the relative flow
-    # dg = Dg w. dr = (p.w) / r; f1' = v0 (R^4 + 4 R^2 r^2 - r^4) / (r^2 q^2), f2' = -2 r f2 / q.
-    pw = rx * wx + ry * wy
-    dr = pw / r
-    df1 = v0 * (rr2 * rr2 + 4.0 * rr2 * r2 - r2 * r2) / (r2 * q * q) * dr
-    df2 = -2.0 * r * f2 / q * dr
-    dgx = -df1 * rx - f1 * wx - df2 * ry - f2 * wy
-    dgy = -df1 * ry - f1 * wy + df2 * rx + f2 * wx
-    if dimension == 3:
-        # gz = -kappa v0 (z^2 - H^2) / q: d/dt through z and through q (dq = 2 p.w).
-        dgz = -kappa * v0 * (2.0 * rz * wz / q - zz * 2.0 * pw / (q * q))
-    else:
-        dgz = 0.0
-    cx, cy, cz = wx + vtx, wy + vty, wz + vtz
-    ratio = (cx * dgx + cy * dgy + cz * dgz) / s  # s = g.c (positive root of eq. 29)
-    return (
-        alpha * (dgx - ratio * gx),
-        alpha * (dgy - ratio * gy),
-        alpha * (dgz - ratio * gz),
-    )

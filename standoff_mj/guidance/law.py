@@ -1,10 +1,10 @@
 """The guidance block: UAV position and target estimate -> velocity setpoint (eqs. 26/33).
 
 :class:`GuidanceLaw` flies the corrected field of :mod:`standoff_mj.guidance.fields`
-(eq. 19/31 with the speed correction of eq. 29, ERRATA #4-6) in plain-float arithmetic for
-speed; its commands equal the vectorised functions (tested). It adds an acceleration
-feed-forward (the derivative of the command along its own flow, ERRATA #3) and a yaw
-setpoint facing the target.
+(eq. 19/31 with the speed correction of eq. 29, ERRATA #4-6) in the plain-float arithmetic
+of :mod:`standoff_mj.guidance.command`, compiled; its commands equal the vectorised
+functions to rounding (tested). It adds an acceleration feed-forward (the derivative of the
+command along its own flow, ERRATA #3) and a yaw setpoint facing the target.
 """
 
 from __future__ import annotations
@@ -14,9 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from standoff_mj.guidance.fields import _check_positive, corrected_command_acceleration
+from standoff_mj.guidance.command import (
+    corrected_command,
+    corrected_command_acceleration,
+    speed_correction_root,
+)
 from standoff_mj.jit import kernel_set
 from standoff_mj.signals import VelocitySetpoint
+from standoff_mj.validate import positive_number
 
 
 # --------------------------------------------------------------------------- block
@@ -55,7 +60,7 @@ class GuidanceParams:
     def __post_init__(self) -> None:
         for name in ("radius", "height", "speed", "kappa", "altitude", "altitude_gain",
                      "climb_rate_max"):  # fmt: skip
-            _check_positive(f"guidance.{name}", getattr(self, name))
+            positive_number(f"guidance.{name}", getattr(self, name))
         if self.direction not in (1, -1):
             raise ValueError(f"guidance.direction must be +1 or -1, got {self.direction!r}")
         if self.dimension not in (2, 3):
@@ -148,39 +153,6 @@ class GuidanceLaw:
 S_YAW, S_SPEED, S_SIZE = 0, 1, 2
 
 
-def corrected_command(
-    rx: float, ry: float, rz: float, vtx: float, vty: float, vtz: float, big_r: float,
-    v0: float, direction: float, dimension: float, height: float, kappa: float,
-) -> tuple[float, float, float]:  # fmt: skip
-    """Corrected command (eq. 26/33) [m/s, world] for a relative position (rx, ry, rz) [m]
-    and target velocity (vtx, vty, vtz) [m/s] (|v_t| < v0): the field of eq. 19 (2-D) or 31
-    (3-D) with radius ``big_r`` [m], speed ``v0`` [m/s], ``direction`` +-1, ``height`` [m]
-    and ``kappa`` [-], scaled by eq. 29 (a kernel)."""
-    r2 = rx * rx + ry * ry
-    r = math.sqrt(r2)
-    if r > 0.0:
-        ux, uy = rx / r, ry / r
-    else:
-        ux, uy = 1.0, 0.0
-    rr2 = big_r * big_r
-    k = v0 / (r2 + rr2)
-    a = r2 - rr2
-    b = 2.0 * big_r * direction * r
-    gx = k * (-ux * a - uy * b)
-    gy = k * (-uy * a + ux * b)
-    if dimension == 3:
-        gz = -kappa * v0 * (rz * rz - height * height) / (r2 + rr2)  # ERRATA #4
-    else:
-        gz = vtz = 0.0
-    # eq. (29) with |g|^2 leading (ERRATA #5); |v_t| < v0 is enforced by the caller.
-    ga = gx * gx + gy * gy + gz * gz
-    gb = gx * vtx + gy * vty + gz * vtz
-    gc = vtx * vtx + vty * vty + vtz * vtz - v0 * v0
-    s = math.sqrt(gb * gb - ga * gc)
-    alpha = -gc / (gb + s) if gb > 0 else (s - gb) / ga
-    return alpha * gx + vtx, alpha * gy + vty, alpha * gz + vtz
-
-
 def guidance_update(
     ux: float, uy: float, uz: float, tx: float, ty: float, tz: float,
     tvx: float, tvy: float, tvz: float, prm: np.ndarray, st: np.ndarray,
@@ -242,12 +214,13 @@ def guidance_update(
 
 @kernel_set
 def compiled(numba) -> dict:
-    """:func:`guidance_update` compiled by numba with its callees (this module's
-    :func:`corrected_command`, ``fields``' :func:`~standoff_mj.guidance.fields.
-    corrected_command_acceleration`), once per process (:mod:`standoff_mj.jit`)."""
+    """:func:`guidance_update` compiled by numba with its callees (:mod:`standoff_mj.
+    guidance.command`'s eq. 29 and corrected command with its analytic feed-forward), once
+    per process (:mod:`standoff_mj.jit`)."""
     f, v = numba.float64, numba.float64[:]
     t3 = numba.types.UniTuple(f, 3)
     return {
+        speed_correction_root: numba.types.UniTuple(f, 2)(*(f,) * 7),
         corrected_command_acceleration: t3(*(f,) * 12),
         corrected_command: t3(*(f,) * 12),
         guidance_update: numba.types.UniTuple(f, 8)(*(f,) * 9, v, v),
