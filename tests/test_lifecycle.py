@@ -38,10 +38,17 @@ def _env(**extra: str) -> dict:
     return env
 
 
+def _as_from_a_terminal() -> None:
+    # pytest-xdist's workers ignore SIGINT and SIGHUP, and a child inherits ignored signals
+    # (which the CLI rightly keeps ignored, as under nohup): give it a terminal's defaults.
+    for sig in (signal.SIGINT, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def _start(argv: list[str], **env: str) -> subprocess.Popen:
     return subprocess.Popen(
         [*CLI, *argv], cwd=ROOT, env=_env(**env), stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True,
+        stderr=subprocess.PIPE, text=True, preexec_fn=_as_from_a_terminal,
     )  # fmt: skip
 
 

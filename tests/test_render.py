@@ -316,9 +316,10 @@ def test_impossible_backend_gives_one_clear_error(small_npz, backend):
     assert "RenderBackendError" in err and f"MUJOCO_GL={backend}" in err
     assert "libosmesa6" in err and "libegl1" in err  # how to install
     assert "GL libraries found" in err
-    # No deep OpenGL traceback: the frames shown are the caller's and standoff_mj.viz.render's only.
+    # No deep OpenGL traceback: the frames shown are the caller's and our render layers' only.
     frames = [ln for ln in err.splitlines() if ln.strip().startswith("File ")]
-    assert all("<string>" in f or "standoff_mj/viz/render/" in f for f in frames), frames
+    ours = ("<string>", "standoff_mj/viz/render/", "standoff_mj/offscreen/")
+    assert all(any(o in f for o in ours) for f in frames), frames
     if backend == "osmesa":
         assert "libOSMesa is not installed" in err
     if ctypes.util.find_library("EGL"):
