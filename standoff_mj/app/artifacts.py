@@ -14,7 +14,7 @@ from standoff_mj.app.exitcodes import with_artifact_problems
 from standoff_mj.app.text import exc_line
 from standoff_mj.config.scenario import Scenario
 from standoff_mj.sim.result import Result
-from standoff_mj.sim.status import interrupted_exit_code, signal_name
+from standoff_mj.sim.status import interrupt_signal, signal_name
 
 __all__ = ["VIDEO_FILE", "Artifacts"]
 
@@ -34,7 +34,7 @@ class Artifacts:
         self.paper = paper
         self.progress = progress
         self.problems: list[str] = []
-        self.interrupted: BaseException | None = None  # the signal that stopped plots/video
+        self.interrupted: int | None = None  # the signal that stopped plots/video
 
     @property
     def requested(self) -> bool:
@@ -61,9 +61,10 @@ class Artifacts:
                 if self.output.video:
                     out.update(self._video(log, d))
         except KeyboardInterrupt as exc:
-            self.interrupted = exc
-            name = signal_name(interrupted_exit_code(exc) - 128)
-            self.problems.append(f"plots/video stopped: interrupted by {name}")
+            self.interrupted = interrupt_signal(exc)
+            self.problems.append(
+                f"plots/video stopped: interrupted by {signal_name(self.interrupted)}"
+            )
         return out
 
     def _plots(self, log, d: Path) -> dict[str, Path]:

@@ -23,6 +23,7 @@ from standoff_mj.sim.status import (
     EXIT_ARTIFACT_FAILED,
     EXIT_BAD_INPUT,
     RunStatus,
+    interrupt_signal,
     interrupted_exit_code,
     signal_name,
 )
@@ -131,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP through app/entry.py
-        print(f"{PROG}: interrupted ({signal_name(interrupted_exit_code(exc) - 128)})",
+        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(exc))})",
               file=sys.stderr)  # fmt: skip
         return interrupted_exit_code(exc)
     except BrokenPipeError:

@@ -6,9 +6,9 @@ and metrics, and the process exits 128 + the signal's number. A signal the paren
 (``nohup``, a background job's SIGINT) stays ignored. SIGINT gets our handler too because
 CPython, when a bare KeyboardInterrupt leaves code run by ``PyRun_String`` (a C extension's
 import, say), marks it unhandled and kills the process with SIGINT at exit even though we
-caught it (exit status -2 instead of 130); its subclass is not marked. A signal during the imports
-(a few seconds on a cold machine) ends with one line, not a traceback, and a ``MUJOCO_GL``
-that MuJoCo would refuse is bad input (exit 2) before anything runs.
+caught it (exit status -2 instead of 130); its subclass is not marked. A signal during the
+imports (a few seconds on a cold machine) ends with one line, not a traceback, and a
+``MUJOCO_GL`` that MuJoCo would refuse is bad input (exit 2) before anything runs.
 """
 
 from __future__ import annotations
@@ -17,7 +17,13 @@ import signal
 import sys
 
 from standoff_mj._gl import backend_problem
-from standoff_mj.sim.status import EXIT_BAD_INPUT, Interrupted, interrupted_exit_code, signal_name
+from standoff_mj.sim.status import (
+    EXIT_BAD_INPUT,
+    Interrupted,
+    interrupt_signal,
+    interrupted_exit_code,
+    signal_name,
+)
 
 __all__ = ["main", "install_signal_handlers", "held_signals", "interruptible"]
 
@@ -90,10 +96,7 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_BAD_INPUT
         from standoff_mj.app.cli import main as cli_main
     except KeyboardInterrupt as exc:  # Ctrl-C or a signal while the modules load
-        print(f"{PROG}: interrupted ({_name(exc)}) while starting", file=sys.stderr)
+        name = signal_name(interrupt_signal(exc))
+        print(f"{PROG}: interrupted ({name}) while starting", file=sys.stderr)
         return interrupted_exit_code(exc)
     return cli_main(argv)
-
-
-def _name(exc: BaseException) -> str:
-    return signal_name(interrupted_exit_code(exc) - 128)

@@ -385,27 +385,31 @@ class InsGnssNavigator:
     # ------------------------------------------------------------------ log
     log_columns = {"nav_pos": (3,), "nav_vel": (3,), "nav_quat": (4,), "nav_cov": (9, 9)}
 
-    def log_row(self, t: float) -> tuple:
-        """Estimated position, velocity, attitude at the log time ``t`` [s] and the
-        (p, v, theta) covariance block.
+    def carried(self, t: float) -> tuple[tuple, tuple, tuple]:
+        """Estimated (position [m], velocity [m/s], both world ENU; attitude wxyz) carried to
+        ``t`` [s] with the latest rate and specific force (the output predictor's step).
 
         The log samples a tick before the navigator's task of that tick runs, so the latest
-        update is up to one IMU period old: the estimate is carried to ``t`` with the
-        latest rate and specific force (the output predictor's step). Without it the
-        logged attitude lags the truth by ~4 ms, 0.9 mrad at the cascade's 0.23 rad/s body
-        rates, which read as an overconfident navigator (tilt NEES 4-5 per axis in flight).
+        update is up to one IMU period old. Without this step the logged attitude lags the
+        truth by ~4 ms, 0.9 mrad at the cascade's 0.23 rad/s body rates, which read as an
+        overconfident navigator (tilt NEES 4-5 per axis in flight).
         """
         h = t - self._t
         if h <= 0.0:
             e = self.estimate()
-            return (*e.position_w, *e.velocity_w, *e.quat_wb, *self.P[:9, :9].ravel().tolist())
+            return e.position_w, e.velocity_w, e.quat_wb
         w, f = self._w, self._f_b
         q = _normalise(quat_mul(self.q, _rotvec_quat((w[0] * h, w[1] * h, w[2] * h))))
         R = quat_to_mat(q)
         g = self._g
         a = [R[3 * i] * f[0] + R[3 * i + 1] * f[1] + R[3 * i + 2] * f[2] + g[i] for i in range(3)]
-        p = [self.p[i] + self.v[i] * h + 0.5 * a[i] * h * h for i in range(3)]
-        v = [self.v[i] + a[i] * h for i in range(3)]
+        p = tuple(self.p[i] + self.v[i] * h + 0.5 * a[i] * h * h for i in range(3))
+        v = tuple(self.v[i] + a[i] * h for i in range(3))
+        return p, v, tuple(q)
+
+    def log_row(self, t: float) -> tuple:
+        """:meth:`carried` at the log time ``t`` [s] and the (p, v, theta) covariance block."""
+        p, v, q = self.carried(t)
         return (*p, *v, *q, *self.P[:9, :9].ravel().tolist())
 
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from standoff_mj.sim.fleet_metrics import FleetMetrics, fleet_metrics
 from standoff_mj.sim.log import Log, LogBuffer
 from standoff_mj.sim.metrics import Metrics, compute_metrics, metrics_of_log
-from standoff_mj.sim.status import RunStatus, exit_code, interrupted_exit_code, signal_name
+from standoff_mj.sim.status import RunStatus, exit_code, interrupt_signal, signal_name
 
 if TYPE_CHECKING:
     from standoff_mj.config.scenario import Scenario
@@ -156,7 +156,7 @@ def failed(scenario: Scenario, log: Log, exc: BaseException, t0_wall: float) -> 
     log up to the failure and the metrics over what it holds."""
     signum = None
     if isinstance(exc, KeyboardInterrupt):
-        signum = interrupted_exit_code(exc) - 128
+        signum = interrupt_signal(exc)
         status = RunStatus.INTERRUPTED.value
         how = "the user (Ctrl-C, SIGINT)" if signum == signal.SIGINT else signal_name(signum)
         reason = f"interrupted by {how}"

@@ -33,7 +33,7 @@ from standoff_mj.control import inner_kernel
 from standoff_mj.control.cascade import Cascade
 from standoff_mj.estimation.ekf import TargetEKF
 from standoff_mj.estimation.fusion import CentralFusion, CIFusion
-from standoff_mj.estimation.nav import navigator_from_scenario
+from standoff_mj.estimation.nav import InsGnssNavigator, navigator_from_scenario
 from standoff_mj.estimation.truth import TruthEstimator
 from standoff_mj.estimation.wind import WindObserver, WindObserverParams
 from standoff_mj.frames import quat_from_yaw_array
@@ -794,13 +794,9 @@ def build_rollout(
 
 def _nav_position(nav: Navigator) -> Callable[[float], tuple[float, float, float]]:
     """``(t)`` -> the navigator's position estimate [m, world ENU] at the log time ``t`` [s]:
-    its own log row's (carried to ``t``) where it logs ``nav_pos``, else its estimate."""
-    cols = nav.log_columns if isinstance(nav, LogSource) else {}
-    if cols.get("nav_pos") == (3,):
-        names = list(cols)
-        k = sum(math.prod(cols[c]) for c in names[: names.index("nav_pos")])
-        row = nav.log_row
-        return lambda t: tuple(row(t)[k : k + 3])  # type: ignore[return-value]
+    ours carried to ``t`` as its own ``nav_pos`` column is, any other its estimate."""
+    if isinstance(nav, InsGnssNavigator):
+        return lambda t: nav.carried(t)[0]
     return lambda t: nav.estimate().position_w
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "FINAL_STATUSES",
     "FAILED_STATUSES",
     "Interrupted",
+    "interrupt_signal",
     "interrupted_exit_code",
     "signal_name",
 ]
@@ -95,9 +96,15 @@ def signal_name(signum: int) -> str:
         return f"signal {signum}"
 
 
+def interrupt_signal(exc: BaseException | None = None) -> int:
+    """The signal behind an interruption: :class:`Interrupted`'s, SIGINT for a plain
+    KeyboardInterrupt (or none given)."""
+    return int(getattr(exc, "signum", signal.SIGINT))
+
+
 def interrupted_exit_code(exc: BaseException | None = None) -> int:
     """128 + the signal that stopped the run (130 for a plain KeyboardInterrupt, SIGINT)."""
-    return 128 + int(getattr(exc, "signum", signal.SIGINT))
+    return 128 + interrupt_signal(exc)
 
 
 def exit_code(status: str) -> int:

@@ -28,7 +28,7 @@ from standoff_mj.app.outputs import check_out_dir, replacement_note, write_outpu
 from standoff_mj.app.progress import sim_bar, want_progress
 from standoff_mj.app.summary import format_summary
 from standoff_mj.config.scenario import ScenarioError
-from standoff_mj.sim.status import Interrupted, interrupted_exit_code, signal_name
+from standoff_mj.sim.status import signal_name
 
 
 def add_parser(sub, common) -> None:
@@ -148,9 +148,9 @@ def main(args: argparse.Namespace) -> int:
         paths = write_outputs(result, out, arts, args.overwrite, warnings)
     code = arts.exit_code(result.exit_code)
     print(format_summary(result, out, paths, arts.problems, code))
-    stop = arts.interrupted or (Interrupted(held.signum) if held.signum is not None else None)
-    if stop is not None:
-        print(f"{PROG}: interrupted ({signal_name(interrupted_exit_code(stop) - 128)}) while "
-              f"writing; the run's files in {out}/ are complete", file=sys.stderr)  # fmt: skip
-        return interrupted_exit_code(stop)
+    signum = arts.interrupted if arts.interrupted is not None else held.signum
+    if signum is not None:
+        print(f"{PROG}: interrupted ({signal_name(signum)}) while writing; the run's files "
+              f"in {out}/ are complete", file=sys.stderr)  # fmt: skip
+        return 128 + signum
     return code
