@@ -306,6 +306,17 @@ def test_unwritable_out_fails_before_flying(tmp_path, monkeypatch, capsys):
 KIN = ["--model", "kinematic"]
 
 
+def _no_cold_build(err: str) -> str:
+    """stderr less the two lines a cold numba cache adds (a fresh clone's first run in a
+    process; their own test is in test_lifecycle): what follows must not depend on the cache."""
+    keep = [
+        ln
+        for ln in err.splitlines(keepends=True)
+        if "compiling the numba kernels" not in ln and "kernels compiled in" not in ln
+    ]
+    return "".join(keep)
+
+
 def test_default_out_dirs_do_not_collide(tmp_path, monkeypatch):
     """#11.5: kinematic and 6-DOF runs of a preset, and a file, each get their own folder
     (named after the effective scenario too, #24.1: duration=3 is not the preset's)."""
@@ -428,7 +439,7 @@ def test_progress_bars_only_on_a_terminal(tmp_path, capsys):
     """#11.9: stderr redirected (pytest captures it: not a TTY) gets no bar by default."""
     argv = ["run", "paper-2d-static", "--set", "duration=3"]
     cli.main([*argv, "--out", str(tmp_path / "a")])
-    assert capsys.readouterr().err == ""
+    assert _no_cold_build(capsys.readouterr().err) == ""
     cli.main([*argv, "--progress", "--out", str(tmp_path / "b")])
     assert "s sim" in capsys.readouterr().err
     sweep = ["sweep", *argv[1:], "--seeds", "0:2", "--workers", "1"]
@@ -525,7 +536,7 @@ def test_default_out_dir_names_the_effective_scenario(tmp_path, monkeypatch, cap
     capsys.readouterr()
     # The same scenario again (--plots/--video do not make another run): its own folder.
     assert cli.main([*base, "--set", "guidance.radius=150", "--no-plots"]) == 1
-    err = capsys.readouterr().err.strip()
+    err = _no_cold_build(capsys.readouterr().err).strip()
     assert len(err.splitlines()) == 1 and "replacing the earlier output of the same" in err
     assert _names(runs) == names and _leftovers(runs) == []
     for i, radius in enumerate((150, 250)):

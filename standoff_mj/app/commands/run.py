@@ -126,14 +126,16 @@ def main(args: argparse.Namespace) -> int:
         bar.update(min(t, s.duration) - bar.n)
 
     jit.set_build_reporter(lambda line: print(f"{PROG}: {line}", file=sys.stderr))
+    cold_before = jit.cold_build_seconds()  # a second run in this process compiles nothing
     try:
         result = guarded.run_guarded(s, progress, catch_interrupt=True, observers=observers)
     finally:
         jit.set_build_reporter(None)
         bar.close()
         link_args.close_links(links)
-    if jit.cold_build_seconds() > 0:
-        print(f"{PROG}: kernels compiled in {jit.cold_build_seconds():.1f} s (in the run's wall "
+    cold_s = jit.cold_build_seconds() - cold_before
+    if cold_s > 0:
+        print(f"{PROG}: kernels compiled in {cold_s:.1f} s (in the run's wall "
               "time; cached for later runs)", file=sys.stderr)  # fmt: skip
     if pacer is not None:
         if len(result.log):
