@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import standoff_mj
 from standoff_mj.app import cli, guarded
 from standoff_mj.app.commands.demo import DemoRow, demo_table
 from standoff_mj.app.summary import format_summary
@@ -121,6 +122,40 @@ def test_a_signal_during_the_imports_is_one_line_not_a_traceback(sig, delay, tmp
     assert rc == 128 + sig, (rc, stderr)
     assert "Traceback" not in stderr and "interrupted" in stderr, stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
+
+
+def test_a_signal_inside_a_c_extension_import_is_an_interruption(monkeypatch, tmp_path, capsys):
+    """A clean clone's CI run: SIGINT 1 s in landed while MuJoCo's C extension initialised,
+    and CPython turned our exception into ``ImportError: initialization failed`` (context:
+    ours); the run printed a traceback and exited 1. Both the CLI and a guarded run see the
+    interruption behind it."""
+    from standoff_mj.sim import rollout
+    from standoff_mj.sim.status import Interrupted
+
+    def import_fails(*_a, **_k):
+        try:
+            raise Interrupted(signal.SIGTERM)
+        except Interrupted:
+            raise ImportError("initialization failed") from None  # context kept, as CPython
+
+    monkeypatch.setattr(rollout, "build_rollout", import_fails)
+    s = standoff_mj.load_scenario("paper-2d-static", ["duration=1"])
+    res = guarded.run_guarded(s, catch_interrupt=True)
+    assert res.status == "interrupted" and "SIGTERM" in res.reason, res.reason
+    with pytest.raises(KeyboardInterrupt):  # not caught: raised as the interruption it is
+        guarded.run_guarded(s, catch_interrupt=False)
+    monkeypatch.setattr(guarded, "run_guarded", import_fails)
+    rc = cli.main(["run", "paper-2d-static", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert rc == 128 + signal.SIGTERM and "Traceback" not in err and "SIGTERM" in err, err
+
+    # An ImportError of its own stays an ImportError.
+    def plain(*_a, **_k):
+        raise ImportError("no module named foo")
+
+    monkeypatch.setattr(guarded, "run_guarded", plain)
+    with pytest.raises(ImportError):
+        cli.main(["run", "paper-2d-static", "--out", str(tmp_path / "y")])
 
 
 def test_a_bad_mujoco_gl_is_one_line_and_exit_2(tmp_path):

@@ -25,6 +25,7 @@ from standoff_mj.sim.status import (
     RunStatus,
     interrupt_signal,
     interrupted_exit_code,
+    interruption_of,
     signal_name,
 )
 
@@ -131,10 +132,14 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, SweepError) as exc:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP through app/entry.py
-        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(exc))})",
+    except (KeyboardInterrupt, ImportError) as exc:  # Ctrl-C, SIGTERM/SIGHUP (app/entry.py)
+        # A signal inside a C extension's import arrives as that ImportError.
+        ki = interruption_of(exc)
+        if ki is None:
+            raise
+        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(ki))})",
               file=sys.stderr)  # fmt: skip
-        return interrupted_exit_code(exc)
+        return interrupted_exit_code(ki)
     except BrokenPipeError:
         # The reader went away (e.g. `standoff-mj scenarios | head`): not an error of ours.
         # Point stdout at devnull so the interpreter's final flush does not raise again.

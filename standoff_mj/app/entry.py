@@ -7,7 +7,9 @@ and metrics, and the process exits 128 + the signal's number. A signal the paren
 CPython, when a bare KeyboardInterrupt leaves code run by ``PyRun_String`` (a C extension's
 import, say), marks it unhandled and kills the process with SIGINT at exit even though we
 caught it (exit status -2 instead of 130); its subclass is not marked. A signal during the
-imports (a few seconds on a cold machine) ends with one line, not a traceback, and a
+imports (a few seconds on a cold machine; inside a C extension's initialisation it arrives
+as an ``ImportError`` with our exception as its context) ends with one line, not a
+traceback, and a
 ``MUJOCO_GL`` that MuJoCo would refuse is bad input (exit 2) before anything runs.
 """
 
@@ -22,6 +24,7 @@ from standoff_mj.sim.status import (
     Interrupted,
     interrupt_signal,
     interrupted_exit_code,
+    interruption_of,
     signal_name,
 )
 
@@ -95,8 +98,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{PROG}: error: {problem}", file=sys.stderr)
             return EXIT_BAD_INPUT
         from standoff_mj.app.cli import main as cli_main
-    except KeyboardInterrupt as exc:  # Ctrl-C or a signal while the modules load
-        name = signal_name(interrupt_signal(exc))
+    except (KeyboardInterrupt, ImportError) as exc:  # a signal while the modules load
+        ki = interruption_of(exc)
+        if ki is None:
+            raise
+        name = signal_name(interrupt_signal(ki))
         print(f"{PROG}: interrupted ({name}) while starting", file=sys.stderr)
-        return interrupted_exit_code(exc)
+        return interrupted_exit_code(ki)
     return cli_main(argv)

@@ -20,11 +20,20 @@ from standoff_mj.interfaces import Observer
 from standoff_mj.offscreen.backend import RenderBackendError
 from standoff_mj.sim.log import Log
 from standoff_mj.sim.result import Result, empty_log, failed
+from standoff_mj.sim.status import interruption_of
 
 __all__ = ["run_guarded"]
 
 
-def _error_result(s: Scenario, log: Log, exc: BaseException, t0: float) -> Result:
+def _error_result(
+    s: Scenario, log: Log, exc: BaseException, t0: float, catch_interrupt: bool = True
+) -> Result:
+    # A signal inside a lazy import of a C extension arrives as that ImportError.
+    ki = interruption_of(exc)
+    if ki is not None:
+        if not catch_interrupt:
+            raise ki
+        exc = ki
     res = failed(s, log, exc, t0)
     if len(log):
         return res
@@ -67,7 +76,8 @@ def run_guarded(
         except ScenarioError:
             raise
         except caught as exc:  # the kinematic loop keeps no partial log to save
-            return _error_result(scenario, empty_log(scenario, "kinematic"), exc, t0)
+            log = empty_log(scenario, "kinematic")
+            return _error_result(scenario, log, exc, t0, catch_interrupt)
     try:
         ro = build_rollout(scenario, observers=observers)
     except ScenarioError:
@@ -75,10 +85,10 @@ def run_guarded(
     except (ValueError, RenderBackendError) as exc:  # bad input, or no GL for the renderer
         raise ScenarioError(one_line(exc)) from exc
     except caught as exc:
-        return _error_result(scenario, empty_log(scenario, "6dof"), exc, t0)
+        return _error_result(scenario, empty_log(scenario, "6dof"), exc, t0, catch_interrupt)
     try:
         res = explain_outcome(ro.run(progress))
     except caught as exc:
-        return _error_result(scenario, ro.partial_log(), exc, t0)
+        return _error_result(scenario, ro.partial_log(), exc, t0, catch_interrupt)
     # One wall time everywhere: the whole run's, the model's build and kernels included.
     return dataclasses.replace(res, wall_time=time.perf_counter() - t0)

@@ -401,27 +401,6 @@ def _check(s: Scenario) -> None:
             "'navigator' needs navigation.source = 'estimate' (the detections carry its "
             f"error model), got navigation.source = {s.navigation.source!r}",
         )
-    if s.vehicles.count > 1:
-        for key, value, default in (
-            ("world.scene", s.world.scene, "default"),
-            ("rotors.model", s.rotors.model, "force_lag"),
-            ("camera.detector", s.camera.detector, "model"),
-        ):
-            if value != default:
-                _fail(key, f"a fleet (vehicles.count > 1) flies with {key} = {default!r} only "
-                           f"for now, got {value!r}")  # fmt: skip
-        loss = "search.enabled" if s.search.enabled else "initiation.enabled"
-        if (s.search.enabled or s.initiation.enabled) and s.coop.fusion != "none":
-            # Loss handling reads each vehicle's own track, while a fused fleet flies the
-            # fused one (and a wrapped estimator is no TargetEKF to fuse).
-            _fail(loss, f"a fleet flies it with coop.fusion = 'none' only for now, got "
-                        f"coop.fusion = {s.coop.fusion!r}")  # fmt: skip
-    if s.world.scene != "default" and s.rotors.model != "force_lag":
-        _fail(
-            "rotors.model",
-            f"the {s.rotors.model!r} rotor model flies in the default scene only for now, "
-            f"got world.scene = {s.world.scene!r}",
-        )
     if s.search.enabled and s.search.max_radius_m < s.guidance.radius:
         _fail(
             "search.max_radius_m",

@@ -17,10 +17,11 @@ def build_sensor(
     pose=None,
     look_alikes=None,
 ) -> Camera:
-    """The gimbal camera of ``sim``'s model: the model detector (``"model"``; with
-    ``occlusion``, blinded by mj_ray through the scene) or the rendered one (``"rendered"``,
-    which sees occluders in the picture). Raises RenderBackendError (its message says why and
-    how to fix it) if the rendered detector cannot get a GL context.
+    """The gimbal camera of ``sim``'s vehicle (any vehicle of a fleet world): the model
+    detector (``"model"``; with ``occlusion``, blinded by mj_ray through the scene) or the
+    rendered one (``"rendered"``, which sees occluders in the picture). Raises
+    RenderBackendError (its message says why and how to fix it) if the rendered detector
+    cannot get a GL context.
 
     pose: the camera's pose errors (:func:`standoff_mj.sensing.camera.camera_pose`; None:
     exact). look_alikes: ``{mocap body name: motion}`` of the scene's look-alike cars (the
@@ -32,13 +33,16 @@ def build_sensor(
         from standoff_mj.sensing.rendered import RenderedCamera
 
         return RenderedCamera(
-            intrinsics, params, mount, sim.target_radius, rng, sim.model, sim.data, pose=pose
-        )
+            intrinsics, params, mount, sim.target_radius, rng, sim.model, sim.data, pose=pose,
+            camera=sim.model.camera(sim.camera_id).name,
+        )  # fmt: skip
+    # The rays leave from this vehicle's camera: its own body is no obstacle (the others are).
+    own = sim.vehicle_body
     los = None
     if occlusion:
         from standoff_mj.sensing.occlusion import LineOfSight
 
-        los = LineOfSight(sim.model, sim.data)
+        los = LineOfSight(sim.model, sim.data, vehicle_body=own)
     cars = []
     if look_alikes:
         from standoff_mj.sensing.occlusion import LineOfSight
@@ -50,7 +54,8 @@ def build_sensor(
                 p = motion.state(t).position_w
                 return (p[0], p[1], p[2] + dz)
 
-            cars.append((centre, LineOfSight(sim.model, sim.data, target_body=name)))
+            los_car = LineOfSight(sim.model, sim.data, vehicle_body=own, target_body=name)
+            cars.append((centre, los_car))
     return Camera(
         intrinsics,
         params,

@@ -104,7 +104,8 @@ class RenderedCamera(Camera):
     gimbal limits, max range, min box, render size; the model's noise/miss/outlier keys are
     not used: the noise is the detector's own). mount_offset_b, target_radius_m: as Camera.
     model, data: the world to render (read only). rng: a Generator (kept for the contract:
-    nothing random is drawn). blob: :class:`BlobParams`.
+    nothing random is drawn). blob: :class:`BlobParams`. camera: the model camera of this
+    vehicle (``uav{i}/gimbal`` in a fleet; its fovy, the pose is the sensor's).
     """
 
     def __init__(
@@ -118,10 +119,11 @@ class RenderedCamera(Camera):
         data: Any,
         blob: BlobParams | None = None,
         pose=None,
+        camera: str = "gimbal",
     ) -> None:
         super().__init__(intrinsics, params, mount_offset_b, target_radius_m, rng, pose=pose)
         w, h = params.render_width, params.render_height
-        self.frames = FrameRenderer(model, data, w, h)
+        self.frames = FrameRenderer(model, data, w, h, camera=camera)
         self.render_intrinsics = CameraIntrinsics(w, h, intrinsics.fovy_rad)
         self.detector = BlobDetector(blob or BlobParams(), CarModel.from_model(model))
         self._img = np.empty((h, w, 3), np.uint8)

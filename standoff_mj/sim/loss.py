@@ -20,7 +20,7 @@ from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.guidance.search import ScanningSensor, SearchGuidance
 from standoff_mj.sensing.occlusion import LineOfSight
 
-__all__ = ["wrap_loss_handling"]
+__all__ = ["wrap_loss_handling", "search_on_shared", "SharedEstimate"]
 
 
 def wrap_loss_handling(scenario, sim, guidance, estimator, sensor, *, ours: set[str]):
@@ -38,3 +38,26 @@ def wrap_loss_handling(scenario, sim, guidance, estimator, sensor, *, ours: set[
             dz = sim.target_center_offset[2]
             sensor = ScanningSensor(sensor, guidance, s.search, line_of_sight=los, center_dz=dz)
     return guidance, estimator, sensor
+
+
+class SharedEstimate:
+    """A fleet's shared (fused) estimate as the estimator a vehicle's search reads: its
+    ``estimate()`` is ``shared``'s (what the vehicle flies on), ``tentative`` the vehicle's
+    own initiation's candidate (what its gimbal looks at again), if it has one."""
+
+    def __init__(self, own, shared) -> None:
+        self.own, self.shared = own, shared
+
+    def estimate(self):
+        return self.shared.estimate()
+
+    @property
+    def tentative(self):
+        return getattr(self.own, "tentative", None)
+
+
+def search_on_shared(guidance, shared) -> None:
+    """Make our :class:`~standoff_mj.guidance.search.SearchGuidance` (any other guidance is
+    left alone) decide its phase on ``shared``'s estimate (a fleet's fusion)."""
+    if isinstance(guidance, SearchGuidance) and not isinstance(guidance.estimator, SharedEstimate):
+        guidance.estimator = SharedEstimate(guidance.estimator, shared)

@@ -54,7 +54,7 @@ from standoff_mj.sensing.build import build_sensor
 from standoff_mj.sensing.camera import CameraIntrinsics, back_project_to_plane, camera_pose
 from standoff_mj.sensing.imu import Imu, sensor_slice
 from standoff_mj.signals import Detection, Frame, TrackStatus, extrapolate
-from standoff_mj.sim import instep, kinematic
+from standoff_mj.sim import fleet_log, instep, kinematic
 from standoff_mj.sim import result as _result
 from standoff_mj.sim.chain import VehicleChain
 from standoff_mj.sim.fleet_metrics import min_pair_distance
@@ -64,9 +64,9 @@ from standoff_mj.sim.log import SERIES, Log, LogBuffer
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.scheduler import Scheduler, Task, period_steps
 from standoff_mj.world.fleet import fleet_simulations, vehicle_prefix
-from standoff_mj.world.physics import Simulation, load_model, scene_path
+from standoff_mj.world.physics import Simulation
 from standoff_mj.world.rotors import RotorSpeedModel
-from standoff_mj.world.scenes import distractors, load_scene
+from standoff_mj.world.scenes import distractors, load_world
 from standoff_mj.world.wind import WindField
 
 __all__ = ["Rollout", "build_rollout", "run", "run_kinematic"]
@@ -104,6 +104,7 @@ class Rollout:
         fusion=None,
         coordinator: PhaseCoordinator | None = None,
         world: Sequence[WorldBlock] = (),
+        vehicle_world: Sequence[Sequence[WorldBlock]] = (),
         wind_observer=None,
         specific_force: Callable[[], tuple[float, float, float]] | None = None,
         rotor_drag: Callable[[], float] | None = None,
@@ -141,14 +142,28 @@ class Rollout:
         n_det = self.n_steps // p["sensor"] + 2 if sensor is not None else 0
         self._sources: list[LogSource] = [self._vehicle_source(), self._target_source()]
         self._sources += [self._setpoint_source(), self._estimate_source()]
-        self._world = tuple(world)
+        # The world blocks of the whole world (wind), then each vehicle's (its rotor-speed
+        # model), in vehicle order: all run after the controllers.
+        own_world = [tuple(vw) for vw in vehicle_world]
+        self._world = (*world, *(wb for vw in own_world for wb in vw))
         for i, wb in enumerate(self._world):
             p[f"world{i}"] = period_steps(f"{type(wb).__name__}.rate_hz", wb.rate_hz, dt)
+        first_world = own_world[0] if own_world else ()
         for block in (controller, sensor, navigator, wind_observer, guidance, estimator,
-                      *self._world):  # fmt: skip
+                      *world, *first_world):  # fmt: skip
             if isinstance(block, LogSource):
                 self._sources.append(block)
         self._sources.append(self._fleet_source())
+        # Every vehicle's blocks of one kind with a vehicle axis (fleet_<name>, sim.fleet_log).
+        taken = frozenset(self._sources[-1].log_columns)
+        kinds = ("controller", "sensor", "navigator", "wind_observer", "guidance", "estimator")
+        per_kind = [[getattr(c, k) for c in self.chains] for k in kinds]
+        if len(own_world) == len(self.chains):
+            per_kind += [list(blocks) for blocks in zip(*own_world, strict=True)]
+        for blocks in per_kind:
+            st = fleet_log.stack(blocks, taken)
+            if st is not None:
+                self._sources.append(st)
         series: dict[str, tuple] = {}
         for src in self._sources:
             for name, shape in src.log_columns.items():
@@ -666,12 +681,9 @@ def build_rollout(
     given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
     kinds = tuple(given)
     guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
-    if sim is None and n == 1:
+    if sim is None:
         w = s.world.scene
-        if w != "default":
-            sim = Simulation(load_scene(w), movers=distractors(w))
-        else:
-            sim = Simulation(load_model(scene_path(s.rotors.model)))
+        sim = Simulation(load_world(w, s.rotors.model, n), movers=distractors(w))
     # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
     sims = fleet_simulations(n, first=sim)
     sim = sims[0]
@@ -738,13 +750,25 @@ def build_rollout(
                                       names=names_i, wind_observer=wo[0], specific_force=wo[1],
                                       rotor_drag=wo[2]))  # fmt: skip
         c = s.coop
-        ekf_fed = not truth_fed and isinstance(estimator, TargetEKF)
-        if c.fusion == "central" and ekf_fed:
-            fusion = CentralFusion(_ekf(s, sim, cue), c.latency_s, c.loss_probability, comm_rng)
-        elif c.fusion == "ci" and ekf_fed:
+        # Any estimator's estimates fuse (CI), any camera's detections (central); a truth-fed
+        # run has neither (refused by the scenario check, coop.fusion).
+        if c.fusion == "central" and not truth_fed:
+            central = _ekf(s, sim, cue)
+            if s.initiation.enabled:  # the central tracker confirms tracks as each vehicle's
+                from standoff_mj.estimation.initiation import GatedInitiation
+
+                central = GatedInitiation(central, s.initiation)
+            fusion = CentralFusion(central, c.latency_s, c.loss_probability, comm_rng)
+        elif c.fusion == "ci" and not truth_fed:
             srcs = [lambda: estimator.estimate()] + [ch.estimator.estimate for ch in fleet]
             fusion = CIFusion(srcs, dim, s.ekf.accel_intensity, c.latency_s,
                               c.loss_probability, comm_rng)  # fmt: skip
+        if fusion is not None and s.search.enabled:
+            from standoff_mj.sim.loss import search_on_shared
+
+            # A vehicle flies the fused estimate, so it searches when that one is lost.
+            for g in [guidance] + [ch.guidance for ch in fleet]:
+                search_on_shared(g, fusion)
         g0 = s.guidance
         for blk in [guidance] + [ch.guidance for ch in fleet]:
             if not hasattr(blk, "speed"):
@@ -753,17 +777,20 @@ def build_rollout(
                     "coordinator sets each vehicle's speed through it"
                 )
         coordinator = PhaseCoordinator(g0.speed, c.gain, c.speed_band, c.spacing, g0.direction)
+    vehicle_world: list[list[WorldBlock]] = []
     if world is None:
         world = []
         wind = s.wind
         if wind.varies:
             world.append(WindField(wind, sim, s.duration, wind_rng))
         if sim.rotors is not None:
+            # Each vehicle's rotors, at its own controller's inner rate.
             r = s.rotors
-            rotors = RotorSpeedModel(
-                sim, controller.inner_rate_hz, r.tau_up, r.tau_down, r.thrust_map
-            )
-            world.append(rotors)
+            ctrls = [controller] + [ch.controller for ch in fleet]
+            vehicle_world = [
+                [RotorSpeedModel(si, ci.inner_rate_hz, r.tau_up, r.tau_down, r.thrust_map)]
+                for si, ci in zip(sims, ctrls, strict=True)
+            ]
     wind_observer = specific_force = rotor_drag = None
     if observe:
         wind_observer, specific_force, rotor_drag = _wind_observer(s, sim, navigator, wind_obs_rng)
@@ -783,6 +810,7 @@ def build_rollout(
         fusion=fusion,
         coordinator=coordinator,
         world=world,
+        vehicle_world=vehicle_world,
         wind_observer=wind_observer,
         specific_force=specific_force,
         rotor_drag=rotor_drag,

@@ -102,6 +102,21 @@ def interrupt_signal(exc: BaseException | None = None) -> int:
     return int(getattr(exc, "signum", signal.SIGINT))
 
 
+def interruption_of(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or signal (:class:`Interrupted`) behind ``exc``: itself, or one in its
+    ``__cause__`` / ``__context__`` chain. A signal that lands while a C extension module
+    initialises reaches Python as that import's ``ImportError: initialization failed``, whose
+    context is our exception. None if no interruption is behind it."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
 def interrupted_exit_code(exc: BaseException | None = None) -> int:
     """128 + the signal that stopped the run (130 for a plain KeyboardInterrupt, SIGINT)."""
     return 128 + interrupt_signal(exc)

@@ -1,10 +1,14 @@
 """N quadrotors in one MuJoCo world: the scene composed with dm_control's ``mjcf``.
 
 Vehicle 0 is the scene's own ``quadrotor`` (names ``quadrotor``, ``rotor0..3``,
-``gimbal``); vehicles 1..N-1 are copies of ``models/quadrotor.xml`` attached under the
-prefix ``uav{i}/``. ``mjcf`` puts an attached model under a frame body, and MuJoCo allows a
-free joint only on a top-level body, so the copy's free joint moves to the frame and the
-copy's body sits at the frame's origin (:func:`standoff_mj.world.physics.free_joint_of`
+``gimbal``); vehicles 1..N-1 are copies of the scene's vehicle file
+(``models/quadrotor.xml``, or ``quadrotor_rotors.xml`` for the rotor-speed model) attached
+under the prefix ``uav{i}/``. Any scene works (:func:`standoff_mj.world.scenes.world_path`):
+the street's buildings and look-alikes are the world's, shared by every vehicle, and so
+are a rotor-speed model's ``<numeric>`` constants (vehicle 0's, the copies' are identical).
+``mjcf`` puts an attached model under a frame body, and MuJoCo allows a free joint only on a
+top-level body, so the copy's free joint moves to the frame and the copy's body sits at the
+frame's origin (:func:`standoff_mj.world.physics.free_joint_of`
 finds it there). The scene's ``hover`` keyframe covers one vehicle; it is rebuilt for all
 (every free joint at the stored hover pose, every rotor's ctrl and motor state at the stored
 hover thrust).
@@ -17,7 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from standoff_mj.world.physics import ROTOR_NAMES, Simulation, load_model, models_dir
+from standoff_mj.world.physics import ROTOR_NAMES, Simulation, load_model
 
 __all__ = ["VehicleNames", "vehicle_prefix", "vehicle_names", "compose_fleet", "fleet_simulations"]
 
@@ -44,33 +48,36 @@ def vehicle_names(i: int) -> VehicleNames:
     return VehicleNames(pre + "quadrotor", rotors, pre + "gimbal")  # type: ignore[arg-type]
 
 
-def compose_fleet(n: int) -> mujoco.MjModel:
-    """The scene with ``n`` >= 1 quadrotors; ``n = 1`` is :func:`load_model` itself."""
+def compose_fleet(n: int, scene: str = "default", rotor_model: str = "force_lag") -> mujoco.MjModel:
+    """World ``scene`` (``world.scene``) with ``n`` >= 1 quadrotors of ``rotor_model``
+    (``rotors.model``); ``n = 1`` is the world file itself, compiled by :func:`load_model`."""
+    from standoff_mj.world.scenes import vehicle_file, world_path
+
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"vehicles.count must be an integer >= 1, got {n!r}")
+    path = world_path(scene, rotor_model)
     if n == 1:
-        return load_model()
+        return load_model(path)
     from dm_control import mjcf
 
-    folder = models_dir()
-    scene = mjcf.from_path(str(folder / "scene.xml"))
-    key = scene.find("key", "hover")
+    root = mjcf.from_path(str(path))
+    key = root.find("key", "hover")
     qpos0 = np.asarray(key.qpos, dtype=float)  # the one vehicle's hover pose (7)
     ctrl0 = np.asarray(key.ctrl, dtype=float)
     act0 = np.asarray(key.act, dtype=float)
     for i in range(1, n):
-        quad = mjcf.from_path(str(folder / "quadrotor.xml"))
+        quad = mjcf.from_path(str(vehicle_file(rotor_model)))
         quad.model = f"uav{i}"
         body = quad.find("body", "quadrotor")
         body.freejoint.remove()
         body.pos = [0.0, 0.0, 0.0]
-        frame = scene.attach(quad)
+        frame = root.attach(quad)
         frame.add("freejoint", name="root")
     key.qpos = np.tile(qpos0, n)
     key.qvel = np.zeros(6 * n)
     key.ctrl = np.tile(ctrl0, n)
     key.act = np.tile(act0, n)
-    return mujoco.MjModel.from_xml_string(scene.to_xml_string(), assets=scene.get_assets())
+    return mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
 
 
 def fleet_simulations(n: int, first: Simulation | None = None) -> list[Simulation]:
