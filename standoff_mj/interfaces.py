@@ -21,6 +21,7 @@ block fills are NaN in ``log.npz``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 from standoff_mj.frames import Quat, Vec3
@@ -43,6 +44,10 @@ __all__ = [
     "Observer",
     "Navigator",
     "WorldBlock",
+    "Fusion",
+    "DetectionSink",
+    "Coordinator",
+    "SpeedCommanded",
 ]
 
 
@@ -212,3 +217,63 @@ class WorldBlock(Protocol):
     def reset(self) -> None: ...
 
     def update(self, t: float) -> None: ...
+
+
+# ------------------------------------------------------------------ fleet-level blocks
+@runtime_checkable
+class Fusion(Protocol):
+    """A fleet's shared target estimate (``coop.fusion``; :mod:`standoff_mj.estimation.fusion`).
+
+    ``update(t)`` [s] runs at ``coop.comm_rate_hz`` after every vehicle's sensing and
+    estimation; ``estimate()`` is what every vehicle then flies on and aims with (a
+    :class:`~standoff_mj.signals.TargetEstimate`, world ENU). ``start(t)`` publishes the
+    first estimate at the run's start, after ``reset()``. What it fuses is its own: a CI
+    fusion reads each vehicle's estimates (given at construction), a central tracker takes
+    their detections (:class:`DetectionSink`).
+    """
+
+    def reset(self) -> None: ...
+
+    def start(self, t: float) -> None: ...
+
+    def update(self, t: float) -> None: ...
+
+    def estimate(self) -> TargetEstimate: ...
+
+
+@runtime_checkable
+class DetectionSink(Protocol):
+    """A fusion that takes every vehicle's detections: ``send(det, t)`` right after the
+    vehicle's camera delivers ``det`` at ``t`` [s] (a central tracker's inbox)."""
+
+    def send(self, det: Detection, t: float) -> None: ...
+
+
+@runtime_checkable
+class Coordinator(Protocol):
+    """The fleet's speed coordination (ours: ``guidance.coordination.PhaseCoordinator``).
+
+    ``speeds(t, positions_w, estimates, active)``: at ``t`` [s], from each vehicle's believed
+    position [m, world ENU], the target estimate it flies on (position [m], velocity [m/s],
+    world ENU) and whether it is in the ring, every vehicle's commanded speed [m/s], set on
+    its guidance (:class:`SpeedCommanded`).
+    """
+
+    def speeds(
+        self,
+        t: float,
+        positions_w: Sequence[Vec3],
+        estimates: Sequence[tuple[Vec3, Vec3]],
+        active: Sequence[bool],
+    ) -> list[float]: ...
+
+
+@runtime_checkable
+class SpeedCommanded(Protocol):
+    """A guidance whose commanded speed v0 [m/s] the fleet's :class:`Coordinator` sets."""
+
+    speed: float
+
+
+# A fleet's estimate sources for a CI fusion: one per vehicle, each () -> its estimate.
+EstimateSource = Callable[[], TargetEstimate]

@@ -12,7 +12,6 @@ import pytest
 import standoff_mj
 from standoff_mj.app import cli
 from standoff_mj.config import keys
-from standoff_mj.config.scenario import ScenarioError
 from standoff_mj.estimation.fusion import ci_fuse
 from standoff_mj.guidance.coordination import (
     PhaseCoordinator,
@@ -24,6 +23,7 @@ from standoff_mj.guidance.coordination import (
 from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.sim import kinematic
 from standoff_mj.sim.log import Log
+from standoff_mj.sim.rollout import build_rollout
 from standoff_mj.world.fleet import compose_fleet, fleet_simulations
 from standoff_mj.world.physics import load_model
 from standoff_mj.world.target import ConstantVelocity, Stationary
@@ -150,29 +150,33 @@ def test_bad_fleet_input_exits_2_naming_the_key(tmp_path, capsys, extra, key):
 
 
 # What a fleet still refuses (config/scenario.py): each key named in the one-line error.
-FLEET_ONLY_DEFAULT = [
-    ('world.scene="street"', "world.scene"),
-    ('rotors.model="speed"', "rotors.model"),
-    ('camera.detector="rendered"', "camera.detector"),
-]
+def test_a_fleet_loads_what_one_vehicle_flies():
+    """#23 lifted the fleet refusals (street scene, rotor-speed model, rendered camera, loss
+    handling under fusion); tests/test_composition.py flies each pair."""
+    for override in ('world.scene="street"', 'rotors.model="speed"', 'camera.detector="rendered"',
+                     "search.enabled=true", "initiation.enabled=true"):  # fmt: skip
+        s = standoff_mj.load_scenario("coop-2d-moving", [override, 'coop.fusion="ci"'])
+        assert s.vehicles.count == 3
 
 
-@pytest.mark.parametrize(
-    ("override", "key"), FLEET_ONLY_DEFAULT, ids=[k for _, k in FLEET_ONLY_DEFAULT]
-)
-def test_a_fleet_refuses_what_only_one_vehicle_flies(override, key):
-    with pytest.raises(ScenarioError, match=rf"^{key}: a fleet \(vehicles.count > 1\)"):
-        standoff_mj.load_scenario("coop-2d-moving", [override])
-    standoff_mj.load_scenario("coop-2d-moving", [override, "vehicles.count=1"])
+def test_a_fused_fleet_searches_on_the_fused_estimate():
+    """With fusion every vehicle flies the shared estimate, so its search decides on that
+    one (a vehicle whose own camera is blind while another sees the car keeps tracking);
+    its gimbal still looks again at its own initiation's candidate."""
+    from standoff_mj.guidance.search import SearchGuidance
+    from standoff_mj.sim.loss import SharedEstimate
 
-
-@pytest.mark.parametrize("key", ["search.enabled", "initiation.enabled"])
-def test_a_fleet_handles_loss_without_fusion_only(key):
-    # Issue #23: each vehicle's own loss handling (tests/test_fleet_blocks.py flies it), on
-    # its own track: with fusion the vehicles fly the fused one, so that is refused.
-    standoff_mj.load_scenario("coop-2d-moving", [f"{key}=true"])
-    with pytest.raises(ScenarioError, match=rf"^{key}: a fleet flies it with coop.fusion"):
-        standoff_mj.load_scenario("coop-2d-moving", [f"{key}=true", 'coop.fusion="ci"'])
+    for fusion in ("ci", "central"):
+        s = standoff_mj.load_scenario(
+            "coop-2d-moving",
+            ["search.enabled=true", "initiation.enabled=true", f'coop.fusion="{fusion}"'],
+        )
+        ro = build_rollout(s)
+        for c in ro.chains:
+            g = c.guidance
+            assert isinstance(g, SearchGuidance) and isinstance(g.estimator, SharedEstimate)
+            assert g.estimator.shared is ro.fusion and g.estimator.own is c.estimator
+            assert g.estimator.tentative == c.estimator.tentative
 
 
 def test_a_fleet_may_fly_on_navigators():

@@ -162,3 +162,59 @@ def test_every_vehicle_handles_its_own_loss():
     # at the band's edge), on its search orbit too.
     g2 = c[2].guidance
     assert g2.law.speed != s.guidance.speed and g2._orbit_law.speed == g2.law.speed
+
+
+class _FixedSpeeds:
+    """A user coordinator: each vehicle at its own constant speed [m/s]."""
+
+    def __init__(self, speeds):
+        self.v = list(speeds)
+        self.calls = 0
+
+    def speeds(self, t, positions_w, estimates, active):
+        self.calls += 1
+        return list(self.v)
+
+
+class _Vehicle1Fusion:
+    """A user fusion: every vehicle flies vehicle 1's own estimate (a 'leader' scheme)."""
+
+    def __init__(self):
+        self.source = None
+        self.updates = 0
+
+    def reset(self):
+        self.updates = 0
+
+    def start(self, t):
+        pass
+
+    def update(self, t):
+        self.updates += 1
+
+    def estimate(self):
+        return self.source()
+
+
+def test_a_users_fusion_and_coordinator_are_blocks_like_the_others():
+    """#23: fusion and coordination have Protocols (interfaces.Fusion, Coordinator) and go
+    to build_rollout as blocks; the log shows the coordinator's speeds, and every vehicle
+    flies the fusion's estimate."""
+    from standoff_mj.interfaces import Coordinator, Fusion
+
+    s = standoff_mj.load_scenario("coop-2d-moving", ["duration=5"])
+    coord, fus = _FixedSpeeds([18.0, 19.0, 21.0]), _Vehicle1Fusion()
+    assert isinstance(coord, Coordinator) and isinstance(fus, Fusion)
+    ro = build_rollout(s, fusion=fus, coordinator=coord)
+    fus.source = ro.chains[1].estimator.estimate
+    assert ro.fusion is fus and all(c.shared is fus for c in ro.chains)
+    r = ro.run()
+    log = r.log
+    assert coord.calls > 0 and fus.updates > 0
+    # After the first coordination tick (coop.comm_rate_hz = 10 Hz: by t = 0.1 s).
+    late = log.t >= 0.2
+    assert np.array_equal(log.fleet_speed[late], np.tile([18.0, 19.0, 21.0], (late.sum(), 1)))
+    # Every vehicle flies vehicle 1's estimate: target_est_pos (what is flown) is its own.
+    assert np.allclose(log.target_est_pos[late], log.fleet_est_pos[late, 1], atol=1e-9)
+    with pytest.raises(ValueError, match="fleet's blocks"):
+        build_rollout(standoff_mj.load_scenario("paper-2d-moving"), coordinator=coord)

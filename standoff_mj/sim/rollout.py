@@ -40,13 +40,17 @@ from standoff_mj.frames import quat_from_yaw_array
 from standoff_mj.guidance.coordination import PhaseCoordinator, orbit_phase
 from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.interfaces import (
+    Coordinator,
+    DetectionSink,
     Estimator,
     FlightController,
+    Fusion,
     Guidance,
     LogSource,
     Navigator,
     Observer,
     Sensor,
+    SpeedCommanded,
     TargetMotion,
     WorldBlock,
 )
@@ -101,8 +105,8 @@ class Rollout:
         observers: Sequence[Observer] = (),
         navigator: Navigator | None = None,
         fleet: Sequence[VehicleChain] = (),
-        fusion=None,
-        coordinator: PhaseCoordinator | None = None,
+        fusion: Fusion | None = None,
+        coordinator: Coordinator | None = None,
         world: Sequence[WorldBlock] = (),
         vehicle_world: Sequence[Sequence[WorldBlock]] = (),
         wind_observer=None,
@@ -135,7 +139,7 @@ class Rollout:
         if fusion is not None:
             for c in self.chains:
                 c.shared = fusion
-                if isinstance(fusion, CentralFusion):
+                if isinstance(fusion, DetectionSink):
                     c.sink = fusion.send
         self.periods = p
         self.n_steps = int(round(s.duration / dt))
@@ -172,6 +176,10 @@ class Rollout:
                 series[name] = tuple(shape)
         self.buf = LogBuffer(self.n_steps // p["log"] + 2, n_det, series)
         c0.buf = self.buf
+        # Every further vehicle's detections in an event buffer of its own (fleet_detections).
+        for c in self.chains[1:]:
+            if c.sensor is not None:
+                c.buf = LogBuffer(0, self.n_steps // p["sensor"] + 2, {})
         self._rows = [src.log_row for src in self._sources]
         self.health = HealthMonitor(sim)
         # A frame's optional parts, resolved once (runtime Protocol checks cost ~10 us).
@@ -393,10 +401,11 @@ class Rollout:
         return out
 
     # ------------------------------------------------------------------ run
-    def _finish_events(self) -> None:
-        """Back-project every logged detection onto the target's plane (the paper's raw
-        position measurement), after the run rather than in the loop."""
-        b = self.buf
+    def _finish_events(self, b: LogBuffer | None = None) -> None:
+        """Back-project every logged detection (of ``b``, by default vehicle 0's) onto the
+        target's plane (the paper's raw position measurement), after the run rather than in
+        the loop."""
+        b = self.buf if b is None else b
         dz = self._center_dz
         for i in range(b.m):
             row = b.event_rows[i]
@@ -431,10 +440,27 @@ class Rollout:
             meta["warnings"] = "; ".join(warnings)
         return meta
 
+    def _fleet_events(self, log: Log) -> Log:
+        """Add the further vehicles' detections: ``fleet_detections`` (M, 7): the vehicle's
+        index, then the six ``detections`` columns; ``fleet_det_ground`` (M, 3) as
+        ``det_ground``. In vehicle order, each vehicle's in capture order."""
+        bufs = [(c.index, c.buf) for c in self.chains[1:] if c.buf is not None]
+        if not bufs:
+            return log
+        det, ground = [], []
+        for i, b in bufs:
+            self._finish_events(b)
+            d = b.detections[: b.m]
+            det.append(np.column_stack([np.full(len(d), float(i)), d]))
+            ground.append(b.det_ground[: b.m])
+        log.arrays["fleet_detections"] = np.concatenate(det).reshape(-1, 7)
+        log.arrays["fleet_det_ground"] = np.concatenate(ground).reshape(-1, 3)
+        return log
+
     def partial_log(self) -> Log:
         """The log of the samples written so far (after a failure inside :meth:`run`)."""
         self._finish_phases()
-        return self.buf.finish(self.meta())
+        return self._fleet_events(self.buf.finish(self.meta()))
 
     def start(self) -> None:
         """Reset the world and every block to the scenario's start (t = 0). :meth:`run`
@@ -532,7 +558,7 @@ class Rollout:
         self._finish_phases()
         if self._physics is not None:
             self._physics.close()
-        log = self.buf.finish(self.meta())
+        log = self._fleet_events(self.buf.finish(self.meta()))
         return _result.finish(self.scenario, log, self._t_wall, self._stop)
 
     def run(self, progress: Callable[[float], None] | None = None) -> Result:
@@ -633,6 +659,8 @@ def build_rollout(
     observers: Sequence[Observer] = (),
     navigator: Navigator | Mapping[int, Navigator] | None = None,
     world: Sequence[WorldBlock] | None = None,
+    fusion: Fusion | None = None,
+    coordinator: Coordinator | None = None,
 ) -> Rollout:
     """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
 
@@ -667,6 +695,12 @@ def build_rollout(
     it (guidance, velocity and inner loops, phase coordination), points its camera through
     it and reports the camera pose from it (``[sensors]``); the log's ``fleet_nav_pos``
     holds every vehicle's estimated position when every vehicle has a navigator.
+
+    ``fusion`` (:class:`standoff_mj.interfaces.Fusion`) and ``coordinator``
+    (:class:`standoff_mj.interfaces.Coordinator`): a fleet's shared estimate and speed
+    coordination in place of ours (``coop.fusion``; the phase coordinator of ``[coop]``); a
+    fusion that is a :class:`~standoff_mj.interfaces.DetectionSink` gets every vehicle's
+    detections. Both need ``vehicles.count > 1`` (``ValueError`` otherwise).
 
     Random streams, children of the seed in this order so that adding a feature never
     shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
@@ -721,6 +755,9 @@ def build_rollout(
 
         guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
                                                          ours=ours)  # fmt: skip
+    if n == 1 and (fusion is not None or coordinator is not None):
+        raise ValueError("fusion= and coordinator= are a fleet's blocks: vehicles.count = 1")
+    user_fusion, user_coordinator = fusion, coordinator
     fleet: list[VehicleChain] = []
     fusion = coordinator = None
     # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
@@ -752,7 +789,9 @@ def build_rollout(
         c = s.coop
         # Any estimator's estimates fuse (CI), any camera's detections (central); a truth-fed
         # run has neither (refused by the scenario check, coop.fusion).
-        if c.fusion == "central" and not truth_fed:
+        if user_fusion is not None:
+            fusion = user_fusion
+        elif c.fusion == "central" and not truth_fed:
             central = _ekf(s, sim, cue)
             if s.initiation.enabled:  # the central tracker confirms tracks as each vehicle's
                 from standoff_mj.estimation.initiation import GatedInitiation
@@ -771,12 +810,14 @@ def build_rollout(
                 search_on_shared(g, fusion)
         g0 = s.guidance
         for blk in [guidance] + [ch.guidance for ch in fleet]:
-            if not hasattr(blk, "speed"):
+            if not isinstance(blk, SpeedCommanded):
                 raise ValueError(
                     f"{type(blk).__name__} has no 'speed' attribute: a fleet's phase "
                     "coordinator sets each vehicle's speed through it"
                 )
-        coordinator = PhaseCoordinator(g0.speed, c.gain, c.speed_band, c.spacing, g0.direction)
+        coordinator = user_coordinator or PhaseCoordinator(
+            g0.speed, c.gain, c.speed_band, c.spacing, g0.direction
+        )
     vehicle_world: list[list[WorldBlock]] = []
     if world is None:
         world = []

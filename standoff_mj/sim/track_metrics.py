@@ -97,3 +97,17 @@ def accepted_look_alikes(log, target, look_alikes, miss_m: float) -> tuple[int, 
         worst = d_t if not math.isfinite(worst) else max(worst, d_t)
         bad += d_o < d_t or d_t > miss_m
     return bad, worst
+
+
+def vehicle_events(log, i: int):
+    """Vehicle ``i``'s detection events as an object with ``detections`` (M, 6) and
+    ``det_ground`` (M, 3), the input of :func:`accepted_look_alikes`: vehicle 0's own
+    columns, a further vehicle's rows of ``fleet_detections`` / ``fleet_det_ground``."""
+    from types import SimpleNamespace
+
+    if i == 0:
+        return SimpleNamespace(detections=log.detections, det_ground=log.det_ground)
+    fd = np.asarray(log.arrays.get("fleet_detections", np.zeros((0, 7))), float)
+    fg = np.asarray(log.arrays.get("fleet_det_ground", np.zeros((0, 3))), float)
+    rows = fd[:, 0] == i
+    return SimpleNamespace(detections=fd[rows, 1:], det_ground=fg[rows])
