@@ -22,58 +22,64 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
+from collections.abc import Callable, Sequence
 from functools import reduce
 
 import mujoco
 import numpy as np
 
 from standoff_mj.control import inner_kernel
-from standoff_mj.control.cascade import Cascade
-from standoff_mj.estimation.ekf import TargetEKF
-from standoff_mj.estimation.fusion import CentralFusion, CIFusion
-from standoff_mj.estimation.nav import InsGnssNavigator, navigator_from_scenario
-from standoff_mj.estimation.truth import TruthEstimator
-from standoff_mj.estimation.wind import WindObserver, WindObserverParams
-from standoff_mj.frames import quat_from_yaw_array
-from standoff_mj.guidance.coordination import PhaseCoordinator, orbit_phase
-from standoff_mj.guidance.law import GuidanceLaw
+from standoff_mj.guidance.coordination import orbit_phase
 from standoff_mj.interfaces import (
     Coordinator,
     DetectionSink,
-    Estimator,
-    FlightController,
     Fusion,
-    Guidance,
     LogSource,
-    Navigator,
     Observer,
-    Sensor,
-    SpeedCommanded,
     TargetMotion,
     WorldBlock,
 )
-from standoff_mj.sensing.build import build_sensor
-from standoff_mj.sensing.camera import CameraIntrinsics, back_project_to_plane, camera_pose
-from standoff_mj.sensing.imu import Imu, sensor_slice
-from standoff_mj.signals import Detection, Frame, TrackStatus, extrapolate
-from standoff_mj.sim import fleet_log, instep, kinematic
+from standoff_mj.sensing.camera import CameraIntrinsics, back_project_to_plane
+from standoff_mj.signals import Detection, Frame, extrapolate
+from standoff_mj.sim import fleet_log, instep
 from standoff_mj.sim import result as _result
 from standoff_mj.sim.chain import VehicleChain
-from standoff_mj.sim.fleet_metrics import min_pair_distance
 from standoff_mj.sim.health import HealthMonitor
 from standoff_mj.sim.instep import InStepPhysics
-from standoff_mj.sim.log import SERIES, Log, LogBuffer
+from standoff_mj.sim.log import Log, LogBuffer
+from standoff_mj.sim.log_sources import (
+    estimate_source,
+    fleet_source,
+    setpoint_source,
+    target_source,
+    vehicle_source,
+)
+from standoff_mj.sim.placement import start_position
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.scheduler import Scheduler, Task, period_steps
-from standoff_mj.world.fleet import fleet_simulations, vehicle_prefix
 from standoff_mj.world.physics import Simulation
-from standoff_mj.world.rotors import RotorSpeedModel
-from standoff_mj.world.scenes import distractors, load_world
 from standoff_mj.world.wind import WindField
 
-__all__ = ["Rollout", "build_rollout", "run", "run_kinematic"]
+__all__ = ["Rollout", "TargetTruth"]  # build_rollout, run, run_kinematic: served lazily (below)
+
+
+class TargetTruth:
+    """``truth(t)`` -> the target's true state at ``t`` [s]: the one of this tick (moved
+    once by the rollout's target task, shared by every block that reads the truth), else
+    ``target.state(t)``."""
+
+    def __init__(self, target: TargetMotion) -> None:
+        self.target = target
+        self._ts = None
+
+    def move(self, t: float):
+        """The state at ``t`` [s], kept as this tick's."""
+        self._ts = ts = self.target.state(t)
+        return ts
+
+    def __call__(self, t: float):
+        ts = self._ts
+        return ts if ts is not None and ts.t == t else self.target.state(t)
 
 
 class Rollout:
@@ -96,35 +102,24 @@ class Rollout:
         sim: Simulation,
         *,
         target: TargetMotion,
-        sensor: Sensor | None,
-        estimator: Estimator,
-        guidance: Guidance,
-        controller: FlightController,
+        truth: TargetTruth,
+        chains: Sequence[VehicleChain],
         cue: tuple[float, float, float],
-        rate_names: dict[str, str] | None = None,
         observers: Sequence[Observer] = (),
-        navigator: Navigator | None = None,
-        fleet: Sequence[VehicleChain] = (),
         fusion: Fusion | None = None,
         coordinator: Coordinator | None = None,
         world: Sequence[WorldBlock] = (),
         vehicle_world: Sequence[Sequence[WorldBlock]] = (),
-        wind_observer=None,
-        specific_force: Callable[[], tuple[float, float, float]] | None = None,
-        rotor_drag: Callable[[], float] | None = None,
     ) -> None:
         self.scenario = s = scenario
         self.sim = sim
         self._target = target
+        self._truth = truth
         self.cue = cue
         dt = sim.dt
-        c0 = VehicleChain(
-            0, sim, self._truth, sensor=sensor, estimator=estimator, guidance=guidance,
-            controller=controller, navigator=navigator, names=rate_names,
-            wind_observer=wind_observer, specific_force=specific_force, rotor_drag=rotor_drag,
-        )  # fmt: skip
-        self.chains: tuple[VehicleChain, ...] = (c0, *fleet)
-        self._c0 = c0
+        self.chains: tuple[VehicleChain, ...] = tuple(chains)
+        self._c0 = c0 = self.chains[0]
+        c0.buf = None  # set below, with the log's layout
         p: dict[str, int] = {}
         p["log"] = period_steps("output.log_hz", s.output.log_hz, dt)
         p.update(c0.periods)
@@ -143,9 +138,9 @@ class Rollout:
                     c.sink = fusion.send
         self.periods = p
         self.n_steps = int(round(s.duration / dt))
-        n_det = self.n_steps // p["sensor"] + 2 if sensor is not None else 0
-        self._sources: list[LogSource] = [self._vehicle_source(), self._target_source()]
-        self._sources += [self._setpoint_source(), self._estimate_source()]
+        n_det = self.n_steps // p["sensor"] + 2 if c0.sensor is not None else 0
+        self._sources: list[LogSource] = [vehicle_source(c0), target_source(self._truth)]
+        self._sources += [setpoint_source(c0), estimate_source(c0)]
         # The world blocks of the whole world (wind), then each vehicle's (its rotor-speed
         # model), in vehicle order: all run after the controllers.
         own_world = [tuple(vw) for vw in vehicle_world]
@@ -153,11 +148,11 @@ class Rollout:
         for i, wb in enumerate(self._world):
             p[f"world{i}"] = period_steps(f"{type(wb).__name__}.rate_hz", wb.rate_hz, dt)
         first_world = own_world[0] if own_world else ()
-        for block in (controller, sensor, navigator, wind_observer, guidance, estimator,
-                      *world, *first_world):  # fmt: skip
+        for block in (c0.controller, c0.sensor, c0.navigator, c0.wind_observer, c0.guidance,
+                      c0.estimator, *world, *first_world):  # fmt: skip
             if isinstance(block, LogSource):
                 self._sources.append(block)
-        self._sources.append(self._fleet_source())
+        self._sources.append(fleet_source(self.chains))
         # Every vehicle's blocks of one kind with a vehicle axis (fleet_<name>, sim.fleet_log).
         taken = frozenset(self._sources[-1].log_columns)
         kinds = ("controller", "sensor", "navigator", "wind_observer", "guidance", "estimator")
@@ -183,9 +178,8 @@ class Rollout:
         self._rows = [src.log_row for src in self._sources]
         self.health = HealthMonitor(sim)
         # A frame's optional parts, resolved once (runtime Protocol checks cost ~10 us).
-        self._rotor_src = controller.log_row if isinstance(controller, LogSource) else None
-        has_gimbal = isinstance(sensor, LogSource) and "gimbal" in sensor.log_columns
-        self._gimbal_src = sensor.log_row if has_gimbal else None
+        self._rotor_src = [_column_reader(c.controller, "rotor_cmd") for c in self.chains]
+        self._gimbal_src = [_column_reader(c.sensor, "gimbal") for c in self.chains]
         self._observers = tuple(observers)
         for i, ob in enumerate(self._observers):
             p[f"observer{i}"] = period_steps(f"{type(ob).__name__}.rate_hz", ob.rate_hz, dt)
@@ -205,108 +199,9 @@ class Rollout:
     fusion = property(lambda self: self._fusion, doc="The shared estimate (None: none).")
     world = property(lambda self: self._world, doc="The world blocks (wind, rotors).")
 
-    # ------------------------------------------------------------------ log sources
-    def _vehicle_source(self) -> LogSource:
-        c0 = self._c0
-
-        class _Vehicle:
-            log_columns = {"t": (), "uav_pos": (3,), "uav_vel": (3,), "uav_quat": (4,),
-                           "uav_rate": (3,)}  # fmt: skip
-
-            def log_row(self, t: float) -> tuple:
-                st = c0.tick_state()
-                return (st.t, *st.position_w, *st.velocity_w, *st.quat_wb, *st.rate_b)
-
-        return _Vehicle()
-
-    def _target_source(self) -> LogSource:
-        ro = self
-
-        class _Truth:
-            log_columns = {"target_pos": (3,), "target_vel": (3,), "target_yaw": ()}
-
-            def log_row(self, t: float) -> tuple:
-                ts = ro._truth(t)
-                return (*ts.position_w, *ts.velocity_w, ts.yaw)
-
-        return _Truth()
-
-    def _setpoint_source(self) -> LogSource:
-        c0 = self._c0
-
-        class _Setpoint:
-            log_columns = {"vel_cmd": (3,)}
-
-            def log_row(self, t: float) -> tuple:
-                return c0.vel_sp.velocity_w
-
-        return _Setpoint()
-
-    def _estimate_source(self) -> LogSource:
-        c0 = self._c0
-
-        class _Estimate:
-            log_columns = {"target_est_pos": (3,), "target_est_vel": (3,),
-                           "target_est_std": (6,), "track_status": ()}  # fmt: skip
-
-            def log_row(self, t: float) -> tuple:
-                e = c0.est if c0.shared is None else c0.shared.estimate()
-                # At the log time: the constant-velocity extrapolation guidance uses.
-                code = float(TrackStatus(e.status).code)
-                return (*extrapolate(e, t), *e.velocity_w, *e.std, code)
-
-        return _Estimate()
-
-    def _fleet_source(self) -> LogSource:
-        chains = self.chains
-        n = len(chains)
-        observers = [c.wind_observer for c in chains if c.wind_observer is not None]
-        # Every vehicle's wind observer (control.velocity.wind_estimate = "observer"), or none.
-        winds = observers if len(observers) == n else []
-        navs = [c.navigator for c in chains if c.navigator is not None]
-        # Every vehicle's navigator (navigation.source = "estimate" in a fleet), or none.
-        navs = [_nav_position(nav) for nav in navs] if len(navs) == n and n > 1 else []
-
-        class _Fleet:
-            # fleet_phase is filled after the run (finish), from fleet_pos and the truth.
-            log_columns = {"fleet_pos": (n, 3), "fleet_vel": (n, 3), "fleet_phase": (n,),
-                           "fleet_speed": (n,), "fleet_est_pos": (n, 3)}  # fmt: skip
-            if winds:
-                log_columns["fleet_wind_est"] = (n, 3)  # [m/s, world ENU] per vehicle
-            if navs:
-                log_columns["fleet_nav_pos"] = (n, 3)  # [m, world ENU] per vehicle
-            nan = (math.nan,) * n
-
-            def log_row(self, t: float) -> tuple:
-                pos: tuple = ()
-                vel: tuple = ()
-                spd: tuple = ()
-                est: tuple = ()
-                for c in chains:
-                    st = c.tick_state()
-                    pos += st.position_w
-                    vel += st.velocity_w
-                    spd += (getattr(c.guidance, "speed", math.nan),)
-                    est += extrapolate(c.est, t)
-                for w in winds:
-                    est += w.estimate
-                for nav in navs:
-                    est += nav(t)
-                return pos + vel + self.nan + spd + est
-
-        return _Fleet()
-
     # ------------------------------------------------------------------ world tasks
-    def _tick_state(self):
-        return self._c0.tick_state()
-
-    def _truth(self, t: float):
-        ts = self._ts
-        return ts if ts.t == t else self._target.state(t)
-
     def _task_target(self) -> None:
-        ts = self._target.state(self._data.time)
-        self._ts = ts
+        ts = self._truth.move(self._data.time)
         self.sim.set_target(ts.position_w, ts.yaw)
 
     def _task_log(self) -> None:
@@ -568,17 +463,24 @@ class Rollout:
         return self.finish()
 
     # ------------------------------------------------------------------ observers
-    def frame(self) -> Frame:
-        """What the loop holds now (an observer's input) for vehicle 0: vehicle state, target
-        truth, the estimate guidance flies on (extrapolated to now), rotor commands [N] and
-        gimbal angles [rad] (``None`` if the block does not report them)."""
+    def frame(self, vehicle: int = 0) -> Frame:
+        """What the loop holds now (an observer's input) for ``vehicle`` (an index of
+        ``chains``): its state, the target truth, the estimate it flies on (extrapolated to
+        now), its rotor commands [N] and gimbal angles [rad] (``None`` if its blocks do not
+        report them)."""
         t = self._data.time
-        c0 = self._c0
-        st = c0.tick_state()
-        e = c0.flown()
-        rotors = self._rotor_src(t) if self._rotor_src is not None else None
-        gimbal = self._gimbal_src(t) if self._gimbal_src is not None else None
-        return Frame(t, st, self._truth(t), e, extrapolate(e, t), rotors, gimbal)
+        c = self.chains[vehicle]
+        st = c.tick_state()
+        e = c.flown()
+        rotors = self._rotor_src[vehicle]
+        gimbal = self._gimbal_src[vehicle]
+        return Frame(t, st, self._truth(t), e, extrapolate(e, t),
+                     rotors(t) if rotors is not None else None,
+                     gimbal(t) if gimbal is not None else None)  # fmt: skip
+
+    def frames(self) -> list[Frame]:
+        """:meth:`frame` of every vehicle, in vehicle order."""
+        return [self.frame(i) for i in range(len(self.chains))]
 
     @property
     def latest_detection(self) -> tuple[Detection, bool] | None:
@@ -587,464 +489,26 @@ class Rollout:
         return self._c0.latest_det
 
 
-def start_position(scenario, i: int) -> tuple[float, float, float]:
-    """Start position of vehicle ``i`` [m, world ENU]: ``uav.position + i * start_offset``,
-    raised by ``i * altitude_step``."""
-    u, v = scenario.uav, scenario.vehicles
-    p, o = u.position, v.start_offset
-    return (p[0] + i * o[0], p[1] + i * o[1], p[2] + i * (o[2] + v.altitude_step))
+def __getattr__(name: str):
+    # The building and running functions moved to sim.build and sim.kinematic_run; their
+    # old home still serves them (``from standoff_mj.sim.rollout import build_rollout``).
+    if name in ("build_rollout", "run"):
+        from standoff_mj.sim import build
+
+        return getattr(build, name)
+    if name == "run_kinematic":
+        from standoff_mj.sim.kinematic_run import run_kinematic
+
+        return run_kinematic
+    if name == "start_position":
+        return start_position
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _cue(scenario, target: TargetMotion, rng: np.random.Generator) -> tuple[float, float, float]:
-    """The hand-off position [m, world ENU]: the target's start plus a cue error per axis
-    (horizontal only in 2-D)."""
-    s = scenario
-    t0 = target.state(0.0)
-    vertical = 0.0 if s.guidance.dimension == 2 else 1.0
-    cue = np.asarray(t0.position_w) + rng.normal(0.0, s.target.cue_error, 3) * (
-        1.0,
-        1.0,
-        vertical,
-    )
-    return (float(cue[0]), float(cue[1]), float(cue[2]))
-
-
-def _per_vehicle(key: str, block, n: int) -> dict:
-    """``{vehicle index: block}`` from one of :func:`build_rollout`'s block arguments:
-    ``None`` -> none given; a mapping -> as given (``None`` values dropped), each index in
-    ``0 .. n - 1`` (``ValueError`` naming the index otherwise); any other value -> vehicle
-    0's block."""
-    if block is None:
-        return {}
-    if not isinstance(block, Mapping):
-        return {0: block}
-    for i in block:
-        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < n:
-            raise ValueError(
-                f"{key}= names vehicle {i!r}: the vehicles are 0 .. {n - 1} (vehicles.count = {n})"
-            )
-    return {i: b for i, b in block.items() if b is not None}
-
-
-def _rate_names(s, *, sensor, estimator, controller) -> dict[str, str]:
-    """The scenario keys of the rates of our blocks (those not passed), for rate errors."""
-    names: dict[str, str] = {}
-    if controller is None:
-        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
-    truth_fed = estimator is None and s.estimation.source == "truth"
-    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
-    if sensor is None and not truth_fed and on_frames:
-        names["sensor"] = "camera.rate_hz"
-    return names
-
-
-def _ours(names: dict[str, str], *, guidance, estimator) -> set[str]:
-    """The blocks of one vehicle the composition root builds (loss handling wraps only
-    those): "guidance", "estimator", "sensor"."""
-    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
-    if "sensor" in names:
-        ours.add("sensor")
-    return ours
-
-
-def build_rollout(
-    scenario,
-    *,
-    guidance: Guidance | Mapping[int, Guidance] | None = None,
-    estimator: Estimator | Mapping[int, Estimator] | None = None,
-    controller: FlightController | Mapping[int, FlightController] | None = None,
-    sensor: Sensor | Mapping[int, Sensor] | None = None,
-    target: TargetMotion | None = None,
-    sim: Simulation | None = None,
-    observers: Sequence[Observer] = (),
-    navigator: Navigator | Mapping[int, Navigator] | None = None,
-    world: Sequence[WorldBlock] | None = None,
-    fusion: Fusion | None = None,
-    coordinator: Coordinator | None = None,
-) -> Rollout:
-    """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
-
-    ``guidance``, ``estimator``, ``controller``, ``sensor``: one block (vehicle 0's) or, for
-    a fleet (``vehicles.count > 1``), a mapping ``{vehicle index: block}`` (an index outside
-    ``0 .. vehicles.count - 1`` is a ``ValueError``). A vehicle given no block of a kind gets
-    ours, built as for vehicle 0 (vehicle ``i``'s guidance at its own altitude, see
-    ``vehicles.altitude_step``). Only vehicle 0's blocks are log sources (their columns
-    would clash), and in a fleet every guidance needs a ``speed`` attribute (the phase
-    coordinator sets it). Loss handling (``initiation.enabled``, ``search.enabled``,
-    :func:`standoff_mj.sim.loss.wrap_loss_handling`) wraps every vehicle's own blocks, those
-    built here only.
-
-    Defaults: target from ``[target]``; the gimbal camera (``[camera]``) and the EKF
-    (``[ekf]``), or with ``estimation.source = "truth"`` no camera and a
-    :class:`~standoff_mj.estimation.truth.TruthEstimator` at the guidance rate;
-    :class:`~standoff_mj.guidance.law.GuidanceLaw` (``[guidance]``);
-    :class:`~standoff_mj.control.cascade.Cascade` (``[control]``). The random streams
-    (camera noise, cue, a random target) are children of ``numpy.random.default_rng(seed)``
-    in that order, so a replaced block does not shift the others' streams. ``observers``
-    (:class:`standoff_mj.interfaces.Observer`: live links, real-time pacing) read a
-    :class:`standoff_mj.signals.Frame` at their own rate and never change the run.
-    ``world`` (:class:`standoff_mj.interfaces.WorldBlock`), by default: a
-    :class:`~standoff_mj.world.wind.WindField` if the wind varies (turbulence, shear, gusts;
-    a steady wind is set once), then, for a rotor-speed model (``rotors.model = "speed"``,
-    ``models/scene_rotors.xml``), its :class:`~standoff_mj.world.rotors.RotorSpeedModel` at
-    the controller's inner rate.
-
-    ``navigator`` (one, vehicle 0's, or ``{index: navigator}``): by default, with
-    ``navigation.source = "estimate"``, every vehicle gets its own
-    :func:`~standoff_mj.estimation.nav.navigator_from_scenario` on its own sensors, flies on
-    it (guidance, velocity and inner loops, phase coordination), points its camera through
-    it and reports the camera pose from it (``[sensors]``); the log's ``fleet_nav_pos``
-    holds every vehicle's estimated position when every vehicle has a navigator.
-
-    ``fusion`` (:class:`standoff_mj.interfaces.Fusion`) and ``coordinator``
-    (:class:`standoff_mj.interfaces.Coordinator`): a fleet's shared estimate and speed
-    coordination in place of ours (``coop.fusion``; the phase coordinator of ``[coop]``); a
-    fusion that is a :class:`~standoff_mj.interfaces.DetectionSink` gets every vehicle's
-    detections. Both need ``vehicles.count > 1`` (``ValueError`` otherwise).
-
-    Random streams, children of the seed in this order so that adding a feature never
-    shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
-    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet,
-    one wind-observer IMU per further vehicle, then a (navigator, camera pose) pair per
-    further vehicle.
-    """
-    s = scenario
-    n = s.vehicles.count
-    args = {"guidance": guidance, "estimator": estimator, "controller": controller,
-            "sensor": sensor}  # fmt: skip
-    given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
-    kinds = tuple(given)
-    guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
-    if sim is None:
-        w = s.world.scene
-        sim = Simulation(load_world(w, s.rotors.model, n), movers=distractors(w))
-    # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
-    sims = fleet_simulations(n, first=sim)
-    sim = sims[0]
-    rng = np.random.default_rng(s.seed)
-    cam_rng, cue_rng, target_rng = rng.spawn(3)
-    # Streams after vehicle 0's three, so a fleet leaves vehicle 0's draws alone.
-    extra = rng.spawn(n) if n > 1 else []
-    nav_rng, pose_rng = rng.spawn(2)
-    (wind_rng,) = rng.spawn(1)
-    (wind_obs_rng,) = rng.spawn(1)
-    # The further vehicles' streams, after every older one: their wind observers' IMUs,
-    # then (navigator, camera pose) per vehicle. Spawned whether used or not, so that the
-    # position of a later stream does not depend on the features a run uses.
-    obs_rngs = rng.spawn(n - 1) if n > 1 else []
-    nav_rngs = [rng.spawn(2) for _ in range(1, n)]
-    navs = _per_vehicle("navigator", navigator, n)
-    for i in range(n):
-        if i not in navs and s.navigation.source == "estimate":
-            navs[i] = navigator_from_scenario(s, sims[i], nav_rng if i == 0 else nav_rngs[i - 1][0])
-    navigator = navs.get(0)
-    if target is None:
-        target = s.target.build(target_rng, s.duration)
-    cue = _cue(s, target, cue_rng)
-    truth_fed = estimator is None and s.estimation.source == "truth"
-    names = _rate_names(s, sensor=sensor, estimator=estimator, controller=controller)
-    ours = _ours(names, guidance=guidance, estimator=estimator)
-    sensor, estimator, guidance, controller = _vehicle_blocks(
-        s, sim, 0, target, cue, cam_rng, s.guidance,
-        sensor=sensor, estimator=estimator, guidance=guidance, controller=controller,
-        pose=camera_pose(s.sensors, navigator, pose_rng),
-    )  # fmt: skip
-    loss = s.initiation.enabled or s.search.enabled
-    if loss:
-        from standoff_mj.sim.loss import wrap_loss_handling
-
-        guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
-                                                         ours=ours)  # fmt: skip
-    if n == 1 and (fusion is not None or coordinator is not None):
-        raise ValueError("fusion= and coordinator= are a fleet's blocks: vehicles.count = 1")
-    user_fusion, user_coordinator = fusion, coordinator
-    fleet: list[VehicleChain] = []
-    fusion = coordinator = None
-    # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
-    # observe): no observer then, whatever control.velocity.wind_estimate says.
-    vc = sims[0].vehicle_constants()
-    observe = s.control.velocity.wind_estimate == "observer" and (
-        vc.drag_coefficient > 0.0 or vc.rotor_drag > 0.0
-    )
-    if n > 1:
-        comm_rng = extra[0]
-        dim = s.guidance.dimension
-        for i in range(1, n):
-            gp = _vehicle_guidance(s, i)
-            mine = {k: given[k].get(i) for k in kinds}
-            names_i = _rate_names(s, **{k: mine[k] for k in ("sensor", "estimator", "controller")})
-            nav = navs.get(i)
-            pose = camera_pose(s.sensors, nav, nav_rngs[i - 1][1])
-            blocks = _vehicle_blocks(s, sims[i], i, target, cue, extra[i], gp, **mine, pose=pose)
-            if loss:  # each vehicle's own loss handling, around its own blocks
-                ours_i = _ours(names_i, guidance=mine["guidance"], estimator=mine["estimator"])
-                g_i, e_i, s_i = wrap_loss_handling(s, sims[i], blocks[2], blocks[1], blocks[0],
-                                                   ours=ours_i)  # fmt: skip
-                blocks = (s_i, e_i, g_i, blocks[3])
-            wo = _wind_observer(s, sims[i], nav, obs_rngs[i - 1], i) if observe else (None,) * 3
-            fleet.append(VehicleChain(i, sims[i], None, sensor=blocks[0], estimator=blocks[1],
-                                      guidance=blocks[2], controller=blocks[3], navigator=nav,
-                                      names=names_i, wind_observer=wo[0], specific_force=wo[1],
-                                      rotor_drag=wo[2]))  # fmt: skip
-        c = s.coop
-        # Any estimator's estimates fuse (CI), any camera's detections (central); a truth-fed
-        # run has neither (refused by the scenario check, coop.fusion).
-        if user_fusion is not None:
-            fusion = user_fusion
-        elif c.fusion == "central" and not truth_fed:
-            central = _ekf(s, sim, cue)
-            if s.initiation.enabled:  # the central tracker confirms tracks as each vehicle's
-                from standoff_mj.estimation.initiation import GatedInitiation
-
-                central = GatedInitiation(central, s.initiation)
-            fusion = CentralFusion(central, c.latency_s, c.loss_probability, comm_rng)
-        elif c.fusion == "ci" and not truth_fed:
-            srcs = [lambda: estimator.estimate()] + [ch.estimator.estimate for ch in fleet]
-            fusion = CIFusion(srcs, dim, s.ekf.accel_intensity, c.latency_s,
-                              c.loss_probability, comm_rng)  # fmt: skip
-        if fusion is not None and s.search.enabled:
-            from standoff_mj.sim.loss import search_on_shared
-
-            # A vehicle flies the fused estimate, so it searches when that one is lost.
-            for g in [guidance] + [ch.guidance for ch in fleet]:
-                search_on_shared(g, fusion)
-        g0 = s.guidance
-        for blk in [guidance] + [ch.guidance for ch in fleet]:
-            if not isinstance(blk, SpeedCommanded):
-                raise ValueError(
-                    f"{type(blk).__name__} has no 'speed' attribute: a fleet's phase "
-                    "coordinator sets each vehicle's speed through it"
-                )
-        coordinator = user_coordinator or PhaseCoordinator(
-            g0.speed, c.gain, c.speed_band, c.spacing, g0.direction
-        )
-    vehicle_world: list[list[WorldBlock]] = []
-    if world is None:
-        world = []
-        wind = s.wind
-        if wind.varies:
-            world.append(WindField(wind, sim, s.duration, wind_rng))
-        if sim.rotors is not None:
-            # Each vehicle's rotors, at its own controller's inner rate.
-            r = s.rotors
-            ctrls = [controller] + [ch.controller for ch in fleet]
-            vehicle_world = [
-                [RotorSpeedModel(si, ci.inner_rate_hz, r.tau_up, r.tau_down, r.thrust_map)]
-                for si, ci in zip(sims, ctrls, strict=True)
-            ]
-    wind_observer = specific_force = rotor_drag = None
-    if observe:
-        wind_observer, specific_force, rotor_drag = _wind_observer(s, sim, navigator, wind_obs_rng)
-    ro = Rollout(
-        s,
-        sim,
-        target=target,
-        sensor=sensor,
-        estimator=estimator,
-        guidance=guidance,
-        controller=controller,
-        cue=cue,
-        rate_names=names,
-        observers=observers,
-        navigator=navigator,
-        fleet=fleet,
-        fusion=fusion,
-        coordinator=coordinator,
-        world=world,
-        vehicle_world=vehicle_world,
-        wind_observer=wind_observer,
-        specific_force=specific_force,
-        rotor_drag=rotor_drag,
-    )
-    for ch in fleet:
-        ch._truth = ro._truth
-    return ro
-
-
-def _nav_position(nav: Navigator) -> Callable[[float], tuple[float, float, float]]:
-    """``(t)`` -> the navigator's position estimate [m, world ENU] at the log time ``t`` [s]:
-    ours carried to ``t`` as its own ``nav_pos`` column is, any other its estimate."""
-    if isinstance(nav, InsGnssNavigator):
-        return lambda t: nav.carried(t)[0]
-    return lambda t: nav.estimate().position_w
-
-
-class _ImuSpecificForce:
-    """``()`` -> the specific force of the next sample of ``imu`` [m/s^2, body FLU]."""
-
-    def __init__(self, imu: Imu) -> None:
-        self.imu = imu
-
-    def __call__(self) -> tuple[float, float, float]:
-        return self.imu.read()[1]
-
-
-class _RotorDrag:
-    """``()`` -> the rotors' linear drag ``kd * sum(omega_i)`` [N/(m/s)] at their current
-    speeds: the rotor-speed model's state (each rotor actuator's activation [rad/s], found
-    by the vehicle's actuator names), what ESC RPM telemetry gives a PX4 vehicle."""
-
-    def __init__(self, sim: Simulation) -> None:
-        m = sim.model
-        adr = [int(m.actuator_actadr[a]) for a in sim.actuator_ids]
-        if adr != list(range(adr[0], adr[0] + len(adr))):
-            raise ValueError(f"rotor activations must be consecutive, got addresses {adr}")
-        self._act = sim.data.act[adr[0] : adr[0] + len(adr)]
-        self._kd = sim.rotors.drag_coefficient
-
-    def __call__(self) -> float:
-        return self._kd * sum(self._act.tolist())
-
-
-def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | None, i: int = 0):
-    """Vehicle ``i``'s wind observer (``control.velocity.wind_estimate = "observer"``) at the
-    velocity loop's rate, its accelerometer and its rotor-drag reader.
-
-    Accelerometer: the navigator's bias-corrected specific force if it has one; else, with
-    accelerometer errors (``sensors.profile = "realistic"``), an
-    :class:`~standoff_mj.sensing.imu.Imu` of its own (noisy, biased, stream ``rng``) on the
-    vehicle's ``imu`` site, sampled at that rate; else MuJoCo's ``imu_accel`` of the vehicle.
-    Rotor drag: with a rotor-speed model, ``kd`` times the sum of the rotors' current speeds
-    (:class:`_RotorDrag`); with the force-lag model ``None`` (no rotor speeds: the observer
-    keeps the MJCF's drag constant, ``VehicleConstants.rotor_drag`` = 0)."""
-    v = s.control.velocity
-    obs = WindObserver(WindObserverParams(v.wind_time_constant, s.control.velocity_hz),
-                       sim.vehicle_constants())  # fmt: skip
-    rotor_drag = _RotorDrag(sim) if sim.rotors is not None else None
-    if navigator is not None and hasattr(type(navigator), "specific_force_b"):
-        return obs, lambda: navigator.specific_force_b, rotor_drag
-    pre = vehicle_prefix(i)
-    if not s.sensors.accel.ideal:
-        imu = Imu(sim.model, sim.data, s.sensors.gyro, s.sensors.accel, s.control.velocity_hz,
-                  rng, prefix=pre)  # fmt: skip
-        return obs, _ImuSpecificForce(imu), rotor_drag
-    try:
-        view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
-    except ValueError as e:
-        raise ValueError(
-            f'control.velocity.wind_estimate = "observer" needs an accelerometer: {e} '
-            '(set control.velocity.wind_estimate = "truth")'
-        ) from None
-    return obs, lambda: tuple(view.tolist()), rotor_drag
-
-
-def _vehicle_guidance(s, i: int):
-    """Vehicle ``i``'s guidance parameters: its altitude (2-D) or height (3-D) raised by
-    ``i * vehicles.altitude_step`` (the separation rule)."""
-    g, step = s.guidance, s.vehicles.altitude_step
-    if g.dimension == 2:
-        return replace(g, altitude=g.altitude + i * step)
-    return replace(g, height=g.height + i * step)
-
-
-def _ekf(s, sim: Simulation, cue) -> TargetEKF:
-    # The size model needs the same bounding radius the camera uses (the model's).
-    return TargetEKF(
-        s.ekf_params(),
-        CameraIntrinsics.from_model(sim.model),
-        sim.target_center_offset[2],
-        cue,
-        target_radius_m=sim.target_radius,
-    )
-
-
-def _vehicle_blocks(s, sim, i, target, cue, cam_rng, gparams, *, sensor=None, estimator=None,
-                    guidance=None, controller=None, pose=None):  # fmt: skip
-    """Our blocks for vehicle ``i`` (those not passed): sensor, estimator, guidance,
-    controller."""
-    if controller is None:
-        controller = Cascade.for_simulation(s.control, sim)
-    if guidance is None:
-        guidance = GuidanceLaw(gparams)
-    truth_fed = estimator is None and s.estimation.source == "truth"
-    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
-    if sensor is None and not truth_fed and on_frames:
-        street = s.world.scene != "default"
-        cars = distractors(s.world.scene) if street else None
-        sensor = build_sensor(s.camera, sim, cam_rng, occlusion=street, pose=pose,
-                              look_alikes=cars)  # fmt: skip
-    if estimator is None:
-        if truth_fed:
-            g_rate = getattr(guidance, "rate_hz", None)
-            rate = g_rate if g_rate is not None else controller.velocity_rate_hz
-            estimator = TruthEstimator(target, rate)
-        else:
-            estimator = _ekf(s, sim, cue)
-    return sensor, estimator, guidance, controller
-
-
-def run_kinematic(scenario) -> Result:
-    """The scenario in the paper's kinematic model (point mass or unicycle), on target truth;
-    a fleet (``vehicles.count > 1``) phase-coordinated on the truth."""
-    s = scenario
-    t_wall = time.perf_counter()
-    target = s.target.build(np.random.default_rng(s.seed).spawn(3)[2], s.duration)
-    k = s.kinematic
-    n_v = s.vehicles.count
-    fleet = None
-    if n_v > 1:
-        g = s.guidance
-        fleet = kinematic.simulate_fleet(
-            [_vehicle_guidance(s, i) for i in range(n_v)], target,
-            [start_position(s, i) for i in range(n_v)],
-            PhaseCoordinator(g.speed, s.coop.gain, s.coop.speed_band, s.coop.spacing,
-                             g.direction),
-            1.0 / s.coop.comm_rate_hz, model=k.model, heading0=s.uav.yaw, w_max=k.w_max,
-            k1=k.k1, duration=s.duration, dt=k.dt,
-            drop=(s.vehicles.drop_index, s.vehicles.drop_time),
-        )  # fmt: skip
-        klog = fleet.vehicle(0)
-    elif k.model == "unicycle":
-        klog = kinematic.simulate_unicycle(
-            s.guidance, target, s.uav.position[:2], s.uav.yaw, k.w_max, k.k1, s.duration, k.dt
-        )
-    else:
-        klog = kinematic.simulate_point_mass(s.guidance, target, s.uav.position, s.duration, k.dt)
-    every = max(1, int(round(1.0 / (s.output.log_hz * k.dt))))
-    idx = np.arange(0, len(klog.t), every)
-    fleet_cols = {"fleet_pos": (n_v, 3), "fleet_vel": (n_v, 3), "fleet_phase": (n_v,),
-                  "fleet_speed": (n_v,), "fleet_est_pos": (n_v, 3)}  # fmt: skip
-    buf = LogBuffer(len(idx), 0, {**SERIES, **fleet_cols})
-    buf.t[:] = klog.t[idx]
-    buf.uav_pos[:] = klog.uav_pos[idx]
-    buf.uav_vel[:] = klog.uav_vel[idx]
-    buf.vel_cmd[:] = klog.uav_vel[idx]
-    buf.target_pos[:] = klog.target_pos[idx]
-    buf.target_vel[:] = klog.target_vel[idx]
-    buf.target_est_pos[:] = klog.target_pos[idx]
-    buf.target_est_vel[:] = klog.target_vel[idx]
-    buf.target_yaw[:] = np.arctan2(klog.target_vel[idx, 1], klog.target_vel[idx, 0])
-    buf.uav_quat[:] = quat_from_yaw_array(klog.heading[idx])
-    buf.track_status[:] = TrackStatus.TRUTH.code
-    if fleet is not None:
-        buf.fleet_pos[:] = fleet.fleet_pos[idx]
-        buf.fleet_vel[:] = fleet.fleet_vel[idx]
-        buf.fleet_speed[:] = fleet.fleet_speed[idx]
-    else:
-        buf.fleet_pos[:] = klog.uav_pos[idx, None]
-        buf.fleet_vel[:] = klog.uav_vel[idx, None]
-        buf.fleet_speed[:] = s.guidance.speed
-    buf.fleet_est_pos[:] = klog.target_pos[idx, None]
-    g = s.guidance
-    rel = buf.fleet_pos[:, :, :2] - buf.target_pos[:, None, :2]
-    buf.fleet_phase[:] = orbit_phase(rel, buf.target_vel, g.speed, g.direction)
-    buf.n = len(idx)
-    meta = _result.run_meta(
-        s, log_hz=1.0 / (every * k.dt), physics_dt=k.dt, model=f"kinematic-{k.model}"
-    )
-    if fleet is not None:
-        meta["min_separation"] = min_pair_distance(fleet.fleet_pos)
-    log = buf.finish(meta)
-    # Metrics on the full-rate record, over the same window rule as the 6-DOF run.
-    return _result.finish(s, log, t_wall, metrics_log=klog, t_end=s.duration)
-
-
-def run(scenario, progress: Callable[[float], None] | None = None) -> Result:
-    """Run a scenario with the model it names (``6dof`` or ``kinematic``); the Result's wall
-    time is the whole run's (building the model and its kernels included)."""
-    t0 = time.perf_counter()
-    if scenario.model == "kinematic":
-        res = run_kinematic(scenario)
-    else:
-        res = build_rollout(scenario).run(progress)
-    return replace(res, wall_time=time.perf_counter() - t0)
+def _column_reader(block, name: str):
+    """``block.log_row`` if ``block`` is a LogSource whose first column is ``name`` (the
+    controller's ``rotor_cmd``, the camera's ``gimbal``), else None."""
+    if not isinstance(block, LogSource):
+        return None
+    cols = list(block.log_columns)
+    return block.log_row if cols and cols[0] == name else None

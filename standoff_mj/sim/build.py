@@ -1,0 +1,416 @@
+"""The composition root: :func:`build_rollout` wires a :class:`~standoff_mj.sim.rollout.Rollout`.
+
+It builds every vehicle's chain from the scenario (sensor, navigator, camera pose, estimator,
+guidance, controller, wind observer; its own random streams), unless you pass your own
+blocks (one for vehicle 0, or ``{vehicle index: block}``; contracts in
+:mod:`standoff_mj.interfaces`), then the fleet-level blocks (fusion, phase coordination) and
+the world blocks (a varying wind; each vehicle's rotor-speed model). :func:`run` runs a
+scenario with the model it names.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from standoff_mj.control.cascade import Cascade
+from standoff_mj.estimation.ekf import TargetEKF
+from standoff_mj.estimation.fusion import CentralFusion, CIFusion
+from standoff_mj.estimation.nav import navigator_from_scenario
+from standoff_mj.estimation.truth import TruthEstimator
+from standoff_mj.estimation.wind import WindObserver, WindObserverParams
+from standoff_mj.guidance.coordination import PhaseCoordinator
+from standoff_mj.guidance.law import GuidanceLaw
+from standoff_mj.interfaces import (
+    Coordinator,
+    Estimator,
+    FlightController,
+    Fusion,
+    Guidance,
+    Navigator,
+    Observer,
+    Sensor,
+    SpeedCommanded,
+    TargetMotion,
+    WorldBlock,
+)
+from standoff_mj.sensing.build import build_sensor
+from standoff_mj.sensing.camera import CameraIntrinsics, camera_pose
+from standoff_mj.sensing.imu import Imu, sensor_slice
+from standoff_mj.sim.chain import VehicleChain
+from standoff_mj.sim.kinematic_run import run_kinematic
+from standoff_mj.sim.placement import vehicle_guidance
+from standoff_mj.sim.result import Result
+from standoff_mj.sim.rollout import Rollout, TargetTruth
+from standoff_mj.world.fleet import fleet_simulations, vehicle_prefix
+from standoff_mj.world.physics import Simulation
+from standoff_mj.world.rotors import RotorSpeedModel
+from standoff_mj.world.scenes import distractors, load_world
+from standoff_mj.world.wind import WindField
+
+__all__ = ["build_rollout", "run"]
+
+
+def _cue(scenario, target: TargetMotion, rng: np.random.Generator) -> tuple[float, float, float]:
+    """The hand-off position [m, world ENU]: the target's start plus a cue error per axis
+    (horizontal only in 2-D)."""
+    s = scenario
+    t0 = target.state(0.0)
+    vertical = 0.0 if s.guidance.dimension == 2 else 1.0
+    cue = np.asarray(t0.position_w) + rng.normal(0.0, s.target.cue_error, 3) * (
+        1.0,
+        1.0,
+        vertical,
+    )
+    return (float(cue[0]), float(cue[1]), float(cue[2]))
+
+
+def _per_vehicle(key: str, block, n: int) -> dict:
+    """``{vehicle index: block}`` from one of :func:`build_rollout`'s block arguments:
+    ``None`` -> none given; a mapping -> as given (``None`` values dropped), each index in
+    ``0 .. n - 1`` (``ValueError`` naming the index otherwise); any other value -> vehicle
+    0's block."""
+    if block is None:
+        return {}
+    if not isinstance(block, Mapping):
+        return {0: block}
+    for i in block:
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < n:
+            raise ValueError(
+                f"{key}= names vehicle {i!r}: the vehicles are 0 .. {n - 1} (vehicles.count = {n})"
+            )
+    return {i: b for i, b in block.items() if b is not None}
+
+
+def _rate_names(s, *, sensor, estimator, controller) -> dict[str, str]:
+    """The scenario keys of the rates of our blocks (those not passed), for rate errors."""
+    names: dict[str, str] = {}
+    if controller is None:
+        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
+    truth_fed = estimator is None and s.estimation.source == "truth"
+    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
+    if sensor is None and not truth_fed and on_frames:
+        names["sensor"] = "camera.rate_hz"
+    return names
+
+
+def _ours(names: dict[str, str], *, guidance, estimator) -> set[str]:
+    """The blocks of one vehicle the composition root builds (loss handling wraps only
+    those): "guidance", "estimator", "sensor"."""
+    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
+    if "sensor" in names:
+        ours.add("sensor")
+    return ours
+
+
+def build_rollout(
+    scenario,
+    *,
+    guidance: Guidance | Mapping[int, Guidance] | None = None,
+    estimator: Estimator | Mapping[int, Estimator] | None = None,
+    controller: FlightController | Mapping[int, FlightController] | None = None,
+    sensor: Sensor | Mapping[int, Sensor] | None = None,
+    target: TargetMotion | None = None,
+    sim: Simulation | None = None,
+    observers: Sequence[Observer] = (),
+    navigator: Navigator | Mapping[int, Navigator] | None = None,
+    world: Sequence[WorldBlock] | None = None,
+    fusion: Fusion | None = None,
+    coordinator: Coordinator | None = None,
+) -> Rollout:
+    """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
+
+    ``guidance``, ``estimator``, ``controller``, ``sensor``: one block (vehicle 0's) or, for
+    a fleet (``vehicles.count > 1``), a mapping ``{vehicle index: block}`` (an index outside
+    ``0 .. vehicles.count - 1`` is a ``ValueError``). A vehicle given no block of a kind gets
+    ours, built as for vehicle 0 (vehicle ``i``'s guidance at its own altitude, see
+    ``vehicles.altitude_step``). Only vehicle 0's blocks are log sources (their columns
+    would clash), and in a fleet every guidance needs a ``speed`` attribute (the phase
+    coordinator sets it). Loss handling (``initiation.enabled``, ``search.enabled``,
+    :func:`standoff_mj.sim.loss.wrap_loss_handling`) wraps every vehicle's own blocks, those
+    built here only.
+
+    Defaults: target from ``[target]``; the gimbal camera (``[camera]``) and the EKF
+    (``[ekf]``), or with ``estimation.source = "truth"`` no camera and a
+    :class:`~standoff_mj.estimation.truth.TruthEstimator` at the guidance rate;
+    :class:`~standoff_mj.guidance.law.GuidanceLaw` (``[guidance]``);
+    :class:`~standoff_mj.control.cascade.Cascade` (``[control]``). The random streams
+    (camera noise, cue, a random target) are children of ``numpy.random.default_rng(seed)``
+    in that order, so a replaced block does not shift the others' streams. ``observers``
+    (:class:`standoff_mj.interfaces.Observer`: live links, real-time pacing) read a
+    :class:`standoff_mj.signals.Frame` at their own rate and never change the run.
+    ``world`` (:class:`standoff_mj.interfaces.WorldBlock`), by default: a
+    :class:`~standoff_mj.world.wind.WindField` if the wind varies (turbulence, shear, gusts;
+    a steady wind is set once), then, for a rotor-speed model (``rotors.model = "speed"``,
+    ``models/scene_rotors.xml``), its :class:`~standoff_mj.world.rotors.RotorSpeedModel` at
+    the controller's inner rate.
+
+    ``navigator`` (one, vehicle 0's, or ``{index: navigator}``): by default, with
+    ``navigation.source = "estimate"``, every vehicle gets its own
+    :func:`~standoff_mj.estimation.nav.navigator_from_scenario` on its own sensors, flies on
+    it (guidance, velocity and inner loops, phase coordination), points its camera through
+    it and reports the camera pose from it (``[sensors]``); the log's ``fleet_nav_pos``
+    holds every vehicle's estimated position when every vehicle has a navigator.
+
+    ``fusion`` (:class:`standoff_mj.interfaces.Fusion`) and ``coordinator``
+    (:class:`standoff_mj.interfaces.Coordinator`): a fleet's shared estimate and speed
+    coordination in place of ours (``coop.fusion``; the phase coordinator of ``[coop]``); a
+    fusion that is a :class:`~standoff_mj.interfaces.DetectionSink` gets every vehicle's
+    detections. Both need ``vehicles.count > 1`` (``ValueError`` otherwise).
+
+    Random streams, children of the seed in this order so that adding a feature never
+    shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
+    the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet,
+    one wind-observer IMU per further vehicle, then a (navigator, camera pose) pair per
+    further vehicle.
+    """
+    s = scenario
+    n = s.vehicles.count
+    args = {"guidance": guidance, "estimator": estimator, "controller": controller,
+            "sensor": sensor}  # fmt: skip
+    given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
+    kinds = tuple(given)
+    guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
+    if sim is None:
+        w = s.world.scene
+        sim = Simulation(load_world(w, s.rotors.model, n), movers=distractors(w))
+    # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
+    sims = fleet_simulations(n, first=sim)
+    sim = sims[0]
+    rng = np.random.default_rng(s.seed)
+    cam_rng, cue_rng, target_rng = rng.spawn(3)
+    # Streams after vehicle 0's three, so a fleet leaves vehicle 0's draws alone.
+    extra = rng.spawn(n) if n > 1 else []
+    nav_rng, pose_rng = rng.spawn(2)
+    (wind_rng,) = rng.spawn(1)
+    (wind_obs_rng,) = rng.spawn(1)
+    # The further vehicles' streams, after every older one: their wind observers' IMUs,
+    # then (navigator, camera pose) per vehicle. Spawned whether used or not, so that the
+    # position of a later stream does not depend on the features a run uses.
+    obs_rngs = rng.spawn(n - 1) if n > 1 else []
+    nav_rngs = [rng.spawn(2) for _ in range(1, n)]
+    # Each vehicle's own streams: camera, navigator, camera pose, wind observer's IMU.
+    streams = [_Streams(cam_rng, nav_rng, pose_rng, wind_obs_rng)] + [
+        _Streams(extra[i], nav_rngs[i - 1][0], nav_rngs[i - 1][1], obs_rngs[i - 1])
+        for i in range(1, n)
+    ]
+    navs = _per_vehicle("navigator", navigator, n)
+    for i in range(n):
+        if i not in navs and s.navigation.source == "estimate":
+            navs[i] = navigator_from_scenario(s, sims[i], streams[i].nav)
+    if target is None:
+        target = s.target.build(target_rng, s.duration)
+    cue = _cue(s, target, cue_rng)
+    truth = TargetTruth(target)
+    if n == 1 and (fusion is not None or coordinator is not None):
+        raise ValueError("fusion= and coordinator= are a fleet's blocks: vehicles.count = 1")
+    chains = [
+        _vehicle_chain(
+            s, sims[i], i, truth, cue, streams[i], navs.get(i), {k: given[k].get(i) for k in kinds}
+        )  # fmt: skip
+        for i in range(n)
+    ]
+    fusion = _fusion(s, chains, cue, extra[0] if n > 1 else None) if fusion is None else fusion
+    if fusion is not None and s.search.enabled:
+        from standoff_mj.sim.loss import search_on_shared
+
+        # A vehicle flies the fused estimate, so it searches when that one is lost.
+        for ch in chains:
+            search_on_shared(ch.guidance, fusion)
+    if coordinator is None and n > 1:
+        for ch in chains:
+            if not isinstance(ch.guidance, SpeedCommanded):
+                raise ValueError(
+                    f"{type(ch.guidance).__name__} has no 'speed' attribute: a fleet's phase "
+                    "coordinator sets each vehicle's speed through it"
+                )
+        g0, c = s.guidance, s.coop
+        coordinator = PhaseCoordinator(g0.speed, c.gain, c.speed_band, c.spacing, g0.direction)
+    vehicle_world: list[list[WorldBlock]] = []
+    if world is None:
+        world = []
+        wind = s.wind
+        if wind.varies:
+            world.append(WindField(wind, sim, s.duration, wind_rng))
+        if sim.rotors is not None:
+            # Each vehicle's rotors, at its own controller's inner rate.
+            r = s.rotors
+            vehicle_world = [
+                [
+                    RotorSpeedModel(
+                        ch.sim, ch.controller.inner_rate_hz, r.tau_up, r.tau_down, r.thrust_map
+                    )
+                ]  # fmt: skip
+                for ch in chains
+            ]
+    return Rollout(s, sim, target=target, truth=truth, chains=chains, cue=cue,
+                   observers=observers, fusion=fusion, coordinator=coordinator, world=world,
+                   vehicle_world=vehicle_world)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Streams:
+    """One vehicle's random streams (children of the seed, :func:`build_rollout`)."""
+
+    camera: np.random.Generator
+    nav: np.random.Generator
+    pose: np.random.Generator
+    wind_observer: np.random.Generator
+
+
+def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, navigator,
+                   mine: dict) -> VehicleChain:  # fmt: skip
+    """Vehicle ``i``'s chain: the blocks given for it (``mine``: kind -> block or None), ours
+    for the rest (its own guidance altitude, camera pose errors through its navigator, loss
+    handling around our blocks, a wind observer), on its own streams."""
+    names = _rate_names(s, sensor=mine["sensor"], estimator=mine["estimator"],
+                        controller=mine["controller"])  # fmt: skip
+    ours = _ours(names, guidance=mine["guidance"], estimator=mine["estimator"])
+    pose = camera_pose(s.sensors, navigator, streams.pose)
+    sensor, estimator, guidance, controller = _vehicle_blocks(
+        s, sim, i, truth.target, cue, streams.camera, vehicle_guidance(s, i), **mine, pose=pose
+    )
+    if s.initiation.enabled or s.search.enabled:  # its own loss handling, around its blocks
+        from standoff_mj.sim.loss import wrap_loss_handling
+
+        guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
+                                                         ours=ours)  # fmt: skip
+    # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
+    # observe): no observer then, whatever control.velocity.wind_estimate says.
+    vc = sim.vehicle_constants()
+    observe = s.control.velocity.wind_estimate == "observer" and (
+        vc.drag_coefficient > 0.0 or vc.rotor_drag > 0.0
+    )
+    wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
+    return VehicleChain(i, sim, truth, sensor=sensor, estimator=estimator, guidance=guidance,
+                        controller=controller, navigator=navigator, names=names,
+                        wind_observer=wo[0], specific_force=wo[1], rotor_drag=wo[2])  # fmt: skip
+
+
+def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None):
+    """Our fusion of ``coop.fusion`` (None: none, or one vehicle). Any estimator's estimates
+    fuse (CI), any camera's detections (central); a truth-fed run has neither (refused by
+    the scenario check)."""
+    c = s.coop
+    truth_fed = isinstance(chains[0].estimator, TruthEstimator)
+    if len(chains) == 1 or c.fusion == "none" or truth_fed:
+        return None
+    if c.fusion == "central":
+        central = _ekf(s, chains[0].sim, cue)
+        if s.initiation.enabled:  # the central tracker confirms tracks as each vehicle's
+            from standoff_mj.estimation.initiation import GatedInitiation
+
+            central = GatedInitiation(central, s.initiation)
+        return CentralFusion(central, c.latency_s, c.loss_probability, rng)
+    srcs = [ch.estimator.estimate for ch in chains]
+    return CIFusion(srcs, s.guidance.dimension, s.ekf.accel_intensity, c.latency_s,
+                    c.loss_probability, rng)  # fmt: skip
+
+
+class _ImuSpecificForce:
+    """``()`` -> the specific force of the next sample of ``imu`` [m/s^2, body FLU]."""
+
+    def __init__(self, imu: Imu) -> None:
+        self.imu = imu
+
+    def __call__(self) -> tuple[float, float, float]:
+        return self.imu.read()[1]
+
+
+class _RotorDrag:
+    """``()`` -> the rotors' linear drag ``kd * sum(omega_i)`` [N/(m/s)] at their current
+    speeds: the rotor-speed model's state (each rotor actuator's activation [rad/s], found
+    by the vehicle's actuator names), what ESC RPM telemetry gives a PX4 vehicle."""
+
+    def __init__(self, sim: Simulation) -> None:
+        m = sim.model
+        adr = [int(m.actuator_actadr[a]) for a in sim.actuator_ids]
+        if adr != list(range(adr[0], adr[0] + len(adr))):
+            raise ValueError(f"rotor activations must be consecutive, got addresses {adr}")
+        self._act = sim.data.act[adr[0] : adr[0] + len(adr)]
+        self._kd = sim.rotors.drag_coefficient
+
+    def __call__(self) -> float:
+        return self._kd * sum(self._act.tolist())
+
+
+def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | None, i: int = 0):
+    """Vehicle ``i``'s wind observer (``control.velocity.wind_estimate = "observer"``) at the
+    velocity loop's rate, its accelerometer and its rotor-drag reader.
+
+    Accelerometer: the navigator's bias-corrected specific force if it has one; else, with
+    accelerometer errors (``sensors.profile = "realistic"``), an
+    :class:`~standoff_mj.sensing.imu.Imu` of its own (noisy, biased, stream ``rng``) on the
+    vehicle's ``imu`` site, sampled at that rate; else MuJoCo's ``imu_accel`` of the vehicle.
+    Rotor drag: with a rotor-speed model, ``kd`` times the sum of the rotors' current speeds
+    (:class:`_RotorDrag`); with the force-lag model ``None`` (no rotor speeds: the observer
+    keeps the MJCF's drag constant, ``VehicleConstants.rotor_drag`` = 0)."""
+    v = s.control.velocity
+    obs = WindObserver(WindObserverParams(v.wind_time_constant, s.control.velocity_hz),
+                       sim.vehicle_constants())  # fmt: skip
+    rotor_drag = _RotorDrag(sim) if sim.rotors is not None else None
+    if navigator is not None and hasattr(type(navigator), "specific_force_b"):
+        return obs, lambda: navigator.specific_force_b, rotor_drag
+    pre = vehicle_prefix(i)
+    if not s.sensors.accel.ideal:
+        imu = Imu(sim.model, sim.data, s.sensors.gyro, s.sensors.accel, s.control.velocity_hz,
+                  rng, prefix=pre)  # fmt: skip
+        return obs, _ImuSpecificForce(imu), rotor_drag
+    try:
+        view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
+    except ValueError as e:
+        raise ValueError(
+            f'control.velocity.wind_estimate = "observer" needs an accelerometer: {e} '
+            '(set control.velocity.wind_estimate = "truth")'
+        ) from None
+    return obs, lambda: tuple(view.tolist()), rotor_drag
+
+
+def _ekf(s, sim: Simulation, cue) -> TargetEKF:
+    # The size model needs the same bounding radius the camera uses (the model's).
+    return TargetEKF(
+        s.ekf_params(),
+        CameraIntrinsics.from_model(sim.model),
+        sim.target_center_offset[2],
+        cue,
+        target_radius_m=sim.target_radius,
+    )
+
+
+def _vehicle_blocks(s, sim, i, target, cue, cam_rng, gparams, *, sensor=None, estimator=None,
+                    guidance=None, controller=None, pose=None):  # fmt: skip
+    """Our blocks for vehicle ``i`` (those not passed): sensor, estimator, guidance,
+    controller."""
+    if controller is None:
+        controller = Cascade.for_simulation(s.control, sim)
+    if guidance is None:
+        guidance = GuidanceLaw(gparams)
+    truth_fed = estimator is None and s.estimation.source == "truth"
+    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
+    if sensor is None and not truth_fed and on_frames:
+        street = s.world.scene != "default"
+        cars = distractors(s.world.scene) if street else None
+        sensor = build_sensor(s.camera, sim, cam_rng, occlusion=street, pose=pose,
+                              look_alikes=cars)  # fmt: skip
+    if estimator is None:
+        if truth_fed:
+            g_rate = getattr(guidance, "rate_hz", None)
+            rate = g_rate if g_rate is not None else controller.velocity_rate_hz
+            estimator = TruthEstimator(target, rate)
+        else:
+            estimator = _ekf(s, sim, cue)
+    return sensor, estimator, guidance, controller
+
+
+def run(scenario, progress: Callable[[float], None] | None = None) -> Result:
+    """Run a scenario with the model it names (``6dof`` or ``kinematic``); the Result's wall
+    time is the whole run's (building the model and its kernels included)."""
+    t0 = time.perf_counter()
+    if scenario.model == "kinematic":
+        res = run_kinematic(scenario)
+    else:
+        res = build_rollout(scenario).run(progress)
+    return replace(res, wall_time=time.perf_counter() - t0)
