@@ -225,3 +225,23 @@ def test_videos_of_a_street_run_render_the_street_with_its_look_alikes_moving():
                                             duration=1.0))  # fmt: skip
     with render.LogRenderer(d.log, quality="fast") as lr:
         assert lr.model.ngeom == load_scene("default").ngeom < street.ngeom
+
+
+def test_white_and_bright_roofs_are_not_glass():
+    """#26: ``masks`` squared channel differences in int16, which wrap past 181: white
+    (255, 255, 255) and a sunlit concrete roof read as the car's dark glass (306 k false
+    glass pixels over 120 views). In int32 no bright pixel is near the glass colour."""
+    from standoff_mj.sensing.detector import BlobDetector, BlobParams, CarModel
+    from standoff_mj.world.physics import load_model
+
+    car = CarModel.from_model(load_model())
+    det = BlobDetector(BlobParams(), car)
+    glass = np.round(np.asarray(car.glass_rgb) * 255.0).astype(np.uint8)
+    img = np.zeros((4, 4, 3), np.uint8)
+    img[0] = (255, 255, 255)  # white
+    img[1] = (214, 209, 199)  # concrete in the sun (material concrete 0.72 0.70 0.66, lit)
+    img[2] = (250, 250, 20)  # saturated yellow
+    img[3] = glass  # the glass colour itself
+    _, silhouette = det.masks(img)
+    assert not silhouette[:3].any(), silhouette[:3]
+    assert silhouette[3].all()  # the glass itself still is

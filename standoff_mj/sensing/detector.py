@@ -178,9 +178,11 @@ class BlobDetector:
             h, s, v = rgb_to_hsv(rgb)
             dh = np.abs((h - self._hue + 180.0) % 360.0 - 180.0)
             paint = (dh <= p.hue_tol_deg) & (s >= p.min_saturation) & (v >= p.min_value)
-        d = img.astype(np.int16) - self._glass_u8
+        # int32: a channel difference reaches 255 and its square 65025, past int16's 32767
+        # (in int16, white and sunlit roofs wrapped to small distances and read as glass).
+        d = img.astype(np.int32) - self._glass_u8
         d *= d
-        glass = d.sum(axis=-1, dtype=np.int32) <= self._glass_d2
+        glass = d.sum(axis=-1) <= self._glass_d2
         return paint, paint | glass
 
     def _paint_fast(self, img: np.ndarray) -> np.ndarray:
