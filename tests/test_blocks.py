@@ -251,7 +251,11 @@ def test_navigator_the_vehicle_flies_on():
     sim = Simulation()
     nav = Nav(sim)
     truth_nav = build_rollout(s, sim=sim, navigator=nav).run()
-    _same_log(truth_nav.log, build_rollout(s).run().log)
+    a = truth_nav.log
+    # The navigator's own estimate is logged (fleet_nav_pos): here the truth, bit for bit.
+    assert a.fleet_nav_pos.tobytes() == a.fleet_pos.tobytes()
+    a.arrays.pop("fleet_nav_pos")
+    _same_log(a, build_rollout(s).run().log)
     assert nav.calls == 250 * 6
     sim = Simulation()
     res = build_rollout(STATIC, sim=sim, navigator=Nav(sim, (20.0, 0.0, 0.0))).run()

@@ -13,15 +13,21 @@ from standoff_mj.sim.rollout import build_rollout, run_kinematic
 from standoff_mj.world.target import Stationary
 
 
-@pytest.mark.parametrize("preset", ["paper-2d-static", "paper-2d-static-real", "coop-3d"])
+@pytest.mark.parametrize(
+    "preset", ["paper-2d-static", "paper-2d-static-real", "coop-3d", "coop-street-real"]
+)
 def test_log_estimate_bounds_the_6dof_buffer(preset):
     """The estimate has at least the buffer's rows and columns (navigation, EKF covariance
-    and fleet included), and at most BLOCK_COLUMNS more: not a blanket over-estimate."""
+    and fleet included), and at most BLOCK_COLUMNS more per copy of the block columns (one,
+    or 1 + N in a fleet, whose blocks' columns are stacked per vehicle): not a blanket
+    over-estimate."""
     s = sc.apply_overrides(sc.load(preset), ["duration=2"])
     f = budget.footprint(s)
     buf = build_rollout(s).buf
     assert f.log_samples >= buf.rows.shape[0]
-    assert buf.width <= f.log_columns <= buf.width + budget.BLOCK_COLUMNS
+    v = s.vehicles.count
+    copies = 1 + v if v > 1 else 1
+    assert buf.width <= f.log_columns <= buf.width + budget.BLOCK_COLUMNS * copies
     log_bytes = buf.rows.nbytes + buf.event_rows.nbytes
     assert f.disk >= log_bytes and f.memory >= budget.LOG_COPIES * log_bytes
 

@@ -46,8 +46,14 @@ def test_preset_flies_three_seconds_6dof(name):
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_preset_runs_kinematic(name):
-    s = sc.apply_overrides(sc.load(name), ["duration=3", 'model="kinematic"'])
-    r = run(s)
+    base = sc.load(name)
+    sets = ["duration=3", 'model="kinematic"']
+    if base.camera.detector == "rendered":
+        # The kinematic model has no camera to render (refused, naming camera.detector).
+        with pytest.raises(sc.ScenarioError, match="^camera.detector: 'rendered' needs"):
+            sc.apply_overrides(base, sets)
+        sets.append('camera.detector="model"')
+    r = run(sc.apply_overrides(base, sets))
     assert r.metrics is not None and np.isfinite(r.log.uav_pos).all()
 
 

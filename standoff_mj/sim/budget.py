@@ -43,6 +43,11 @@ BLOCK_COLUMNS = 24
 NAV_COLUMNS = 3 + 3 + 4 + 81  # nav_pos, nav_vel, nav_quat, nav_cov (navigation.source)
 EKF_COV_COLUMNS = 36  # target_est_cov (ekf.log_covariance)
 FLEET_COLUMNS = 3 + 3 + 1 + 1 + 3  # per vehicle: fleet_pos, _vel, _phase, _speed, _est_pos
+# In a fleet every block column is stacked again per vehicle (fleet_<name>, sim.fleet_log),
+# the SERIES ones the blocks fill included (rotor_cmd 4, gimbal 2).
+STACKED_SERIES_COLUMNS = 4 + 2
+# The further vehicles' detection events: fleet_detections (7) and fleet_det_ground (3).
+FLEET_EVENT_COLUMNS = 7 + 3
 # The wind series (3 columns) and the Dryden draws it is made from, per wind sample.
 WIND_SAMPLE_BYTES = 96
 # The kinematic models' full-rate record (positions, velocities, the target table, as
@@ -93,15 +98,19 @@ def footprint(s: Scenario) -> Footprint:
         events = 0
     else:
         samples = math.ceil(s.duration * s.output.log_hz) + 2
-        columns += BLOCK_COLUMNS
+        blocks = BLOCK_COLUMNS
         if s.navigation.source == "estimate":
-            columns += NAV_COLUMNS
+            blocks += NAV_COLUMNS
         if s.ekf.log_covariance:
-            columns += EKF_COV_COLUMNS
+            blocks += EKF_COV_COLUMNS
+        # Vehicle 0's own columns, and in a fleet every vehicle's again, stacked.
+        columns += blocks + ((blocks + STACKED_SERIES_COLUMNS) * v if v > 1 else 0)
         events = math.ceil(s.duration * s.camera.rate_hz) + 2
         if s.wind.varies:
             extra = (math.ceil(s.duration * s.wind.update_hz) + 2) * WIND_SAMPLE_BYTES
-    log_bytes = (samples * columns + events * sum(math.prod(e) for e in EVENTS.values())) * FLOAT
+    event_cols = sum(math.prod(e) for e in EVENTS.values())
+    event_cols += FLEET_EVENT_COLUMNS * (v - 1)  # the further vehicles' detections
+    log_bytes = (samples * columns + events * event_cols) * FLOAT
     return Footprint(
         memory=BASE_BYTES + LOG_COPIES * log_bytes + extra,
         disk=log_bytes + 2**20,  # log.npz at most uncompressed, + scenario.toml, metrics.json
