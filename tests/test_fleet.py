@@ -219,3 +219,33 @@ def test_fleet_plots_only_for_fleets(tmp_path):
     assert {"fleet_phase", "fleet_relative"} <= set(paths) and all(
         p.is_file() for p in paths.values()
     )
+
+
+def test_ci_fusion_leaves_out_the_vehicle_on_a_look_alike():
+    """#23 (coop-street-real): one vehicle's track on a look-alike 120 m away, with a tight
+    covariance, pulled the CI estimate ~1 km off in 150 s (the look-alike drove away). The
+    consensus gate keeps the two estimates that agree; with all three consistent the fused
+    estimate is the plain CI of all (the same bits as before the gate)."""
+    from standoff_mj.estimation.fusion import GATE_CHI2, CIFusion, consensus
+    from standoff_mj.signals import TargetEstimate, TrackStatus
+
+    cov = np.diag([4.0, 4.0, 0.25, 0.25])
+    std = (2.0, 2.0, 0.0, 0.5, 0.5, 0.0)
+
+    def est(x, y):
+        return TargetEstimate(0.0, (x, y, 0.0), (4.0, 0.0, 0.0), cov, std, TrackStatus.TRACKING,
+                              math.nan)  # fmt: skip
+
+    good_a, good_b, look_alike = est(100.0, 3.0), est(101.0, 2.0), est(100.0, 123.0)
+    x = lambda e: (np.array([*e.position_w[:2], *e.velocity_w[:2]]), cov)  # noqa: E731
+    assert consensus([x(look_alike), x(good_a), x(good_b)], GATE_CHI2[4]) == [1, 2]
+    assert consensus([x(good_a), x(good_b), x(look_alike)], GATE_CHI2[4]) == [0, 1]
+    srcs = [lambda e=e: e for e in (look_alike, good_a, good_b)]
+    f = CIFusion(srcs, 2, 1e-4, 0.0, 0.0, np.random.default_rng(0))
+    f.update(0.0)
+    assert f.rejected == 1 and abs(f.estimate().position_w[1] - 2.5) < 0.6
+    f = CIFusion(srcs[1:], 2, 1e-4, 0.0, 0.0, np.random.default_rng(0))
+    f.update(0.0)
+    a, b = x(good_a), x(good_b)
+    xf, _, _ = ci_fuse(a[0], a[1], b[0], b[1])
+    assert f.rejected == 0 and f.estimate().position_w[:2] == tuple(float(v) for v in xf[:2])

@@ -3,7 +3,11 @@
 ``python validation/coop_street.py [--seeds 0 1 2] [--workers 2] [--out DIR]`` flies the
 preset per seed and checks, per vehicle: converged, standoff RMS <= 2 % of R over the final
 window (``metrics.window``, 60 s), no look-alike detection accepted (each vehicle's own
-detections, :func:`standoff_mj.sim.track_metrics.accepted_look_alikes`); for the fleet:
+detections, :func:`standoff_mj.sim.track_metrics.vehicle_events`: an accepted detection the
+camera's truth flag marks as not the target's, column 5; the ground-point rule of
+``validation/vision.py`` is reported beside it but not judged, because with realistic
+sensors the navigator's and the gimbal's pose errors put the target's own ground points
+several metres off, past its 4 m rule); for the fleet:
 orbit-phase spacing RMS <= 3 deg over that window. Prints one line per seed and exits 1 if
 any check fails. Figures: docs/cooperative.md.
 """
@@ -16,6 +20,8 @@ import sys
 import time
 from multiprocessing import Pool
 from pathlib import Path
+
+import numpy as np
 
 import standoff_mj
 from standoff_mj.sim.track_metrics import accepted_look_alikes, vehicle_events
@@ -38,10 +44,12 @@ def one(seed: int) -> dict:
     n, radius = s.vehicles.count, s.guidance.radius
     cars = distractors(s.world.scene).values()
     target = s.target.build(None, s.duration)  # the preset's target is not random
-    looks = []
+    looks, ground_rule = [], []
     for i in range(n):
-        bad, _ = accepted_look_alikes(vehicle_events(log, i), target, cars, MISS_M)
-        looks.append(bad)
+        ev = vehicle_events(log, i)
+        d = np.asarray(ev.detections, float).reshape(-1, 6)
+        looks.append(int(np.sum((d[:, 4] > 0.5) & (d[:, 5] > 0.5))))
+        ground_rule.append(accepted_look_alikes(ev, target, cars, MISS_M)[0])
     checks = {
         "converged": all(f.converged),
         "standoff": all(x <= STANDOFF_FRACTION * radius for x in f.standoff_rms),
@@ -55,6 +63,8 @@ def one(seed: int) -> dict:
         "standoff_limit_m": STANDOFF_FRACTION * radius,
         "phase_rms_deg": f.phase_rms_deg,
         "look_alike_accepted": looks,
+        "ground_rule_count": ground_rule,
+        "fused_rmse_m": f.fused_rmse,
         "detections": [len(vehicle_events(log, i).detections) for i in range(n)],
         "sim_s": float(log.t[-1]),
         "wall_s": wall,
@@ -76,7 +86,8 @@ def main() -> int:
         print(
             f"seed {o['seed']}: {o['status']}, standoff RMS [{st}] m (limit "
             f"{o['standoff_limit_m']:.1f}), phase RMS {o['phase_rms_deg']:.2f} deg, look-alike "
-            f"accepted {o['look_alike_accepted']}, detections {o['detections']}, "
+            f"accepted {o['look_alike_accepted']} (ground rule {o['ground_rule_count']}), fused "
+            f"RMSE {o['fused_rmse_m']:.1f} m, detections {o['detections']}, "
             f"{o['sim_s']:.0f} s in {o['wall_s']:.0f} s wall: {'ok' if o['ok'] else 'FAIL'}"
         )
     if a.out is not None:

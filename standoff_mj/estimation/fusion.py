@@ -10,7 +10,9 @@
   the communication rate, with the same latency and loss), each predicted to now with the
   filter's constant-velocity model; the weight omega minimises the trace of the fused
   covariance (golden-section search), pairwise in vehicle order. Consistent whatever the
-  (unknown) correlation of the estimates.
+  (unknown) correlation of the estimates. Before fusing, a consensus gate keeps the
+  largest set of mutually consistent estimates (:func:`consensus`, chi-square 99.9 %):
+  one vehicle on a look-alike is left out instead of pulling the fleet's estimate.
 
 Both publish ``estimate()`` (a :class:`~standoff_mj.signals.TargetEstimate`), which the
 vehicles fly on and aim with.
@@ -25,7 +27,7 @@ import numpy as np
 
 from standoff_mj.signals import Detection, TargetEstimate, TrackStatus
 
-__all__ = ["CentralFusion", "CIFusion", "ci_fuse"]
+__all__ = ["CentralFusion", "CIFusion", "ci_fuse", "consensus", "GATE_CHI2"]
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
@@ -98,6 +100,42 @@ def _predict(est: TargetEstimate, t: float, q: float, dim: int):
     return x, f @ cov @ f.T + qm
 
 
+# chi-square 99.9 % quantiles by state dimension (4 in 2-D, 6 in 3-D): two estimates of one
+# target differ by more than this Mahalanobis distance (covariance pa + pb) one time in 1000.
+GATE_CHI2 = {4: 18.467, 6: 22.458}
+
+
+def consensus(preds: Sequence[tuple[np.ndarray, np.ndarray]], gate: float) -> list[int]:
+    """Indices (ascending) of the largest set of estimates ``(x, P)`` consistent with one of
+    them (squared Mahalanobis distance of the difference, covariance ``Pa + Pb``, at most
+    ``gate``): track-to-track association before CI, so that one vehicle locked on a
+    look-alike does not drag the fleet's estimate. Ties: the set whose centre has the
+    smallest covariance trace, then the lowest index. Unknown correlation only makes the
+    true difference covariance smaller than ``Pa + Pb``: the gate then keeps more."""
+    n = len(preds)
+    best: list[int] = []
+    best_key = None
+    for i in range(n):
+        xa, pa = preds[i]
+        members = []
+        for j in range(n):
+            if j == i:
+                members.append(j)
+                continue
+            xb, pb = preds[j]
+            dx = xb - xa
+            try:
+                d2 = float(dx @ np.linalg.solve(pa + pb, dx))
+            except np.linalg.LinAlgError:
+                continue
+            if d2 <= gate:
+                members.append(j)
+        key = (-len(members), float(np.trace(pa)), i)
+        if best_key is None or key < best_key:
+            best, best_key = members, key
+    return best
+
+
 def ci_fuse(xa, pa, xb, pb, iters: int = 40):
     """Covariance intersection of (xa, Pa) and (xb, Pb): P^-1 = w Pa^-1 + (1 - w) Pb^-1,
     w in [0, 1] minimising trace(P) by golden-section search. Returns (x, P, w)."""
@@ -159,6 +197,7 @@ class CIFusion:
         self._inbox: list[tuple[float, int, TargetEstimate]] = []
         self._latest: dict[int, TargetEstimate] = {}
         self.sent = self.lost = 0
+        self.rejected = 0  # estimates left out by the consensus gate (track-to-track)
         self._est: TargetEstimate | None = None
 
     def start(self, t: float) -> None:
@@ -191,10 +230,13 @@ class CIFusion:
         if not fresh:
             self._est = self.sources[0]()
             return
-        x, p = _predict(fresh[0], t, self.q, d)
-        for e in fresh[1:]:
-            xb, pb = _predict(e, t, self.q, d)
-            x, p, _ = ci_fuse(x, p, xb, pb)
+        preds = [_predict(e, t, self.q, d) for e in fresh]
+        keep = consensus(preds, GATE_CHI2[2 * d])
+        self.rejected += len(preds) - len(keep)
+        x, p = preds[keep[0]]
+        for k in keep[1:]:
+            x, p, _ = ci_fuse(x, p, *preds[k])
+        fresh = [fresh[k] for k in keep]
         z = fresh[0].position_w[2]
         if d == 2:
             pos, vel = (x[0], x[1], z), (x[2], x[3], 0.0)
