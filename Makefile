@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: readme-images scenario-keys demo test validate validate-vision validate-fleet bench lint format clean
+.PHONY: readme-images scenario-keys demo test validate validate-vision validate-coop-street validate-fleet bench lint format clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -25,13 +25,19 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
-# issue #15 rendered-detector runs (validate-vision).
+# issue #15 rendered-detector runs (validate-vision), then issue #23's coop-street-real on
+# three seeds (validate-coop-street).
 validate: $(STAMP)
 	for p in paper-2d-static-real paper-2d-moving-real paper-3d-real; do \
 		$(BIN)/python -m standoff_mj.app.consistency $$p --seeds 30 --workers 2 || status=1; \
 	done; \
 	$(BIN)/python validation/vision.py || status=1; \
+	$(BIN)/python validation/coop_street.py || status=1; \
 	exit $${status:-0}
+
+# Issue #23: coop-street-real (everything at once) on seeds 0, 1, 2; ~12 min on 2 cores.
+validate-coop-street: $(STAMP)
+	$(BIN)/python validation/coop_street.py
 
 # Issue #15: occluded-street, lost-and-found, paper-2d-moving on the rendered detector, each
 # checked (converged, standoff RMS, reacquisition, no look-alike); ~5 min on 2 cores.

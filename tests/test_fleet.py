@@ -249,3 +249,26 @@ def test_ci_fusion_leaves_out_the_vehicle_on_a_look_alike():
     a, b = x(good_a), x(good_b)
     xf, _, _ = ci_fuse(a[0], a[1], b[0], b[1])
     assert f.rejected == 0 and f.estimate().position_w[:2] == tuple(float(v) for v in xf[:2])
+
+
+def test_ci_fusion_of_coasting_estimates_is_coasting():
+    """The fused estimate said "tracking" while every vehicle only predicted (all coasting),
+    so no vehicle's search ever started on it (coop-street-real, seed 0: the car lost to
+    all three, the fused estimate drifted 1.7 km)."""
+    from standoff_mj.estimation.fusion import CIFusion
+    from standoff_mj.signals import TargetEstimate, TrackStatus
+
+    cov = np.diag([4.0, 4.0, 0.25, 0.25])
+
+    def est(status):
+        return TargetEstimate(0.0, (0.0, 0.0, 0.0), (4.0, 0.0, 0.0), cov, (2.0,) * 6, status,
+                              math.nan)  # fmt: skip
+
+    coast = [lambda: est(TrackStatus.COASTING)] * 2
+    f = CIFusion(coast, 2, 1e-4, 0.0, 0.0, np.random.default_rng(0))
+    f.update(0.0)
+    assert f.estimate().status == TrackStatus.COASTING
+    f = CIFusion([coast[0], lambda: est(TrackStatus.TRACKING)], 2, 1e-4, 0.0, 0.0,
+                 np.random.default_rng(0))  # fmt: skip
+    f.update(0.0)
+    assert f.estimate().status == TrackStatus.TRACKING

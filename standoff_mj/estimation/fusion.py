@@ -248,7 +248,11 @@ class CIFusion:
         pos = tuple(float(v) for v in pos)
         vel = tuple(float(v) for v in vel)
         std = tuple(float(v) for v in std)
-        self._est = TargetEstimate(t, pos, vel, p, std, TrackStatus.TRACKING, math.nan)
+        # Tracking while some fused vehicle sees the car; coasting when every one only
+        # predicts (so a fleet's search starts when the car is lost to all of them).
+        seen = any(e.status == TrackStatus.TRACKING for e in fresh)
+        status = TrackStatus.TRACKING if seen else TrackStatus.COASTING
+        self._est = TargetEstimate(t, pos, vel, p, std, status, math.nan)
 
     def estimate(self) -> TargetEstimate:
         """The fused estimate (as of the last :meth:`update`)."""
