@@ -1,13 +1,12 @@
-"""The composition root and the closed loop of one run.
+"""The closed loop of one run.
 
-:func:`build_rollout` is the one place where a run is wired: it builds every block the
-scenario asks for, unless you pass your own (``guidance=``, ``estimator=``,
-``controller=``, ``sensor=``, ``target=``; contracts in :mod:`standoff_mj.interfaces`),
-then derives from the blocks actually used the loop rates, the hand-off cue and the
-gimbal's first aim. :class:`Rollout` holds one chain of blocks per vehicle over one
-MuJoCo world (``vehicles.count``, :mod:`standoff_mj.world.fleet`), turns them into
-scheduler tasks, runs them with :class:`standoff_mj.sim.scheduler.Scheduler` and packs the
-log from the columns the blocks declare. :mod:`standoff_mj.sim.result` computes status and metrics.
+:class:`Rollout` holds one :class:`~standoff_mj.sim.chain.VehicleChain` per vehicle over
+one MuJoCo world (``vehicles.count``, :mod:`standoff_mj.world.fleet`), the fleet's blocks
+(fusion, coordination) and the world blocks; it turns them into scheduler tasks, runs them
+with :class:`standoff_mj.sim.scheduler.Scheduler` and packs the log from the columns the
+blocks declare (:mod:`standoff_mj.sim.log_sources`, :mod:`standoff_mj.sim.fleet_log`).
+:func:`standoff_mj.sim.build.build_rollout` wires it (served here too, as before the split);
+:mod:`standoff_mj.sim.result` computes status and metrics.
 
 Per tick, due tasks run in the order of the data flow: target truth, log (the state the
 tick starts from), health, then every vehicle's sensing + estimation, the fleet's fusion
