@@ -240,15 +240,16 @@ def test_ci_fusion_leaves_out_the_vehicle_on_a_look_alike():
     x = lambda e: (np.array([*e.position_w[:2], *e.velocity_w[:2]]), cov)  # noqa: E731
     assert consensus([x(look_alike), x(good_a), x(good_b)], GATE_CHI2[4]) == [1, 2]
     assert consensus([x(good_a), x(good_b), x(look_alike)], GATE_CHI2[4]) == [0, 1]
+    a, b = x(good_a), x(good_b)
+    both = tuple(float(v) for v in ci_fuse(a[0], a[1], b[0], b[1])[0][:2])
     srcs = [lambda e=e: e for e in (look_alike, good_a, good_b)]
     f = CIFusion(srcs, 2, 1e-4, 0.0, 0.0, np.random.default_rng(0))
     f.update(0.0)
-    assert f.rejected == 1 and abs(f.estimate().position_w[1] - 2.5) < 0.6
+    # The look-alike left out: exactly the CI of the two that agree.
+    assert f.rejected == 1 and f.estimate().position_w[:2] == both
     f = CIFusion(srcs[1:], 2, 1e-4, 0.0, 0.0, np.random.default_rng(0))
     f.update(0.0)
-    a, b = x(good_a), x(good_b)
-    xf, _, _ = ci_fuse(a[0], a[1], b[0], b[1])
-    assert f.rejected == 0 and f.estimate().position_w[:2] == tuple(float(v) for v in xf[:2])
+    assert f.rejected == 0 and f.estimate().position_w[:2] == both
 
 
 def test_ci_fusion_of_coasting_estimates_is_coasting():

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-from standoff_mj.estimation.nav import InsGnssNavigator
 from standoff_mj.interfaces import LogSource, Navigator
 from standoff_mj.signals import TargetState, TrackStatus, extrapolate
 from standoff_mj.sim.chain import VehicleChain
@@ -81,8 +80,10 @@ def fleet_source(chains: Sequence[VehicleChain]) -> LogSource:
     # Every vehicle's wind observer (control.velocity.wind_estimate = "observer"), or none.
     winds = observers if len(observers) == n else []
     navs = [c.navigator for c in chains if c.navigator is not None]
-    # Every vehicle's navigator (navigation.source = "estimate" in a fleet), or none.
-    navs = [nav_position(nav) for nav in navs] if len(navs) == n else []
+    # Every vehicle's navigator, or none. Navigators that log their own nav_pos give
+    # fleet_nav_pos through the fleet's stacked columns (sim.fleet_log) instead.
+    own = all(isinstance(v, LogSource) and "nav_pos" in v.log_columns for v in navs)
+    navs = [nav_position(nav) for nav in navs] if len(navs) == n and not own else []
 
     class _Fleet:
         # fleet_phase is filled after the run (finish), from fleet_pos and the truth.
@@ -115,8 +116,6 @@ def fleet_source(chains: Sequence[VehicleChain]) -> LogSource:
 
 
 def nav_position(nav: Navigator) -> Callable[[float], tuple[float, float, float]]:
-    """``(t)`` -> the navigator's position estimate [m, world ENU] at the log time ``t`` [s]:
-    ours carried to ``t`` as its own ``nav_pos`` column is, any other its estimate."""
-    if isinstance(nav, InsGnssNavigator):
-        return lambda t: nav.carried(t)[0]
+    """``(t)`` -> the position estimate [m, world ENU] of a navigator that logs none itself
+    (ours logs ``nav_pos``, carried to the log time, and is stacked instead)."""
     return lambda t: nav.estimate().position_w

@@ -118,7 +118,6 @@ class Rollout:
         dt = sim.dt
         self.chains: tuple[VehicleChain, ...] = tuple(chains)
         self._c0 = c0 = self.chains[0]
-        c0.buf = None  # set below, with the log's layout
         p: dict[str, int] = {}
         p["log"] = period_steps("output.log_hz", s.output.log_hz, dt)
         p.update(c0.periods)

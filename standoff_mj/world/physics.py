@@ -38,9 +38,6 @@ def models_dir() -> Path:
     return pkg / "models"
 
 
-SCENES = {"force_lag": "scene.xml", "speed": "scene_rotors.xml"}
-
-
 def load_model(path: str | os.PathLike | None = None) -> mujoco.MjModel:
     """Compile the scene MJCF at ``path`` (default ``models/scene.xml``)."""
     p = Path(path) if path is not None else models_dir() / "scene.xml"
@@ -53,11 +50,12 @@ def load_model(path: str | os.PathLike | None = None) -> mujoco.MjModel:
 
 
 def scene_path(rotor_model: str = "force_lag") -> Path:
-    """The scene file of a rotor model: ``force_lag`` (thrust actuators with a 30 ms lag,
-    ``scene.xml``) or ``speed`` (rotor-speed dynamics, ``scene_rotors.xml``)."""
-    if rotor_model not in SCENES:
-        raise ValueError(f"rotors.model: must be one of {', '.join(SCENES)}, got {rotor_model!r}")
-    return models_dir() / SCENES[rotor_model]
+    """The default scene's file for a rotor model: ``force_lag`` (thrust actuators with a
+    30 ms lag, ``scene.xml``) or ``speed`` (rotor-speed dynamics, ``scene_rotors.xml``);
+    :func:`standoff_mj.world.scenes.world_path` for any scene."""
+    from standoff_mj.world.scenes import world_path
+
+    return world_path("default", rotor_model)
 
 
 def compose_scene(target_xml: str | os.PathLike | None = None) -> mujoco.MjModel:

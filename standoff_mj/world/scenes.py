@@ -56,10 +56,8 @@ def scene_path(name: str):
 
 
 def load_scene(name: str):
-    """The compiled MjModel of scene ``name``."""
-    from standoff_mj.world.physics import load_model
-
-    return load_model(scene_path(name))
+    """The compiled MjModel of scene ``name`` with the default vehicle (:func:`load_world`)."""
+    return load_world(name)
 
 
 def distractors(name: str) -> dict:
@@ -71,11 +69,10 @@ def distractors(name: str) -> dict:
 def world_path(scene: str = "default", rotor_model: str = "force_lag"):
     """The MJCF file of scene ``scene`` flown by the vehicle of ``rotor_model``
     (``force_lag`` or ``speed``; ValueError naming the allowed values otherwise)."""
-    scene_path(scene)
-    if rotor_model not in VEHICLES:
-        raise ValueError(f"rotors.model: must be one of {', '.join(VEHICLES)}, got {rotor_model!r}")
     from standoff_mj.world.physics import models_dir
 
+    scene_path(scene)
+    vehicle_file(rotor_model)
     return models_dir() / WORLDS[(scene, rotor_model)]
 
 
