@@ -172,6 +172,8 @@ class Observer(Protocol):
 
     rate_hz: how often [Hz]; ``observe(frame)`` runs last in its tick with a
     :class:`standoff_mj.signals.Frame`. A run with and without observers is bit-identical.
+    Optional: ``observe_fleet(frames)`` in place of ``observe``: every vehicle's frame, in
+    vehicle order (a link with one system per vehicle).
     """
 
     rate_hz: float

@@ -48,6 +48,7 @@ def run_guarded(
     catch_interrupt: bool = False,
     *,
     observers: Sequence[Observer] = (),
+    wrap: dict | None = None,
 ) -> Result:
     """Run ``scenario``; failures are reported in the Result instead of raised.
 
@@ -56,7 +57,7 @@ def run_guarded(
     A ``ValueError`` while setting the run up is bad input: raised as :class:`ScenarioError`.
     A run that did not converge on an infeasible target speed says so in its reason.
     ``observers`` go to :func:`build_rollout` (live links, pacing; 6-DOF runs only, they
-    never change the run).
+    never change the run); ``wrap`` too (block decorators: the offboard endpoint's).
     """
     # Here, not at import: the rollout pulls in MuJoCo, filterpy and the kernels (~2 s), and
     # the CLI imports this module for every command, --help included.
@@ -79,7 +80,7 @@ def run_guarded(
             log = empty_log(scenario, "kinematic")
             return _error_result(scenario, log, exc, t0, catch_interrupt)
     try:
-        ro = build_rollout(scenario, observers=observers)
+        ro = build_rollout(scenario, observers=observers, wrap=wrap)
     except ScenarioError:
         raise
     except (ValueError, RenderBackendError) as exc:  # bad input, or no GL for the renderer

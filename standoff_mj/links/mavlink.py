@@ -101,17 +101,7 @@ class MavlinkEncoder:
         ms = _i(t * 1000.0, 0, 2**32 - 1)
         if t >= self._next_heartbeat:
             self._next_heartbeat = math.floor(t) + 1.0
-            msgs.append(
-                mav.heartbeat_encode(
-                    mavlink2.MAV_TYPE_QUADROTOR,
-                    mavlink2.MAV_AUTOPILOT_GENERIC,
-                    _BASE_MODE,
-                    0,
-                    mavlink2.MAV_STATE_ACTIVE,
-                )
-            )
-            # No battery model: voltage UINT16_MAX, current and remaining -1 (unknown).
-            msgs.append(mav.sys_status_encode(0, 0, 0, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0))
+            msgs += self.status_messages(frame)
         v = frame.vehicle
         lat, lon, alt = enu_to_geodetic(self.origin, v.position_w)
         vn, ve, vd = enu_to_ned_vec(v.velocity_w)
@@ -166,8 +156,33 @@ class MavlinkEncoder:
                 0,
             )  # fmt: skip
         )
+        msgs += self.more_messages(frame, ms)
+        return self.pack(msgs)
+
+    def pack(self, msgs: list) -> list[bytes]:
+        """The wire bytes of ``msgs`` (MAVLink message objects), one packet each, numbered
+        in this sender's sequence."""
+        mav = self._mav
         out = []
         for m in msgs:
             out.append(m.pack(mav))
             mav.seq = (mav.seq + 1) % 256  # what MAVLink.send does after packing
         return out
+
+    def status_messages(self, frame: Frame) -> list:
+        """The once-a-second messages: ``HEARTBEAT`` (a quadrotor, armed, guided) and
+        ``SYS_STATUS``. A subclass with modes (the offboard endpoint) says its own."""
+        mav = self._mav
+        hb = mav.heartbeat_encode(
+            mavlink2.MAV_TYPE_QUADROTOR,
+            mavlink2.MAV_AUTOPILOT_GENERIC,
+            _BASE_MODE,
+            0,
+            mavlink2.MAV_STATE_ACTIVE,
+        )
+        # No battery model: voltage UINT16_MAX, current and remaining -1 (unknown).
+        return [hb, mav.sys_status_encode(0, 0, 0, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)]
+
+    def more_messages(self, frame: Frame, time_boot_ms: int) -> list:
+        """Further messages of every tick (none here; the offboard endpoint adds its own)."""
+        return []

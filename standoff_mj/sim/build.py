@@ -120,6 +120,7 @@ def build_rollout(
     world: Sequence[WorldBlock] | None = None,
     fusion: Fusion | None = None,
     coordinator: Coordinator | None = None,
+    wrap: Mapping[str, Callable[[int, object, Simulation], object]] | None = None,
 ) -> Rollout:
     """Wire a :class:`Rollout` for ``scenario``: the blocks you pass, ours for the rest.
 
@@ -161,6 +162,11 @@ def build_rollout(
     fusion that is a :class:`~standoff_mj.interfaces.DetectionSink` gets every vehicle's
     detections. Both need ``vehicles.count > 1`` (``ValueError`` otherwise).
 
+    ``wrap`` (``{kind: fn}``, kinds "sensor", "estimator", "guidance", "controller"): each
+    vehicle's block of that kind, ours or given (after loss handling), is replaced by
+    ``fn(vehicle index, block, vehicle's Simulation)``: a decorator around every vehicle's
+    chain, e.g. the offboard endpoint's arming switch (:mod:`standoff_mj.links.offboard`).
+
     Random streams, children of the seed in this order so that adding a feature never
     shifts an older stream: camera, cue, target; with a fleet, one per further vehicle plus
     the links'; then navigator, camera pose, wind, the wind observer's IMU; with a fleet,
@@ -172,6 +178,10 @@ def build_rollout(
     args = {"guidance": guidance, "estimator": estimator, "controller": controller,
             "sensor": sensor}  # fmt: skip
     given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
+    wrap = dict(wrap or {})
+    for k in wrap:
+        if k not in args:
+            raise ValueError(f"wrap: unknown block kind {k!r} (one of {', '.join(args)})")
     kinds = tuple(given)
     guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
     if sim is None:
@@ -209,7 +219,15 @@ def build_rollout(
         raise ValueError("fusion= and coordinator= are a fleet's blocks: vehicles.count = 1")
     chains = [
         _vehicle_chain(
-            s, sims[i], i, truth, cue, streams[i], navs.get(i), {k: given[k].get(i) for k in kinds}
+            s,
+            sims[i],
+            i,
+            truth,
+            cue,
+            streams[i],
+            navs.get(i),
+            {k: given[k].get(i) for k in kinds},
+            wrap,
         )  # fmt: skip
         for i in range(n)
     ]
@@ -262,7 +280,7 @@ class _Streams:
 
 
 def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, navigator,
-                   mine: dict) -> VehicleChain:  # fmt: skip
+                   mine: dict, wrap: dict) -> VehicleChain:  # fmt: skip
     """Vehicle ``i``'s chain: the blocks given for it (``mine``: kind -> block or None), ours
     for the rest (its own guidance altitude, camera pose errors through its navigator, loss
     handling around our blocks, a wind observer), on its own streams."""
@@ -278,6 +296,11 @@ def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, na
 
         guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
                                                          ours=ours)  # fmt: skip
+    blocks = {"sensor": sensor, "estimator": estimator, "guidance": guidance,
+              "controller": controller}  # fmt: skip
+    for kind, fn in wrap.items():
+        blocks[kind] = fn(i, blocks[kind], sim)
+    sensor, estimator, guidance, controller = (blocks[k] for k in blocks)
     # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
     # observe): no observer then, whatever control.velocity.wind_estimate says.
     vc = sim.vehicle_constants()

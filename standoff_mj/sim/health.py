@@ -25,18 +25,23 @@ class HealthMonitor:
         """Nothing to forget (the counter is the log's sample count)."""
 
     def check(
-        self, st: VehicleState, n_samples: int, vehicle: int | None = None
+        self,
+        st: VehicleState,
+        n_samples: int,
+        vehicle: int | None = None,
+        grounded: bool = False,
     ) -> tuple[str, str] | None:
         """``(status, reason)`` if the state at sample ``n_samples`` ends the run.
         ``vehicle``: a fleet's vehicle index (named in the reason; the world-wide MuJoCo
-        flags are checked with vehicle 0, ``None``)."""
+        flags are checked with vehicle 0, ``None``). ``grounded``: the vehicle may touch
+        the ground now (disarmed, taking off, landing): contact is then no crash."""
         p, v = st.position_w, st.velocity_w
         who = "UAV" if vehicle is None else f"UAV {vehicle}"
         # A cheap check on floats already read; the warning counters now and then.
         if not math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2]):
             what = "state" if vehicle is None else f"{who} state"
             return (RunStatus.DIVERGED.value, f"{what} is not finite at t = {st.t:.3f} s")
-        if p[2] < CRASH_HEIGHT_M:
+        if p[2] < CRASH_HEIGHT_M and not grounded:
             return (RunStatus.CRASHED.value, f"{who} hit the ground at t = {st.t:.2f} s")
         if vehicle is None and n_samples % WARNING_EVERY == 0:
             reason = self.sim.diverged()

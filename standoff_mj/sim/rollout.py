@@ -175,6 +175,9 @@ class Rollout:
                 c.buf = LogBuffer(0, self.n_steps // p["sensor"] + 2, {})
         self._rows = [src.log_row for src in self._sources]
         self.health = HealthMonitor(sim)
+        # A controller that is disarmed, taking off or landing (the offboard endpoint's
+        # arming switch) says so: ground contact is then a landing, not a crash.
+        self._grounded = [_grounded_reader(c.controller) for c in self.chains]
         # A frame's optional parts, resolved once (runtime Protocol checks cost ~10 us).
         self._rotor_src = [_column_reader(c.controller, "rotor_cmd") for c in self.chains]
         self._gimbal_src = [_column_reader(c.sensor, "gimbal") for c in self.chains]
@@ -216,7 +219,9 @@ class Rollout:
 
     def _task_health(self) -> None:
         if self._stop is None:
-            self._stop = self.health.check(self._c0.tick_state(), self.buf.n)
+            c0 = self._c0
+            self._stop = self.health.check(c0.tick_state(), self.buf.n,
+                                           grounded=self._grounded[0]())  # fmt: skip
             if len(self.chains) > 1:
                 self._fleet_health()
 
@@ -225,7 +230,8 @@ class Rollout:
         pos = [c.tick_state().position_w for c in self.chains]
         for c in self.chains[1:]:
             if self._stop is None:
-                self._stop = self.health.check(c.tick_state(), 1, vehicle=c.index)
+                self._stop = self.health.check(c.tick_state(), 1, vehicle=c.index,
+                                               grounded=self._grounded[c.index]())  # fmt: skip
         t = self._data.time
         for i in range(len(pos)):
             for j in range(i + 1, len(pos)):
@@ -265,7 +271,10 @@ class Rollout:
         for i, ob in enumerate(self._observers):
             # Beside the log: an observer sees what the log records at that instant (the
             # state the tick starts from, the commands in force) and changes nothing.
-            fn = lambda ob=ob: ob.observe(self.frame())  # noqa: E731
+            if hasattr(ob, "observe_fleet"):  # every vehicle's frame (one system each)
+                fn = lambda ob=ob: ob.observe_fleet(self.frames())  # noqa: E731
+            else:
+                fn = lambda ob=ob: ob.observe(self.frame())  # noqa: E731
             out.append(Task(f"observer{i}", p[f"observer{i}"], fn))
         for c in self.chains:
             out += c.sensing_tasks()
@@ -328,6 +337,10 @@ class Rollout:
         meta = _result.run_meta(s, log_hz=s.output.log_hz, physics_dt=self.sim.dt, model="6dof")
         if len(self.chains) > 1:
             meta["min_separation"] = self.min_separation
+        for ob in self._observers:  # a link that records what it did (the offboard endpoint)
+            more = getattr(ob, "meta", None)
+            if callable(more):
+                meta.update(more())
         warnings = [w for w in (getattr(wb, "warning", None) for wb in self._world) if w]
         if warnings:  # e.g. the vortex-ring regime entered (world.rotors)
             meta["warnings"] = "; ".join(warnings)
@@ -485,6 +498,17 @@ class Rollout:
         """Vehicle 0's newest detection and whether its estimator accepted it (None before
         the first)."""
         return self._c0.latest_det
+
+
+def _never() -> bool:
+    return False
+
+
+def _grounded_reader(controller) -> Callable[[], bool]:
+    """``controller.may_touch_ground`` as a function (always False where it has none)."""
+    if not hasattr(controller, "may_touch_ground"):
+        return _never
+    return lambda: bool(controller.may_touch_ground)
 
 
 def __getattr__(name: str):

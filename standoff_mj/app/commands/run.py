@@ -7,6 +7,7 @@ unchanged), ``--realtime`` locks simulated time to the wall clock (docs/live-lin
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -27,7 +28,7 @@ from standoff_mj.app.inputs import (
 from standoff_mj.app.outputs import check_out_dir, replacement_note, write_outputs
 from standoff_mj.app.progress import sim_bar, want_progress
 from standoff_mj.app.summary import format_summary
-from standoff_mj.config.scenario import ScenarioError
+from standoff_mj.config.scenario import ScenarioError, apply_overrides
 from standoff_mj.sim.status import signal_name
 
 
@@ -58,6 +59,12 @@ def add_parser(sub, common) -> None:
     common.artifacts(r, default_help="the scenario's output.{key}")
     r.add_argument("--model", choices=("kinematic", "6dof"), help="override the scenario's model")
     common.progress(r)
+    r.add_argument(
+        "--mcap",
+        metavar="OUT.mcap",
+        help="also export the run as MCAP for Foxglove (as `standoff-mj export`; "
+        "docs/foxglove.md), with --origin's geodetic origin",
+    )
     link_args.add_arguments(r)
     r.add_argument(
         "--realtime",
@@ -65,6 +72,30 @@ def add_parser(sub, common) -> None:
         help="lock simulated time to the wall clock (the lag is reported if this machine "
         "cannot keep up)",
     )
+    r.add_argument(
+        "--speed",
+        type=float,
+        metavar="X",
+        help="with --realtime: simulated seconds per wall second (default 1)",
+    )
+    o = r.add_argument_group("offboard: fly the vehicle from MAVSDK or any MAVLink program "
+                             "(docs/offboard.md)")  # fmt: skip
+    o.add_argument(
+        "--offboard",
+        metavar="udp://HOST:PORT",
+        help="make each vehicle a MAVLink 2 system (PX4 modes; system id 1 + its index) "
+        "that a client listening on HOST:PORT arms, flies with offboard setpoints and "
+        "lands (MAVSDK: udpin://0.0.0.0:PORT); the vehicles start disarmed on the ground",
+    )
+    o.add_argument("--offboard-port", type=int, default=0, metavar="PORT",
+                   help="UDP port the endpoint receives on (default: any free one; the "
+                   "client answers to the port our packets come from)")  # fmt: skip
+    o.add_argument("--lockstep", action="store_true",
+                   help="advance one telemetry period only when a command or setpoint "
+                   "arrives (or --lockstep-timeout passes): a deterministic run")  # fmt: skip
+    o.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
+                   help="wall seconds a lockstep frame waits for the client "
+                   "(default 1)")  # fmt: skip
     r.add_argument(
         "--stream-hz",
         type=float,
@@ -77,14 +108,20 @@ def add_parser(sub, common) -> None:
 
 def _observers(args: argparse.Namespace, s) -> tuple[list, list, object]:
     """(observers, links, pacer) for the live options; ScenarioError for a bad value."""
-    if not (link_args.wanted(args) or args.realtime):
+    if args.speed is not None and not args.realtime:
+        raise ScenarioError(f"--speed {args.speed:g} needs --realtime")
+    if (args.lockstep or args.offboard_port) and not args.offboard:
+        raise ScenarioError("--lockstep and --offboard-port need --offboard")
+    if args.lockstep and args.realtime:
+        raise ScenarioError("--lockstep and --realtime pace the run two ways: choose one")
+    if not (link_args.wanted(args) or args.realtime or args.offboard):
         if args.stream_hz is not None:
             raise ScenarioError("--stream-hz needs --flightgear, --mavlink or --realtime")
         return [], [], None
     if s.model != "6dof":
         raise ScenarioError(
-            f"--flightgear/--mavlink/--realtime need the 6-DOF model, got model {s.model!r} "
-            "(no live loop): use --model 6dof, or `standoff-mj replay` its output"
+            "--flightgear/--mavlink/--realtime/--offboard need the 6-DOF model, got model "
+            f"{s.model!r} (no live loop): use --model 6dof, or `standoff-mj replay` its output"
         )
     from standoff_mj.links import LinkObserver, RealTimePacer
     from standoff_mj.validate import steps_per_period
@@ -99,11 +136,70 @@ def _observers(args: argparse.Namespace, s) -> tuple[list, list, object]:
     obs: list = []
     pacer = None
     if args.realtime:
-        pacer = RealTimePacer(hz, report=link_args.warn)
+        speed = 1.0 if args.speed is None else args.speed
+        if not (math.isfinite(speed) and speed > 0):
+            raise ScenarioError(f"--speed must be a positive number, got {args.speed!r}")
+        pacer = RealTimePacer(hz, speed, report=link_args.warn)
         obs.append(pacer)  # first: a packet leaves at its wall time
     if links:
         obs.append(LinkObserver(hz, links))
     return obs, links, pacer
+
+
+def _export(out: Path, args: argparse.Namespace, code: int) -> int:
+    """``--mcap``: export the saved run; a failed export is a failed artifact (exit 4)."""
+    from standoff_mj.links import DEFAULT_ORIGIN
+    from standoff_mj.links.mcap_export import ExportError, export_mcap
+
+    try:
+        summary = export_mcap(out, Path(args.mcap), args.origin or DEFAULT_ORIGIN)
+    except ExportError as exc:
+        print(f"{PROG}: --mcap: {exc}", file=sys.stderr)
+        return code if code else 4
+    print(f"{PROG}: exported {summary.text()}", file=sys.stderr)
+    return code
+
+
+def _offboard(args: argparse.Namespace, s):
+    """(scenario on the ground, endpoint) for ``--offboard`` (None: not asked);
+    ScenarioError for a bad value."""
+    if not args.offboard:
+        return s, None
+    from standoff_mj.links import DEFAULT_ORIGIN, RotorDisplay
+    from standoff_mj.links.offboard import OffboardEndpoint, parse_offboard_url, resting_height
+    from standoff_mj.world.physics import load_model
+
+    try:
+        client = parse_offboard_url(args.offboard)
+    except ValueError as exc:
+        raise ScenarioError(f"--offboard: {exc}") from None
+    if not 0 <= args.offboard_port <= 65535:
+        raise ScenarioError(f"--offboard-port {args.offboard_port} is out of range [0, 65535]")
+    t_out = args.lockstep_timeout
+    if not (math.isfinite(t_out) and t_out > 0):
+        raise ScenarioError(f"--lockstep-timeout must be a positive number, got {t_out!r}")
+    z0 = resting_height(load_model())
+    p, off = s.uav.position, s.vehicles.start_offset
+    ground = [f"uav.position=[{p[0]!r}, {p[1]!r}, {z0!r}]", "uav.velocity=[0.0, 0.0, 0.0]"]
+    if s.vehicles.count > 1:  # every vehicle on the ground beside vehicle 0
+        ground += ["vehicles.altitude_step=0.0",
+                   f"vehicles.start_offset=[{off[0]!r}, {off[1]!r}, 0.0]"]  # fmt: skip
+    s = apply_overrides(s, ground, label="--offboard")
+    hz = s.output.log_hz if args.stream_hz is None else args.stream_hz
+    try:
+        ep = OffboardEndpoint(
+            client, s.vehicles.count, ground_z=z0, yaw0=s.uav.yaw, rate_hz=hz,
+            origin=args.origin or DEFAULT_ORIGIN, rotors=RotorDisplay.from_model(),
+            bind=("0.0.0.0", args.offboard_port), lockstep=args.lockstep,
+            lockstep_timeout_s=t_out,
+        )  # fmt: skip
+    except OSError as exc:
+        raise ScenarioError(f"--offboard-port {args.offboard_port}: {exc.strerror}") from None
+    mode = "lockstep" if args.lockstep else "free-running"
+    print(f"{PROG}: offboard: {s.vehicles.count} vehicle(s), system id 1.., receiving on "
+          f"udp port {ep.local_port}, sending to {client[0]}:{client[1]} ({mode})",
+          file=sys.stderr, flush=True)  # fmt: skip
+    return s, ep
 
 
 def main(args: argparse.Namespace) -> int:
@@ -114,10 +210,20 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_run_dir(args.scenario, s)
     check_out_dir(out, args.overwrite, s)  # before flying: never lose a user's files
     check_limits(s, out)  # nor fly a run whose log cannot fit in memory or on disk
+    if args.mcap:  # nor one whose export cannot be written
+        from standoff_mj.links.mcap_export import ExportError, check_out
+
+        try:
+            check_out(Path(args.mcap))
+        except ExportError as exc:
+            raise ScenarioError(f"--mcap: {exc}") from None
     note = replacement_note(out, s)
     if note:
         print(f"{PROG}: {note}", file=sys.stderr)
     observers, links, pacer = _observers(args, s)
+    s, endpoint = _offboard(args, s)
+    if endpoint is not None:
+        observers.append(endpoint)  # after the pacer: telemetry leaves at its wall time
     warnings = warn(s)
     show = want_progress(args.progress)
     bar = sim_bar(s.duration, s.name, show)
@@ -128,11 +234,15 @@ def main(args: argparse.Namespace) -> int:
     jit.set_build_reporter(lambda line: print(f"{PROG}: {line}", file=sys.stderr))
     cold_before = jit.cold_build_seconds()  # a second run in this process compiles nothing
     try:
-        result = guarded.run_guarded(s, progress, catch_interrupt=True, observers=observers)
+        wrap = endpoint.wrap() if endpoint is not None else None
+        result = guarded.run_guarded(s, progress, catch_interrupt=True, observers=observers,
+                                     wrap=wrap)  # fmt: skip
     finally:
         jit.set_build_reporter(None)
         bar.close()
         link_args.close_links(links)
+        if endpoint is not None:
+            endpoint.close()
     cold_s = jit.cold_build_seconds() - cold_before
     if cold_s > 0:
         print(f"{PROG}: kernels compiled in {cold_s:.1f} s (in the run's wall "
@@ -141,6 +251,11 @@ def main(args: argparse.Namespace) -> int:
         if len(result.log):
             pacer.finish(float(result.log.t[-1]))
         print(f"{PROG}: {pacer.summary()}", file=sys.stderr)
+    if endpoint is not None:
+        st = endpoint.report()
+        print(f"{PROG}: offboard: {st['received']} messages received ({st['commands']} "
+              f"commands and setpoints, {st['bad']} malformed, {st['unsupported']} "
+              f"unsupported), {st['sent']} datagrams sent", file=sys.stderr)  # fmt: skip
     for link in links:
         snd = link.sender
         print(f"{PROG}: {snd.label}: {snd.sent} datagrams sent, {snd.dropped} dropped",
@@ -149,6 +264,8 @@ def main(args: argparse.Namespace) -> int:
     with held_signals() as held:  # a finished run is saved whatever signal lands now
         paths = write_outputs(result, out, arts, args.overwrite, warnings)
     code = arts.exit_code(result.exit_code)
+    if args.mcap and (out / "log.npz").exists():
+        code = _export(out, args, code)
     print(format_summary(result, out, paths, arts.problems, code))
     signum = arts.interrupted if arts.interrupted is not None else held.signum
     if signum is not None:

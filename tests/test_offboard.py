@@ -1,0 +1,370 @@
+"""The offboard endpoint (issue #28): a MAVLink client arms, takes off, flies offboard
+setpoints, loses its stream, lands; pymavlink sends raw messages in lockstep here (type
+masks, a stream that stops, bad messages), MAVSDK flies an orbit in test_offboard_mavsdk.
+
+The run is a subprocess (`standoff-mj run --offboard ... --lockstep`): the client answers
+every telemetry frame with one message, so the run is deterministic and every check is
+on our own log.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mav2
+
+from standoff_mj.links.offboard import (
+    Mode,
+    OffboardParams,
+    VehicleCommander,
+    parse_setpoint,
+    px4_custom_mode,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+STREAM_HZ = 25.0  # telemetry frames per simulated second (lockstep: one client message each)
+IGN_POS, IGN_VEL, IGN_ACC = 0b111, 0b111 << 3, 0b111 << 6
+IGN_YAW, IGN_RATE = 1 << 10, 1 << 11
+
+
+class Client:
+    """A raw pymavlink ground station on UDP: receives the vehicle's telemetry, sends one
+    message per frame (lockstep)."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(20.0)
+        self.port = self.sock.getsockname()[1]
+        self.mav = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.peer = None
+        self.acks: list[tuple[int, int]] = []
+        self.hb = None  # the newest HEARTBEAT
+        self.lpos = None  # the newest LOCAL_POSITION_NED
+        self.follow = None  # the newest FOLLOW_TARGET
+
+    def frame(self) -> bool:
+        """Read until a frame's last message (FOLLOW_TARGET); False when the run ended."""
+        while True:
+            try:
+                data, self.peer = self.sock.recvfrom(65535)
+            except TimeoutError:
+                return False
+            for m in self.mav.parse_buffer(data) or []:
+                kind = m.get_type()
+                if kind == "HEARTBEAT":
+                    self.hb = m
+                elif kind == "COMMAND_ACK":
+                    self.acks.append((m.command, m.result))
+                elif kind == "LOCAL_POSITION_NED":
+                    self.lpos = m
+                elif kind == "FOLLOW_TARGET":
+                    self.follow = m
+                    return True
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.peer)
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.peer)
+
+    def command(self, cmd: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(self.mav.command_long_encode(1, 1, cmd, 0, *p))
+
+    def setpoint(self, mask: int, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0), yaw=0.0,
+                 rate=0.0, frame=mav2.MAV_FRAME_LOCAL_NED, sysid=1) -> None:  # fmt: skip
+        self.send(self.mav.set_position_target_local_ned_encode(
+            0, sysid, 1, frame, mask, *pos, *vel, 0.0, 0.0, 0.0, yaw, rate))  # fmt: skip
+
+    def armed(self) -> bool:
+        return bool(self.hb.base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def _script(c: Client) -> dict:
+    """The flight, one message per frame; returns what the client saw at each phase."""
+    seen: dict = {"phase_frames": {}}
+    vel_only = IGN_POS | IGN_ACC | IGN_RATE  # velocity + yaw (MAVSDK's set_velocity_ned)
+    pos_only = IGN_VEL | IGN_ACC | IGN_RATE
+    hover = (0.0, 0.0, 0.0)
+    n = 0
+
+    def step(send) -> None:
+        nonlocal n
+        assert c.frame(), f"the run ended early, at frame {n}"
+        n += 1
+        send()
+
+    def until(cond, send, limit: int, phase: str) -> None:
+        for _ in range(limit):
+            step(send)
+            if cond():
+                seen["phase_frames"][phase] = n
+                return
+        raise AssertionError(f"{phase}: not reached in {limit} frames")
+
+    sp0 = lambda: c.setpoint(vel_only, vel=hover, yaw=0.0)  # noqa: E731
+    step(lambda: c.command(mav2.MAV_CMD_DO_SET_MODE, 1, 6, 0))  # offboard before any setpoint
+    step(sp0)
+    step(lambda: c.command(mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, math.nan, math.nan, math.nan))
+    step(lambda: c.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+    until(c.armed, sp0, 30, "armed")  # the heartbeat: 1 Hz
+    step(lambda: c.command(mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, math.nan, math.nan, math.nan))
+    hold = px4_custom_mode(Mode.HOLD)
+    until(lambda: c.hb.custom_mode == hold and -c.lpos.z > 9.0, sp0, 40 * 25, "took off")
+    step(lambda: c.command(mav2.MAV_CMD_DO_SET_MODE, 1, 6, 0))  # now with a setpoint stream
+    seen["offboard_at"] = n
+    # Bad messages in between, none of which may advance or stop the run: garbage, a frame
+    # we do not fly, a NaN where the mask says use, a mask that uses nothing, another system.
+    c.raw(b"\xfd\x09garbage-not-mavlink")
+    c.setpoint(vel_only, vel=(1.0, 0.0, 0.0), frame=mav2.MAV_FRAME_BODY_FRD)
+    c.setpoint(vel_only, vel=(math.nan, 0.0, 0.0))
+    c.setpoint(0xFFF)
+    c.setpoint(vel_only, vel=(5.0, 0.0, 0.0), sysid=7)
+    c.command(mav2.MAV_CMD_DO_SET_SERVO, 1, 1500)
+    # Velocity + yaw: 3 m/s north, nose east (NED yaw pi/2 = ENU yaw 0), for 12 s.
+    north = lambda: c.setpoint(vel_only, vel=(3.0, 0.0, 0.0), yaw=math.pi / 2)  # noqa: E731
+    for _ in range(int(12 * STREAM_HZ)):
+        step(north)
+    seen["north_end"] = n
+    # Position only: to 20 m east, 15 m up (NED z = -15) of the world origin's NED frame.
+    p = (c.lpos.x, c.lpos.y + 20.0, -15.0)
+    seen["position_sp"] = p
+    go = lambda: c.setpoint(pos_only, pos=p, yaw=0.0)  # noqa: E731
+
+    def settled() -> bool:  # within 0.3 m and slower than 0.1 m/s (not passing through)
+        lp = c.lpos
+        return math.dist((lp.x, lp.y, lp.z), p) < 0.3 and math.hypot(lp.vx, lp.vy, lp.vz) < 0.1
+
+    until(settled, go, 40 * 25, "at point")
+    for _ in range(int(3 * STREAM_HZ)):
+        step(go)
+    seen["at_point_end"] = n
+    # The stream stops (other messages keep the lockstep going): hold after 1 s.
+    ask = lambda: c.command(mav2.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 1e5)  # noqa: E731
+    until(lambda: c.hb.custom_mode == hold, ask, 5 * 25, "stream lost")
+    step(lambda: c.command(mav2.MAV_CMD_NAV_LAND))
+    until(lambda: not c.armed(), ask, 60 * 25, "landed and disarmed")
+    while c.frame():  # to the end of the run
+        ask()
+    seen["acks"] = c.acks
+    return seen
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    out = tmp_path_factory.mktemp("offboard") / "run"
+    c = Client()
+    cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set",
+           "duration=75", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
+           "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}", "--lockstep",
+           "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    try:
+        seen = _script(c)
+        so, se = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    log = np.load(out / "log.npz")
+    meta = json.loads(str(log["offboard"]))
+    return {"seen": seen, "log": log, "meta": meta, "rc": proc.returncode, "stderr": se,
+            "out": out}  # fmt: skip
+
+
+def test_the_run_ends_in_time_with_its_log(flight):
+    # Lockstep: the run ends at its duration (75 s), never on a timeout (the client
+    # answered every frame), and its log is saved.
+    assert flight["log"]["t"][-1] == pytest.approx(75.0), flight["stderr"]
+    assert flight["meta"]["lockstep_timeouts"] == 0, flight["stderr"]
+    assert flight["rc"] in (0, 1), flight["stderr"]  # 1: not converged (nobody flew our law)
+
+
+def test_offboard_needs_a_setpoint_stream_and_takeoff_needs_arming(flight):
+    acks = flight["seen"]["acks"]
+    set_mode = [r for c, r in acks if c == mav2.MAV_CMD_DO_SET_MODE]
+    takeoff = [r for c, r in acks if c == mav2.MAV_CMD_NAV_TAKEOFF]
+    # Offboard without setpoints, then with a stream: denied, accepted (PX4's rule).
+    assert set_mode[:2] == [mav2.MAV_RESULT_DENIED, mav2.MAV_RESULT_ACCEPTED]
+    assert takeoff == [mav2.MAV_RESULT_DENIED, mav2.MAV_RESULT_ACCEPTED]  # disarmed, armed
+    assert (mav2.MAV_CMD_DO_SET_SERVO, mav2.MAV_RESULT_UNSUPPORTED) in acks
+    assert (mav2.MAV_CMD_NAV_LAND, mav2.MAV_RESULT_ACCEPTED) in acks
+
+
+def test_bad_messages_are_counted_and_change_nothing(flight):
+    m = flight["meta"]
+    v = m["vehicles"][0]
+    # Three refused setpoints (body frame, NaN, all masked); the one for system 7 and the
+    # garbage datagram are counted apart. None ended or changed the flight (next tests).
+    assert v["setpoints_rejected"] == 3
+    assert m["other_system"] == 1
+    assert m["bad"] >= 1
+    assert m["unsupported"] == 1
+
+
+def _window(flight, f0, f1):
+    """Log rows between client frames f0 and f1 (frame k is at t = (k - 1) / STREAM_HZ)."""
+    t = flight["log"]["t"]
+    return (t >= (f0 - 1) / STREAM_HZ) & (t <= (f1 - 1) / STREAM_HZ)
+
+
+def test_takeoff_reaches_the_default_altitude_on_the_ground_start(flight):
+    log, pf = flight["log"], flight["seen"]["phase_frames"]
+    z = log["uav_pos"][:, 2]
+    assert z[0] == pytest.approx(0.05, abs=1e-6)  # resting on the collision box
+    # Before arming, the vehicle sits (disarmed: rotors cut): within 1 cm of rest.
+    armed_at = (pf["armed"] - 1) / STREAM_HZ
+    assert np.all(np.abs(z[log["t"] < armed_at] - 0.05) < 0.01)
+    # 10 m above the ground (OffboardParams.takeoff_altitude), hold within 0.5 m.
+    w = _window(flight, pf["took off"], flight["seen"]["offboard_at"])
+    assert np.all(np.abs(z[w] - 10.05) < 0.5)
+
+
+def test_velocity_setpoint_with_yaw_is_flown(flight):
+    log, s = flight["log"], flight["seen"]
+    # The last 2 s of the 12 s at 3 m/s north. Our velocity loop (PI, tuned for the
+    # guidance) takes a step with ~8 % overshoot that decays with a ~3.3 s time constant
+    # (measured: 0.25 m/s over at 4 s, 0.07 m/s at 8 s), so 0.1 m/s after 10 s is ~3x
+    # what is left then; no wind, ideal sensors.
+    w = _window(flight, s["north_end"] - 2 * 25, s["north_end"])
+    v = log["uav_vel"][w]
+    assert np.all(np.abs(v[:, 1] - 3.0) < 0.1)  # ENU y = north
+    assert np.all(np.abs(v[:, 0]) < 0.1)
+    q = log["uav_quat"][w]
+    yaw = np.arctan2(
+        2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)
+    )
+    assert np.all(np.abs(yaw) < math.radians(3))  # nose east: ENU yaw 0
+
+
+def test_position_setpoint_is_reached_and_held(flight):
+    log, s = flight["log"], flight["seen"]
+    n, e, d = s["position_sp"]
+    w = _window(flight, s["phase_frames"]["at point"], s["at_point_end"])
+    p = log["uav_pos"][w]
+    err = np.linalg.norm(p - np.array([e, n, -d]), axis=1)
+    assert np.all(err < 0.3)  # the client's own arrival test, then held 3 s
+
+
+def test_a_stream_that_stops_falls_back_to_hold(flight):
+    log, s, m = flight["log"], flight["seen"], flight["meta"]
+    events = m["vehicles"][0]["events"]
+    assert any("setpoint stream lost" in e for e in events), events
+    # The switch came 1 s (COM_OF_LOSS_T) after the last setpoint (received with frame
+    # at_point_end, at t = (frame - 1) / 25 s), at the next velocity-loop tick (50 Hz).
+    t_last = (s["at_point_end"] - 1) / STREAM_HZ
+    t_lost = float(next(e for e in events if "stream lost" in e).split(" s:")[0])
+    assert 1.0 < t_lost - t_last <= 1.0 + 1.0 / 50.0 + 1e-6
+    # Then it holds where it was: within 0.2 m over the next second.
+    w = (log["t"] >= t_lost) & (log["t"] <= t_lost + 1.0)
+    p = log["uav_pos"][w]
+    assert np.linalg.norm(p - p[0], axis=1).max() < 0.2
+
+
+def test_land_touches_down_softly_and_disarms(flight):
+    log, m = flight["log"], flight["meta"]
+    events = m["vehicles"][0]["events"]
+    assert any(e.endswith("disarmed") for e in events), events
+    assert flight["log"]["uav_pos"][-1, 2] == pytest.approx(0.05, abs=0.01)
+    # The descent at the land speed (0.7 m/s, MPC_LAND_SPEED): after the land command the
+    # vehicle never sinks faster than 0.8 m/s (the velocity loop's overshoot of the step
+    # from hover is under 0.1 m/s) and touches down at under 0.3 m/s (landed_speed).
+    t = log["t"]
+    land_at = float(next(e for e in events if "mode land" in e).split(" s:")[0])
+    after = t >= land_at
+    assert log["uav_vel"][after, 2].min() > -0.8
+    touch = float(next(e for e in events if e.endswith("landed")).split(" s:")[0])
+    i = int(np.searchsorted(t, touch))
+    assert abs(log["uav_vel"][i, 2]) < 0.3
+
+
+def test_lockstep_makes_the_run_deterministic(flight, tmp_path):
+    # The same client against a second run: the logs are bit-identical.
+    out = tmp_path / "again"
+    c = Client()
+    cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set",
+           "duration=75", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
+           "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}", "--lockstep",
+           "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _script(c)
+        proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    a, b = flight["log"], np.load(out / "log.npz")
+    for k in ("uav_pos", "uav_vel", "uav_quat", "rotor_cmd"):
+        assert np.array_equal(a[k], b[k]), k
+
+
+# ------------------------------------------------------------------ the rules, in process
+def _cmd() -> VehicleCommander:
+    return VehicleCommander(OffboardParams(), ground_z=0.05, yaw0=0.0)
+
+
+def test_arming_in_the_air_is_denied_and_disarming_needs_force():
+    c = _cmd()
+    assert c.arm(0.0, True) is None
+    c.takeoff(0.0, (0, 0, 0.05), math.nan, 0.0)
+    c.command(0.1, (0.0, 0.0, 0.05))
+    c.command(0.2, (0.0, 0.0, 5.0))  # in the air now
+    assert not c.landed
+    assert "force" in c.arm(0.3, False)
+    assert c.arm(0.3, False, force=True) is None and not c.armed
+
+
+def test_setpoint_parsing_honours_the_mask_and_converts_to_enu():
+    m = mav2.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, mav2.MAV_FRAME_LOCAL_NED, IGN_ACC | IGN_RATE, 1.0, 2.0, -3.0,
+        4.0, 5.0, -6.0, 0, 0, 0, 0.0, 0.0)  # fmt: skip
+    sp = parse_setpoint(m, 1.5)
+    assert sp.position_w == (2.0, 1.0, 3.0) and sp.velocity_w == (5.0, 4.0, 6.0)
+    assert sp.accel_w is None and sp.yaw_rate is None
+    assert sp.yaw == pytest.approx(math.pi / 2)  # NED yaw 0 (north) = ENU +y
+    partial = mav2.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, mav2.MAV_FRAME_LOCAL_NED, 0b001 | IGN_VEL | IGN_ACC, 0, 0, 0, 0, 0, 0,
+        0, 0, 0, 0.0, 0.0)  # fmt: skip
+    assert "some axes" in parse_setpoint(partial, 0.0)
+
+
+def test_a_silent_client_leaves_the_vehicle_on_the_ground(tmp_path):
+    # Nobody answers: free-running, the vehicle stays disarmed and the run ends normally.
+    out = tmp_path / "alone"
+    r = subprocess.run(
+        [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set", "duration=2",
+         "--no-plots", "--out", str(out), "--offboard", "udp://127.0.0.1:9"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode in (0, 1), r.stderr
+    z = np.load(out / "log.npz")["uav_pos"][:, 2]
+    assert np.all(np.abs(z - 0.05) < 0.01)
+
+
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--offboard", "tcp://127.0.0.1:5"], "udp://"),
+        (["--lockstep"], "--offboard"),
+        (["--offboard", "udp://127.0.0.1:5", "--lockstep", "--realtime"], "choose one"),
+        (["--offboard", "udp://127.0.0.1:5", "--offboard-port", "70000"], "70000"),
+        (["--offboard", "udp://127.0.0.1:5", "--lockstep-timeout", "-1"], "-1"),
+    ],
+)
+def test_bad_offboard_flags_exit_2_naming_the_value(flags, needle, tmp_path):
+    out = tmp_path / "never"
+    r = subprocess.run([sys.executable, "-m", "standoff_mj", "run", "paper-2d-static",
+                        "--out", str(out), *flags],
+                       cwd=ROOT, capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr
+    assert not out.exists()
