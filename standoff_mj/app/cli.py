@@ -1,4 +1,4 @@
-"""Command line: ``standoff-mj run | scenarios | show | sweep | demo | replay``.
+"""Command line: ``standoff-mj run | scenarios | show | sweep | demo | replay | export``.
 
 This module assembles the parser from :mod:`standoff_mj.app.commands` and maps errors to
 exit codes: a command's own code (sim/status.py: 0 ok, 1 not converged, 3 crashed,
@@ -14,7 +14,7 @@ import os
 import sys
 
 from standoff_mj.app.artifacts import VIDEO_FILE
-from standoff_mj.app.commands import catalog, demo, replay, run, sweep
+from standoff_mj.app.commands import catalog, demo, export, replay, run, sweep
 from standoff_mj.app.commands.demo import DEMO_PRESETS
 from standoff_mj.app.inputs import PROG
 from standoff_mj.app.text import one_line
@@ -109,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_parser(sub, common)
     demo.add_parser(sub, common)
     replay.add_parser(sub, common)
+    export.add_parser(sub, common)
     return p
 
 
