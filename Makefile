@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: readme-images scenario-keys demo test validate validate-vision validate-coop-street validate-fleet bench lint format clean
+.PHONY: readme-images scenario-keys docs demo test validate validate-vision validate-coop-street validate-fleet bench lint format clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -51,6 +51,12 @@ readme-images: $(STAMP)
 # docs/scenario-keys.md: the table of every scenario key, from the fields' declarations.
 scenario-keys: $(STAMP)
 	$(BIN)/python -m standoff_mj.config.keys
+
+# The docs site (mkdocs.yml) into site/: the key table regenerated from the declarations
+# first, then a strict build (a broken link, anchor or reference fails). tests/test_docs.py.
+docs: $(STAMP)
+	$(BIN)/python -m standoff_mj.config.keys
+	$(BIN)/python -m mkdocs build --strict
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
