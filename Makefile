@@ -26,14 +26,19 @@ test: $(STAMP)
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
 # issue #15 rendered-detector runs (validate-vision), then issue #23's coop-street-real on
-# three seeds (validate-coop-street).
+# three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
 validate: $(STAMP)
 	for p in paper-2d-static-real paper-2d-moving-real paper-3d-real; do \
 		$(BIN)/python -m standoff_mj.app.consistency $$p --seeds 30 --workers 2 || status=1; \
 	done; \
 	$(BIN)/python validation/vision.py || status=1; \
 	$(BIN)/python validation/coop_street.py || status=1; \
+	$(BIN)/python validation/faults.py --seeds 3 || status=1; \
 	exit $${status:-0}
+
+# Issue #27: every fault preset on seeds 0-2, scored (docs/faults.md); ~3 min on 2 cores.
+validate-faults: $(STAMP)
+	$(BIN)/python validation/faults.py --seeds 3
 
 # Issue #23: coop-street-real (everything at once) on seeds 0, 1, 2; ~12 min on 2 cores.
 validate-coop-street: $(STAMP)

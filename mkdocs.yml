@@ -63,6 +63,7 @@ nav:
   - Live links: live-links.md
   - Offboard (MAVSDK, MAVLink): offboard.md
   - Foxglove (MCAP): foxglove.md
+  - Faults in flight: faults.md
   - Cluster sweeps: cluster.md
   - Compiled kernels: compiled-kernels.md
   - Errata: errata.md
@@ -73,6 +74,7 @@ nav:
       - standoff_mj.estimation: api/estimation.md
       - standoff_mj.guidance: api/guidance.md
       - standoff_mj.control: api/control.md
+      - standoff_mj.faults: api/faults.md
       - standoff_mj.sim: api/sim.md
       - standoff_mj.config: api/config.md
       - standoff_mj.app: api/app.md

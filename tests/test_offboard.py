@@ -264,8 +264,10 @@ def test_a_stream_that_stops_falls_back_to_hold(flight):
     t_last = (s["at_point_end"] - 1) / STREAM_HZ
     t_lost = float(next(e for e in events if "stream lost" in e).split(" s:")[0])
     assert 1.0 < t_lost - t_last <= 1.0 + 1.0 / 50.0 + 1e-6
-    # Then it holds where it was: within 0.2 m over the next second.
-    w = (log["t"] >= t_lost) & (log["t"] <= t_lost + 1.0)
+    # Then it holds where it was: within 0.2 m until the client's land command.
+    t_land = float(next(e for e in events if "mode land" in e).split(" s:")[0])
+    assert t_land > t_lost
+    w = (log["t"] >= t_lost) & (log["t"] < t_land)
     p = log["uav_pos"][w]
     assert np.linalg.norm(p - p[0], axis=1).max() < 0.2
 
@@ -368,3 +370,53 @@ def test_bad_offboard_flags_exit_2_naming_the_value(flags, needle, tmp_path):
     assert r.returncode == 2, r.stderr
     assert needle in r.stderr
     assert not out.exists()
+
+
+def test_a_fleet_is_one_system_per_vehicle(tmp_path):
+    # coop-2d-moving, 3 vehicles: systems 1, 2, 3 each send their own heartbeat; a client
+    # that arms and launches system 2 only flies vehicle 1, and the others stay on the
+    # ground, disarmed, at their start offsets (0, -150 m) apart.
+    out = tmp_path / "fleet"
+    c = Client()
+    cmd = [sys.executable, "-m", "standoff_mj", "run", "coop-2d-moving", "--set", "duration=12",
+           "--no-plots", "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}",
+           "--lockstep", "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    heard: set[int] = set()
+    try:
+        n = 0
+        while True:
+            try:
+                data, c.peer = c.sock.recvfrom(65535)
+            except (TimeoutError, OSError):
+                break
+            last = False
+            for m in c.mav.parse_buffer(data) or []:
+                if m.get_type() == "HEARTBEAT":
+                    heard.add(m.get_srcSystem())
+                # The frame's last message: the last vehicle's FOLLOW_TARGET.
+                last |= m.get_type() == "FOLLOW_TARGET" and m.get_srcSystem() == 3
+            if not last:
+                continue
+            n += 1
+            if n == 2:
+                c.send(c.mav.command_long_encode(2, 1, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                                 1, 0, 0, 0, 0, 0, 0))  # fmt: skip
+            elif n == 3:
+                c.send(c.mav.command_long_encode(2, 1, mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0,
+                                                 0, math.nan, math.nan, math.nan))  # fmt: skip
+            else:
+                c.setpoint(IGN_POS | IGN_ACC | IGN_RATE, sysid=2)  # keeps the lockstep going
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert heard == {1, 2, 3}
+    log = np.load(out / "log.npz")
+    assert log["t"][-1] == pytest.approx(12.0), err
+    z = log["fleet_pos"][:, :, 2]
+    assert np.all(np.abs(z[:, [0, 2]] - 0.05) < 0.01)  # never armed: on the ground
+    assert z[-1, 1] > 9.0  # took off at 1.5 m/s for ~11 s: at its 10 m
+    y0 = log["fleet_pos"][0, :, 1]
+    assert np.allclose(np.diff(y0), -150.0)  # on the ground at the start offsets

@@ -35,7 +35,10 @@ def test_show_reads_back_identical(name, capsys):
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_preset_flies_three_seconds_6dof(name):
-    s = sc.apply_overrides(sc.load(name), ["duration=3", 'model="6dof"'])
+    sets = ["duration=3", 'model="6dof"']
+    if sc.load(name).faults:  # a fault preset's fault, moved into the 3 s
+        sets.insert(0, "faults.0.start=1.0")
+    s = sc.apply_overrides(sc.load(name), sets)
     r = run(s)
     assert r.status in ("ok", "not_converged")  # 3 s is too short to converge
     assert len(r.log) == int(round(3 * s.output.log_hz)) + 1
@@ -53,6 +56,11 @@ def test_preset_runs_kinematic(name):
         with pytest.raises(sc.ScenarioError, match="^camera.detector: 'rendered' needs"):
             sc.apply_overrides(base, sets)
         sets.append('camera.detector="model"')
+    if base.faults:
+        # The kinematic model has no blocks to break (refused, naming the fault).
+        with pytest.raises(sc.ScenarioError, match=r"^faults\.0\.(kind|start)"):
+            sc.apply_overrides(base, sets)
+        sets.append("faults=[]")
     r = run(sc.apply_overrides(base, sets))
     assert r.metrics is not None and np.isfinite(r.log.uav_pos).all()
 

@@ -99,9 +99,23 @@ def record(
         "estimate": estimate_errors(log).to_dict(),
         "fleet": result.fleet.to_dict() if getattr(result, "fleet", None) is not None else None,
         "track": track_losses(log),
+        "faults": _fault_scores(result),
         "warnings": list(warnings) + [w for w in [log.meta.get("warnings")] if w],
         "versions": package_versions(),
     }
+
+
+def _fault_scores(result: Result) -> list | None:
+    """``metrics.json`` ``faults``: each fault's score (:mod:`standoff_mj.faults.score`), or
+    None for a run without faults."""
+    s = result.scenario
+    if not s.faults:
+        return None
+    from standoff_mj.faults.score import score_faults
+
+    crashed = str(getattr(result.status, "value", result.status)) in ("crashed", "diverged")
+    scores = score_faults(result.log, s.faults, s.guidance.radius, s.vehicles.count, crashed)
+    return [sc.to_dict() for sc in scores]
 
 
 class OutputDirError(ScenarioError):

@@ -57,8 +57,17 @@ def walk(cls: type = Scenario, prefix: str = "", value: Any = _MISSING) -> Itera
     for f in dataclasses.fields(cls):
         path = f"{prefix}{f.name}"
         sub = getattr(value, f.name)
-        if dataclasses.is_dataclass(hints[f.name]):
+        h = hints[f.name]
+        if dataclasses.is_dataclass(h):
             yield from walk(type(sub), f"{path}.", sub)
+        elif (
+            typing.get_origin(h) is tuple
+            and typing.get_args(h)[1:] == (...,)
+            and (dataclasses.is_dataclass(typing.get_args(h)[0]))
+        ):  # a list of tables ([[faults]]): the list, then each entry's keys as path[].key
+            yield Key(path, cls, f, sub)
+            item = typing.get_args(h)[0]
+            yield from walk(item, f"{path}[].", item())
         else:
             yield Key(path, cls, f, sub)
 

@@ -31,6 +31,7 @@ from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
 from standoff_mj.estimation.initiation_params import InitiationParams
 from standoff_mj.estimation.nav_params import NavParams
+from standoff_mj.faults.spec import FaultSpec
 from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
@@ -348,6 +349,12 @@ class Scenario:
     output: OutputSpec = field(default_factory=OutputSpec)
     vehicles: VehicleSpec = field(default_factory=VehicleSpec)
     coop: CoopSpec = field(default_factory=CoopSpec)
+    faults: tuple[FaultSpec, ...] = field(
+        default=(),
+        metadata=params.key(
+            "", "faults in flight: [[faults]] tables, one per fault (docs/faults.md)"
+        ),  # fmt: skip
+    )
 
     def __post_init__(self) -> None:
         _check(self)
@@ -373,6 +380,7 @@ def _check(s: Scenario) -> None:
         _fail("seed", f"must be an integer >= 0, got {s.seed!r}")
     if s.model not in ("6dof", "kinematic"):
         _fail("model", f"must be '6dof' or 'kinematic', got {s.model!r}")
+    _check_faults(s)
     if s.target.profile not in TARGET_PROFILES:
         _fail(
             "target.profile",
@@ -423,6 +431,27 @@ def _check(s: Scenario) -> None:
         )
 
 
+def _check_faults(s: Scenario) -> None:
+    """``[[faults]]`` against the rest: a vehicle that exists, a 6-DOF run, the block the
+    fault breaks flown (a camera, a navigator)."""
+    n = s.vehicles.count
+    for i, f in enumerate(s.faults):
+        p = f"faults.{i}"
+        if f.vehicle >= n:
+            _fail(f"{p}.vehicle", f"vehicle {f.vehicle} does not exist (vehicles.count = {n})")
+        if s.model != "6dof":
+            _fail(f"{p}.kind", f"{f.kind}: faults need the 6-DOF model, got model {s.model!r}")
+        if f.start >= s.duration:
+            _fail(f"{p}.start", f"{f.start!r} s is not before the run's end "
+                                f"(duration = {s.duration!r} s)")  # fmt: skip
+        if f.kind.startswith("gnss") and s.navigation.source != "estimate":
+            _fail(f"{p}.kind", f"{f.kind} needs a navigator: set navigation.source = "
+                               "'estimate' (the vehicle flies on the truth otherwise)")  # fmt: skip
+        if f.kind.startswith("camera") and s.estimation.source == "truth":
+            _fail(f"{p}.kind", f"{f.kind} needs the camera: estimation.source = 'truth' "
+                               "flies no camera")  # fmt: skip
+
+
 def _check_fleet(s: Scenario, vt: float) -> None:
     """The ``[vehicles]`` and ``[coop]`` rules that involve other sections."""
     v, c = s.vehicles, s.coop
@@ -466,6 +495,11 @@ def _coerce(path: str, typ, value):
         if not isinstance(value, dict):
             _fail(path, f"must be a table, got {type(value).__name__} {value!r}")
         return from_dict(typ, value, path)
+    if origin is tuple and len(typing.get_args(typ)) == 2 and typing.get_args(typ)[1] is ...:
+        item = typing.get_args(typ)[0]  # a list of tables ([[faults]])
+        if not isinstance(value, (list, tuple)):
+            _fail(path, f"must be a list of tables, got {type(value).__name__} {value!r}")
+        return tuple(_coerce(f"{path}.{i}", item, v) for i, v in enumerate(value))
     if origin is tuple:
         args = typing.get_args(typ)
         if not isinstance(value, (list, tuple)):
@@ -580,6 +614,8 @@ def to_dict(obj) -> dict:
             continue  # an unset optional key (TOML has no null): it keeps its default
         if dataclasses.is_dataclass(v):
             out[f.name] = to_dict(v)
+        elif isinstance(v, tuple) and v and dataclasses.is_dataclass(v[0]):
+            out[f.name] = [to_dict(x) for x in v]  # a list of tables
         elif isinstance(v, tuple):
             out[f.name] = list(v)
         else:
@@ -612,9 +648,13 @@ def to_toml(s: Scenario, comments: bool = False) -> str:
 
     lines: list[str] = []
 
+    def is_tables(v) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
     def table(d: dict, prefix: str) -> None:
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and not is_tables(v)}
         subs = {k: v for k, v in d.items() if isinstance(v, dict)}
+        arrays = {k: v for k, v in d.items() if is_tables(v)}
         if prefix:
             lines.append(f"\n[{prefix}]")
         for k, v in scalars.items():
@@ -629,6 +669,13 @@ def to_toml(s: Scenario, comments: bool = False) -> str:
                     lines.append(f"# {k} = ...  {comment('rotors.' + k)}")
         for k, v in subs.items():
             table(v, f"{prefix}.{k}" if prefix else k)
+        for k, items in arrays.items():  # [[faults]]: after every table
+            for item in items:
+                lines.append(f"\n[[{k}]]")
+                for kk, vv in item.items():
+                    line = f"{kk} = {_toml_value(vv)}"
+                    c = comment(f"{k}[].{kk}") if comments else ""
+                    lines.append(f"{line}  {c}" if c else line)
 
     table(to_dict(s), "")
     return "\n".join(lines).lstrip("\n") + "\n"
@@ -662,6 +709,7 @@ def load(name_or_path: str | Path) -> Scenario:
 
 
 _UNSET_OK = ("ekf.dim", "rotors.tau_up", "rotors.tau_down")
+_FAULT_KEYS = tuple(f.name for f in dataclasses.fields(FaultSpec))
 
 
 def may_be_unset(key: str) -> bool:
@@ -669,6 +717,8 @@ def may_be_unset(key: str) -> bool:
     set: ``[target]``'s keys (the profile judges them), ``ekf.dim`` and the optional (unset)
     keys."""
     parts = key.split(".")
+    if parts[0] == "faults" and len(parts) == 3 and parts[1].isdigit():
+        return parts[2] in _FAULT_KEYS  # a fault's key it leaves at its default
     return (parts[0] == "target" and len(parts) == 2) or key in _UNSET_OK
 
 
@@ -695,11 +745,22 @@ def apply_overrides(
         node = data
         parts = key.split(".")
         for i, part in enumerate(parts[:-1]):
-            if not isinstance(node.get(part), dict):
+            if isinstance(node, list):  # faults.0.start: an index into a list of tables
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ScenarioError(f"{'.'.join(parts[: i + 1])}: no such entry in "
+                                        f"{label} {item!r} ({len(node)} entries)")  # fmt: skip
+                node = node[int(part)]
+                continue
+            if part == "faults" and i == 0 and part not in node:
+                node[part] = []
+            if not isinstance(node.get(part), (dict, list)):
                 raise ScenarioError(
                     f"{'.'.join(parts[: i + 1])}: unknown section in {label} {item!r}"
                 )
             node = node[part]
+        if isinstance(node, list):
+            raise ScenarioError(f"{key}: a list of tables; set one entry's key, e.g. "
+                                f"{key}.0.start, or {key} = [{{...}}]")  # fmt: skip
         if parts[-1] not in node and not may_be_unset(key):
             raise ScenarioError(
                 f"{key}: unknown key in {label} {item!r} (allowed here: {', '.join(node)})"

@@ -477,6 +477,7 @@ def parse_offboard_url(text: str) -> tuple[str, int]:
 class _Vehicle:
     commander: VehicleCommander
     encoder: MavlinkEncoder
+    said: tuple = ()  # (mode, armed) of the last heartbeat
 
 
 class _Encoder(MavlinkEncoder):
@@ -608,6 +609,7 @@ class OffboardEndpoint:
         for v in self.vehicles:
             v.commander.reset()
             v.encoder.reset()
+            v.said = ()
         self.stats = _Stats()
 
     def observe(self, frame: Frame) -> None:
@@ -618,25 +620,34 @@ class OffboardEndpoint:
         command first)."""
         self._t = frames[0].t
         for v, fr in zip(self.vehicles, frames, strict=True):
+            now = (v.commander.mode, v.commander.armed)
+            if now != v.said:  # a mode change in flight (stream lost, landed): say it now
+                v.said = now
+                v.encoder._next_heartbeat = -math.inf
             self._send(v.encoder.encode(fr))
         self.stats.frames += 1
         self._frames = frames
         if self.lockstep:
-            deadline = time.monotonic() + self.lockstep_timeout_s
+            t0 = time.monotonic()
+            deadline = t0 + self.lockstep_timeout_s
             got = self.stats.commands
             while self.stats.commands == got:
-                left = deadline - time.monotonic()
+                now = time.monotonic()
+                left = deadline - now
                 if left <= 0:
                     self.stats.lockstep_timeouts += 1
                     break
-                self._keep_alive()
+                if now - t0 >= 0.5:  # a slow client only: a prompt one sees no wall time
+                    self._keep_alive()
                 select.select([self._sock], [], [], min(left, 0.2))
                 self._receive()
         else:
             self._receive()
 
     def _keep_alive(self) -> None:
-        """A heartbeat a wall second while waiting (a client drops a silent system)."""
+        """A heartbeat a wall second while a lockstep frame waits (a client drops a silent
+        system); never sent to a client that answers within 0.5 s, so its run stays
+        deterministic."""
         now = time.monotonic()
         if now - self._hb_wall >= 1.0 and self._frames is not None:
             self._hb_wall = now

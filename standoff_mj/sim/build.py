@@ -162,7 +162,8 @@ def build_rollout(
     fusion that is a :class:`~standoff_mj.interfaces.DetectionSink` gets every vehicle's
     detections. Both need ``vehicles.count > 1`` (``ValueError`` otherwise).
 
-    ``wrap`` (``{kind: fn}``, kinds "sensor", "estimator", "guidance", "controller"): each
+    ``wrap`` (``{kind: fn}``, kinds "sensor", "estimator", "guidance", "controller",
+    "navigator"): each
     vehicle's block of that kind, ours or given (after loss handling), is replaced by
     ``fn(vehicle index, block, vehicle's Simulation)``: a decorator around every vehicle's
     chain, e.g. the offboard endpoint's arming switch (:mod:`standoff_mj.links.offboard`).
@@ -180,8 +181,9 @@ def build_rollout(
     given = {k: _per_vehicle(k, b, n) for k, b in args.items()}  # {kind: {index: block}}
     wrap = dict(wrap or {})
     for k in wrap:
-        if k not in args:
-            raise ValueError(f"wrap: unknown block kind {k!r} (one of {', '.join(args)})")
+        if k not in (*args, "navigator"):
+            raise ValueError(f"wrap: unknown block kind {k!r} (one of {', '.join(args)}, "
+                             "navigator)")  # fmt: skip
     kinds = tuple(given)
     guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
     if sim is None:
@@ -202,6 +204,11 @@ def build_rollout(
     # position of a later stream does not depend on the features a run uses.
     obs_rngs = rng.spawn(n - 1) if n > 1 else []
     nav_rngs = [rng.spawn(2) for _ in range(1, n)]
+    (fault_rng,) = rng.spawn(1)  # [[faults]]' own draws (gnss_degraded), after every other
+    if s.faults:
+        from standoff_mj.faults.inject import fault_wraps
+
+        wrap = _compose(fault_wraps(s.faults, fault_rng, n), wrap)
     # Each vehicle's own streams: camera, navigator, camera pose, wind observer's IMU.
     streams = [_Streams(cam_rng, nav_rng, pose_rng, wind_obs_rng)] + [
         _Streams(extra[i], nav_rngs[i - 1][0], nav_rngs[i - 1][1], obs_rngs[i - 1])
@@ -269,6 +276,18 @@ def build_rollout(
                    vehicle_world=vehicle_world)  # fmt: skip
 
 
+def _compose(inner: dict, outer: dict) -> dict:
+    """Two ``wrap`` mappings as one: ``inner``'s wrapper first, ``outer``'s around it."""
+    out = dict(inner)
+    for k, fn in outer.items():
+        if k in out:
+            first = out[k]
+            out[k] = lambda i, b, sim, f=first, g=fn: g(i, f(i, b, sim), sim)
+        else:
+            out[k] = fn
+    return out
+
+
 @dataclass(frozen=True)
 class _Streams:
     """One vehicle's random streams (children of the seed, :func:`build_rollout`)."""
@@ -287,6 +306,8 @@ def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, na
     names = _rate_names(s, sensor=mine["sensor"], estimator=mine["estimator"],
                         controller=mine["controller"])  # fmt: skip
     ours = _ours(names, guidance=mine["guidance"], estimator=mine["estimator"])
+    if "navigator" in wrap:
+        navigator = wrap["navigator"](i, navigator, sim)
     pose = camera_pose(s.sensors, navigator, streams.pose)
     sensor, estimator, guidance, controller = _vehicle_blocks(
         s, sim, i, truth.target, cue, streams.camera, vehicle_guidance(s, i), **mine, pose=pose
@@ -299,7 +320,8 @@ def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, na
     blocks = {"sensor": sensor, "estimator": estimator, "guidance": guidance,
               "controller": controller}  # fmt: skip
     for kind, fn in wrap.items():
-        blocks[kind] = fn(i, blocks[kind], sim)
+        if kind in blocks:
+            blocks[kind] = fn(i, blocks[kind], sim)
     sensor, estimator, guidance, controller = (blocks[k] for k in blocks)
     # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
     # observe): no observer then, whatever control.velocity.wind_estimate says.

@@ -27,6 +27,8 @@ METRIC_COLUMNS = tuple(f.name for f in dataclasses.fields(Metrics)) + (
     "ekf_pos_rmse",  # 3-D position, whole run
     "ekf_vel_rmse",
 )
+# With [[faults]]: fault 0's score on the first vehicle it hits (standoff_mj.faults.score).
+FAULT_COLUMNS = ("fault_detect_s", "fault_recover_s", "fault_worst_m", "fault_survived")
 SUMMARY_METRICS = METRIC_COLUMNS + ("wall_time_s",)
 BACKENDS = ("local", "ray")
 
@@ -109,7 +111,8 @@ class SweepSpec:
         """``results.csv`` columns, in order."""
         keys = tuple(a.key for a in self.grid)
         head = ("task_id", "point", *keys, "seed", "status", "exit_code", "reason")
-        return (*head, "wall_time_s", *METRIC_COLUMNS)
+        faults = FAULT_COLUMNS if self.base.faults else ()
+        return (*head, "wall_time_s", *METRIC_COLUMNS, *faults)
 
     def definition(self) -> dict:
         """What ``sweep.json`` stores: everything that determines the rows."""

@@ -50,6 +50,18 @@ def run_task(task: Task) -> Row:
         row["ekf_hpos_rmse"] = _cell(est.horizontal_rmse)
         row["ekf_pos_rmse"] = _cell(est.position_rmse)
         row["ekf_vel_rmse"] = _cell(est.velocity_rmse)
+        if s.faults:
+            from standoff_mj.faults.score import score_faults
+
+            crashed = row["status"] in (RunStatus.CRASHED.value, RunStatus.DIVERGED.value)
+            sc = score_faults(result.log, s.faults[:1], s.guidance.radius, s.vehicles.count,
+                              crashed)  # fmt: skip
+            if sc:
+                f = sc[0]
+                row["fault_detect_s"] = _cell(f.time_to_detect_s)
+                row["fault_recover_s"] = _cell(f.time_to_recover_s)
+                row["fault_worst_m"] = _cell(f.worst_standoff_error_m)
+                row["fault_survived"] = _cell(f.survived)
     except Exception as exc:  # a sweep records failures as rows; it never loses them
         row["status"] = RunStatus.ERROR.value
         row["reason"] = exc_line(exc)

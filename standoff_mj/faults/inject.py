@@ -1,0 +1,317 @@
+"""Faults injected around a vehicle's blocks, and the monitors that detect them.
+
+Each fault is a wrapper of the block it breaks, put in place by ``build_rollout``'s
+``wrap`` hook (:func:`fault_wraps`), active on ``start <= t < start + duration`` of the
+vehicle's simulated time:
+
+- ``motor_degraded`` / ``motor_failed``: :class:`MotorFault` around the flight controller
+  scales what one rotor delivers (the command is the controller's, the thrust [N] is
+  ``magnitude`` times it: a damaged propeller or a failing ESC).
+- ``gnss_outage`` / ``gnss_degraded`` / ``gnss_spoofed``: :class:`FaultyReceiver` in place
+  of the navigator's GNSS receiver: no fixes; the wandering bias and the white noise
+  ``magnitude`` times larger; a position offset drifting east at ``magnitude`` [m/s] (and
+  the velocity by as much, so the two stay consistent: a plausible spoof).
+- ``camera_blackout`` / ``camera_frozen``: :class:`CameraFault` around the camera: no
+  detections; every detection carries the box of the last frame before the fault (the
+  image is stale, the gimbal's pose is live).
+
+Monitors (installed with any fault, so a run without faults is unchanged):
+
+- :class:`ReceiverWatch` between the receiver and the navigator flags ``gnss_lost`` when
+  no fix has come for three fix periods (PX4's EKF2 GPS timeout idea);
+- :class:`FrozenImageMonitor` around the target estimator flags ``camera_frozen`` when a
+  box repeats bit for bit twice (a live image's noise never repeats a box exactly) and
+  keeps the repeated boxes out of the filter, which then coasts.
+
+The flags are log columns (``fault_flags`` for the estimator side, ``nav_flags`` for the
+navigator side; ``fleet_*`` with a fleet), so detection times are read from the log
+(:mod:`standoff_mj.faults.score`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from standoff_mj.faults.spec import FaultSpec
+from standoff_mj.sensing.gnss import GnssFix
+
+__all__ = [
+    "MotorFault",
+    "FaultyReceiver",
+    "ReceiverWatch",
+    "CameraFault",
+    "FrozenImageMonitor",
+    "NavigatorFlags",
+    "fault_wraps",
+    "FLAG_CAMERA_FROZEN",
+    "FLAG_GNSS_LOST",
+]
+
+FLAG_CAMERA_FROZEN = 1  # bit of fault_flags
+FLAG_GNSS_LOST = 1  # bit of nav_flags
+FROZEN_REPEATS = 2  # identical boxes in a row that say "frozen"
+GNSS_TIMEOUT_PERIODS = 3.0  # fix periods without a fix that say "lost"
+
+
+class _Delegate:
+    """Passes every attribute it does not define to the wrapped block (``inner``)."""
+
+    def __getattr__(self, name: str):
+        if name == "bind_inner":  # a compiled inner path would bypass the wrapper
+            raise AttributeError(name)
+        return getattr(self.__dict__["inner"], name)
+
+
+class MotorFault(_Delegate):
+    """A :class:`standoff_mj.interfaces.FlightController` whose rotor ``fault.motor``
+    delivers ``fault.level`` times its command [N] while a fault is active."""
+
+    def __init__(self, inner, faults: Sequence[FaultSpec], clock: Callable[[], float]) -> None:
+        self.inner, self.faults, self._clock = inner, tuple(faults), clock
+        self.velocity_rate_hz = inner.velocity_rate_hz
+        self.inner_rate_hz = inner.inner_rate_hz
+        if hasattr(inner, "log_columns") and hasattr(inner, "log_row"):
+            self.log_columns = inner.log_columns
+            self.log_row = inner.log_row
+
+    def reset(self, yaw: float) -> None:
+        self.inner.reset(yaw)
+
+    def update_velocity(self, state, setpoint):
+        return self.inner.update_velocity(state, setpoint)
+
+    def update_inner(self, quat_wb, rate_b):
+        thrusts = self.inner.update_inner(quat_wb, rate_b)
+        t = self._clock()
+        out = None
+        for f in self.faults:
+            if f.active(t):
+                out = list(thrusts) if out is None else out
+                out[f.motor] *= f.level
+        return thrusts if out is None else tuple(out)
+
+
+class FaultyReceiver:
+    """A GNSS receiver (``poll(t) -> GnssFix | None``) with the GNSS faults of its vehicle.
+
+    inner: the healthy receiver (:class:`standoff_mj.sensing.gnss.Gnss`); rng: the extra
+    noise of ``gnss_degraded`` (its own stream)."""
+
+    def __init__(self, inner, faults: Sequence[FaultSpec], rng: np.random.Generator) -> None:
+        self.inner, self.faults, self._rng = inner, tuple(faults), rng
+        self.rate_hz = inner.rate_hz
+        self.spec = inner.spec
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["inner"], name)
+
+    def reset(self) -> None:
+        if hasattr(self.inner, "reset"):
+            self.inner.reset()
+
+    def poll(self, t: float) -> GnssFix | None:
+        fix = self.inner.poll(t)  # the receiver runs on (its own noise stream unchanged)
+        if fix is None:
+            return None
+        p, v = np.array(fix.position_w), np.array(fix.velocity_w)
+        sp = self.spec
+        for f in self.faults:
+            if not f.active(fix.t_fix):
+                continue
+            if f.kind == "gnss_outage":
+                return None
+            if f.kind == "gnss_degraded":
+                k = f.level - 1.0  # the bias and the noise, k + 1 times as large
+                sig = np.array([sp.horizontal_noise_m, sp.horizontal_noise_m, sp.vertical_noise_m])
+                p = p + k * np.asarray(self.inner.bias) + k * sig * self._rng.standard_normal(3)
+                v = v + k * sp.velocity_noise_m_s * self._rng.standard_normal(3)
+            elif f.kind == "gnss_spoofed":
+                p = p + np.array([f.level * (fix.t_fix - f.start), 0.0, 0.0])
+                v = v + np.array([f.level, 0.0, 0.0])
+        return dataclasses.replace(fix, position_w=tuple(p.tolist()), velocity_w=tuple(v.tolist()))
+
+
+class ReceiverWatch:
+    """The navigator's side of its receiver: passes fixes through and flags ``lost`` when
+    none has come for :data:`GNSS_TIMEOUT_PERIODS` fix periods (``lost_since`` [s])."""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self.rate_hz = inner.rate_hz
+        self.spec = inner.spec
+        self._timeout = GNSS_TIMEOUT_PERIODS / inner.rate_hz + inner.spec.latency_s
+        self._last = 0.0
+        self.lost = False
+        self.lost_since: float | None = None
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["inner"], name)
+
+    def poll(self, t: float) -> GnssFix | None:
+        fix = self.inner.poll(t)
+        if fix is not None:
+            self._last = t
+            self.lost = False
+        elif not self.lost and t - self._last > self._timeout:
+            self.lost, self.lost_since = True, t
+        return fix
+
+
+class CameraFault(_Delegate):
+    """A :class:`standoff_mj.interfaces.Sensor` with the camera faults of its vehicle."""
+
+    def __init__(self, inner, faults: Sequence[FaultSpec]) -> None:
+        self.inner, self.faults = inner, tuple(faults)
+        self.rate_hz = inner.rate_hz
+        if hasattr(inner, "log_columns") and hasattr(inner, "log_row"):
+            self.log_columns = inner.log_columns
+            self.log_row = inner.log_row
+        self._frozen = None
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self._frozen = None
+
+    def capture(self, t, vehicle, aim_w, target_center_w):
+        det = self.inner.capture(t, vehicle, aim_w, target_center_w)
+        if det is None:
+            return None
+        for f in self.faults:
+            if f.active(det.t_capture):
+                if f.kind == "camera_blackout":
+                    return None
+                if f.kind == "camera_frozen":
+                    if self._frozen is None:
+                        self._frozen = det  # the last frame the camera took
+                    # The stale image's box, with the gimbal's live pose.
+                    fz = self._frozen
+                    return dataclasses.replace(det, u_px=fz.u_px, v_px=fz.v_px,
+                                               size_px=fz.size_px, others=())  # fmt: skip
+        self._frozen = None  # no freeze now: the next one freezes its own last frame
+        return det
+
+
+class FrozenImageMonitor(_Delegate):
+    """A :class:`standoff_mj.interfaces.Estimator` around ``inner`` that refuses a box
+    repeated bit for bit :data:`FROZEN_REPEATS` times in a row and flags the camera frozen
+    (``frozen_since`` [s]); the flag clears at the first fresh box."""
+
+    log_columns_own = {"fault_flags": ()}
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self.rate_hz = getattr(inner, "rate_hz", None)
+        # The inner block's columns only where it declares them (the EKF has a log_row
+        # but declares its columns only with ekf.log_covariance).
+        own_cols = hasattr(inner, "log_columns") and hasattr(inner, "log_row")
+        cols = dict(inner.log_columns) if own_cols else {}
+        cols.update(self.log_columns_own)
+        self.log_columns = cols
+        self._inner_row = inner.log_row if own_cols else None
+        self.reset_monitor()
+
+    def reset_monitor(self) -> None:
+        self._last: tuple[float, float, float] | None = None
+        self._repeats = 0
+        self.frozen = False
+        self.frozen_since: float | None = None
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.reset_monitor()
+
+    def predict(self, t: float) -> None:
+        self.inner.predict(t)
+
+    def estimate(self):
+        return self.inner.estimate()
+
+    def update(self, detection) -> bool:
+        box = (detection.u_px, detection.v_px, detection.size_px)
+        if box == self._last:
+            self._repeats += 1
+        else:
+            self._repeats, self._last, self.frozen = 0, box, False
+        if self._repeats >= FROZEN_REPEATS - 1:
+            if not self.frozen:
+                self.frozen, self.frozen_since = True, detection.t_capture
+            return False  # a stale image: the filter coasts
+        return self.inner.update(detection)
+
+    def log_row(self, t: float) -> tuple:
+        own = (float(FLAG_CAMERA_FROZEN if self.frozen else 0),)
+        return (self._inner_row(t) + own) if self._inner_row is not None else own
+
+
+class NavigatorFlags(_Delegate):
+    """A :class:`standoff_mj.interfaces.Navigator` around ``inner`` (whose receiver is a
+    :class:`ReceiverWatch`) adding the log column ``nav_flags`` (bit 0: GNSS lost)."""
+
+    def __init__(self, inner, watch: ReceiverWatch) -> None:
+        self.inner, self.watch = inner, watch
+        self.rate_hz = inner.rate_hz
+        cols = dict(inner.log_columns) if hasattr(inner, "log_columns") else {}
+        cols["nav_flags"] = ()
+        self.log_columns = cols
+
+    def reset(self, initial) -> None:
+        self.inner.reset(initial)
+
+    def update(self, t: float) -> None:
+        self.inner.update(t)
+
+    def estimate(self):
+        return self.inner.estimate()
+
+    def log_row(self, t: float) -> tuple:
+        return self.inner.log_row(t) + (float(FLAG_GNSS_LOST if self.watch.lost else 0),)
+
+
+class _NavigatorFlagsWithForce(NavigatorFlags):
+    """:class:`NavigatorFlags` of a navigator whose type has ``specific_force_b`` (the wind
+    observer looks for it on the type, so the wrapper's type must have it too)."""
+
+    @property
+    def specific_force_b(self):
+        return self.inner.specific_force_b
+
+
+def fault_wraps(faults: Sequence[FaultSpec], rng: np.random.Generator, n: int) -> dict:
+    """``build_rollout``'s ``wrap`` for ``faults`` on ``n`` vehicles: per vehicle, the
+    wrappers its faults need and the monitors (every vehicle gets the monitors, so a
+    fleet's columns stack). ``rng``: the faults' own stream (a child per vehicle)."""
+    rngs = rng.spawn(n)
+
+    def mine(i: int, prefix: str) -> list[FaultSpec]:
+        return [f for f in faults if f.hits(i) and f.kind.startswith(prefix)]
+
+    def controller(i, block, sim):
+        fs = mine(i, "motor")
+        return MotorFault(block, fs, lambda d=sim.data: d.time) if fs else block
+
+    def sensor(i, block, sim):
+        fs = mine(i, "camera")
+        return CameraFault(block, fs) if fs and block is not None else block
+
+    def estimator(i, block, sim):
+        return FrozenImageMonitor(block)
+
+    def navigator(i, block, sim):
+        if block is None or not hasattr(block, "gnss"):
+            return block
+        fs = mine(i, "gnss")
+        receiver = FaultyReceiver(block.gnss, fs, rngs[i]) if fs else block.gnss
+        watch = ReceiverWatch(receiver)
+        block.gnss = watch
+        cls = (
+            _NavigatorFlagsWithForce
+            if hasattr(type(block), "specific_force_b")
+            else (NavigatorFlags)
+        )
+        return cls(block, watch)
+
+    return {"controller": controller, "sensor": sensor, "estimator": estimator,
+            "navigator": navigator}  # fmt: skip

@@ -1,0 +1,125 @@
+"""Scores of each fault of a run, from its log: detected, recovered, how bad, survived.
+
+Per fault and vehicle it hits (``metrics.json`` ``faults``, docs/faults.md):
+
+- ``detected_at_s`` / ``time_to_detect_s``: the first sample at or after the start where
+  the vehicle's monitor for that kind says so (``nav_flags`` bit 0 for a GNSS loss,
+  ``fault_flags`` bit 0 for a frozen camera, ``track_status`` coasting or lost for a blind
+  camera); None where it never did, or where no monitor exists for the kind yet
+  (``monitor``: which column, or None);
+- ``worst_standoff_error_m``: max |d - R| over the fault [m] (d: horizontal distance to the
+  true target);
+- ``recovered_at_s`` / ``time_to_recover_s``: the first time from the fault's end (its
+  start, if permanent) from which |d - R| stays within ``RECOVERY_BAND`` R for
+  ``RECOVERY_HOLD_S`` (or to the run's end, if that comes first but after the hold's
+  half); None if never, or if the run crashed;
+- ``survived``: the run did not crash or diverge.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from standoff_mj.faults.spec import FaultSpec
+
+__all__ = ["FaultScore", "score_faults", "RECOVERY_BAND", "RECOVERY_HOLD_S"]
+
+RECOVERY_BAND = 0.05  # of R: the issue's "back within 5 % R"
+RECOVERY_HOLD_S = 10.0  # [s] it must stay there
+# kind -> (log column, test on its values): the monitor that says the fault is seen.
+_MONITORS = {
+    "gnss_outage": ("nav_flags", lambda c: (c.astype(np.int64) & 1) > 0),
+    "camera_frozen": ("fault_flags", lambda c: (c.astype(np.int64) & 1) > 0),
+    # The target filter noticing that detections stopped: it coasts (or loses the track).
+    "camera_blackout": ("track_status", lambda c: c >= 2),
+}
+
+
+@dataclass(frozen=True)
+class FaultScore:
+    """One fault's outcome on one vehicle (module docstring)."""
+
+    index: int
+    kind: str
+    vehicle: int
+    start_s: float
+    end_s: float
+    monitor: str | None
+    detected_at_s: float | None
+    time_to_detect_s: float | None
+    worst_standoff_error_m: float
+    recovered_at_s: float | None
+    time_to_recover_s: float | None
+    survived: bool
+
+    def to_dict(self) -> dict:
+        """JSON-ready (inf as None)."""
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in asdict(self).items()}  # fmt: skip
+
+
+def _column(log, name: str, vehicle: int, n: int) -> np.ndarray | None:
+    a = log.arrays
+    if n > 1 and f"fleet_{name}" in a:
+        return a[f"fleet_{name}"][:, vehicle]
+    if vehicle == 0 and name in a:
+        return a[name]
+    return None
+
+
+def _distance(log, vehicle: int, n: int) -> np.ndarray:
+    a = log.arrays
+    pos = a["fleet_pos"][:, vehicle, :2] if n > 1 else a["uav_pos"][:, :2]
+    return np.linalg.norm(pos - a["target_pos"][:, :2], axis=1)
+
+
+def _recovered(t: np.ndarray, ok: np.ndarray, t0: float) -> float | None:
+    """The first time >= t0 from which ``ok`` holds for RECOVERY_HOLD_S (or, near the end,
+    for the rest of the run if that is at least half the hold)."""
+    idx = np.flatnonzero(t >= t0)
+    if not len(idx):
+        return None
+    bad = np.flatnonzero(~ok[idx])
+    starts = [idx[0]] + [idx[b] + 1 for b in bad if idx[b] + 1 < len(t)]
+    for s in starts:
+        if not ok[s]:
+            continue
+        later_bad = np.flatnonzero(~ok[s:])
+        until = t[s + later_bad[0]] if len(later_bad) else math.inf
+        hold = until - t[s]
+        if hold >= RECOVERY_HOLD_S or (until == math.inf and t[-1] - t[s] >= RECOVERY_HOLD_S / 2):
+            return float(t[s])
+    return None
+
+
+def score_faults(log, faults: tuple[FaultSpec, ...], radius: float, n: int,
+                 crashed: bool) -> list[FaultScore]:  # fmt: skip
+    """The :class:`FaultScore` of every (fault, vehicle it hits) of a run's ``log``
+    (``radius`` R [m], ``n`` vehicles, ``crashed``: the run crashed or diverged)."""
+    t = log.t
+    out = []
+    if not len(t):
+        return out
+    for k, f in enumerate(faults):
+        for v in range(n) if f.vehicle == -1 else [f.vehicle]:
+            err = np.abs(_distance(log, v, n) - radius)
+            during = (t >= f.start) & (t < f.end)
+            worst = float(err[during].max()) if during.any() else math.nan
+            mon = _MONITORS.get(f.kind)
+            det = None
+            if mon is not None:
+                col = _column(log, mon[0], v, n)
+                if col is not None:
+                    hit = np.flatnonzero((t >= f.start) & mon[1](col))
+                    det = float(t[hit[0]]) if len(hit) else None
+            t0 = f.end if math.isfinite(f.end) else f.start
+            rec = None if crashed else _recovered(t, err <= RECOVERY_BAND * radius, t0)
+            out.append(FaultScore(
+                k, f.kind, v, f.start, f.end, mon[0] if mon else None, det,
+                None if det is None else det - f.start, worst, rec,
+                None if rec is None else max(rec - t0, 0.0), not crashed,
+            ))  # fmt: skip
+    return out

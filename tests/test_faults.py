@@ -1,0 +1,210 @@
+"""Faults in flight (issue #27): ``[[faults]]`` as data, injection that changes nothing
+before a fault starts, monitors that see it, and each fault preset's expected outcome."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import standoff_mj as smj
+from standoff_mj.config.scenario import ScenarioError, apply_overrides, parse_toml, to_toml
+from standoff_mj.faults.score import RECOVERY_BAND, score_faults
+from standoff_mj.faults.spec import KINDS, FaultSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------------------------ the data
+def test_faults_round_trip_through_toml_and_overrides():
+    s = smj.load_scenario("fault-gnss-outage")
+    assert s.faults == (FaultSpec("gnss_outage", 0, 200.0, 30.0),)
+    assert parse_toml(to_toml(s, comments=True)) == s
+    moved = apply_overrides(s, ["faults.0.start=150.0", "faults.0.duration=inf"])
+    assert moved.faults[0].start == 150.0 and math.isinf(moved.faults[0].duration)
+    two = apply_overrides(s, ['faults=[{kind="camera_blackout", start=10.0, duration=5.0}, '
+                              '{kind="motor_degraded", motor=2, start=20.0}]'])  # fmt: skip
+    assert [f.kind for f in two.faults] == ["camera_blackout", "motor_degraded"]
+    assert two.faults[1].level == KINDS["motor_degraded"][1]  # unset magnitude: the default
+
+
+@pytest.mark.parametrize(
+    "override, named",
+    [
+        ('faults.0.kind="meteor"', "'meteor'"),
+        ('faults.0.kind="link_lost"', "not built yet"),
+        ("faults.0.vehicle=2", "vehicle 2"),
+        ("faults.0.start=-1.0", "-1.0"),
+        ("faults.0.start=300.0", "300.0"),
+        ("faults.0.duration=0.0", "0.0"),
+        ("faults.0.magnitude=0.5", "takes none"),
+        ("faults.3.start=1.0", "faults.3"),
+        ('model="kinematic"', "6-DOF"),
+    ],
+)
+def test_a_bad_fault_is_exit_2_naming_it(override, named, tmp_path):
+    out = tmp_path / "never"
+    r = subprocess.run([sys.executable, "-m", "standoff_mj", "run", "fault-gnss-outage",
+                        "--set", override, "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert named in r.stderr and "faults" in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_magnitudes_are_checked_against_the_kind():
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        FaultSpec("motor_degraded", magnitude=1.5)
+    with pytest.raises(ValueError, match="rotor index"):
+        FaultSpec("motor_failed", motor=4)
+    with pytest.raises(ScenarioError, match="navigator"):
+        smj.load_scenario("fault-camera-blackout", ['faults.0.kind="gnss_outage"'])
+
+
+# ------------------------------------------------------------------ injection is clean
+@pytest.mark.parametrize(
+    "base, fault",
+    [
+        ("paper-2d-moving", '{kind="motor_degraded", start=6.0, magnitude=0.5}'),
+        ("paper-2d-moving", '{kind="camera_frozen", start=6.0, duration=2.0}'),
+        ("paper-2d-moving-real", '{kind="gnss_degraded", start=6.0, magnitude=10.0}'),
+    ],
+)
+def test_nothing_changes_before_the_fault_starts(base, fault):
+    # The wrappers and monitors are in place from t = 0; until the start every logged
+    # sample equals the fault-free run's, bit for bit (the fault's own noise is a stream of
+    # its own, spawned after every other). After it, the run differs.
+    plain = smj.run(smj.load_scenario(base, ["duration=10"])).log
+    hit = smj.run(smj.load_scenario(base, ["duration=10", f"faults=[{fault}]"])).log
+    before = plain.t < 6.0
+    assert before.sum() > 100
+    for k in ("uav_pos", "uav_vel", "uav_quat", "target_est_pos"):
+        assert np.array_equal(plain.arrays[k][before], hit.arrays[k][before]), k
+    assert not np.array_equal(plain.arrays["uav_pos"], hit.arrays["uav_pos"])
+
+
+# ------------------------------------------------------------------ the presets
+def _run(name: str):
+    r = smj.run(smj.load_scenario(name))
+    s = r.scenario
+    crashed = str(getattr(r.status, "value", r.status)) in ("crashed", "diverged")
+    (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, crashed)
+    return r, sc
+
+
+@pytest.fixture(scope="module")
+def gnss_outage():
+    return _run("fault-gnss-outage")
+
+
+def test_gnss_outage_is_detected_covered_and_survived(gnss_outage):
+    r, sc = gnss_outage
+    log, t = r.log, r.log.t
+    # Seen within 1 s: three 5 Hz fix periods (0.6 s), the 0.2 s latency, a 20 ms log step.
+    assert sc.time_to_detect_s is not None and sc.time_to_detect_s <= 0.6 + 0.2 + 0.02 + 1e-6
+    out = (t >= 200.0) & (t < 230.0)
+    std = np.sqrt(np.diagonal(log.arrays["nav_cov"], axis1=1, axis2=2)[:, :3])
+    err = log.arrays["nav_pos"] - log.arrays["uav_pos"]
+    # The INS coasts: the reported horizontal std grows (measured 0.71 -> 2.5 m in 30 s)...
+    i0, i1 = np.flatnonzero(out)[[0, -1]]
+    assert std[i1, 0] > 2.0 * std[i0, 0] and std[i1, 1] > 1.5 * std[i0, 1]
+    # ...and covers the error: 3 dof position NEES over the outage, mean within the 99 %
+    # band of chi2(3) for one sample (11.3): samples of one run are correlated, so this is a
+    # per-sample bound, not the 30-seed ensemble test of docs/sensors-and-navigation.md.
+    cov = log.arrays["nav_cov"][out][:, :3, :3]
+    e = err[out]
+    nees = np.einsum("ni,nij,nj->n", e, np.linalg.inv(cov), e)
+    assert nees.mean() < 3.0 * 1.5 and nees.max() < 11.34
+    # The orbit holds within 5 % R during it (measured 0.31 m of R = 300 m).
+    assert sc.worst_standoff_error_m < RECOVERY_BAND * 300.0
+    assert sc.survived and sc.time_to_recover_s < 1e-6  # within the band all along
+    # The fixes come back: the flag clears within a fix period and a log step.
+    flags = log.arrays["nav_flags"]
+    assert flags[(t > 230.0 + 0.2 + 0.2 + 0.02)].max() == 0
+
+
+def test_motor_degraded_is_absorbed():
+    r, sc = _run("fault-motor-degraded")
+    # Rotor 0 at 60 % for good: the velocity loop's integrators take up the lost thrust and
+    # torque; the orbit stays within 5 % R throughout (measured 2.2 m worst) and the run
+    # flies to its end. No monitor for motors yet (the allocation residual is to come).
+    assert sc.survived
+    assert sc.worst_standoff_error_m < RECOVERY_BAND * 300.0
+    assert sc.monitor is None and sc.detected_at_s is None
+
+
+def test_motor_failed_is_recorded_as_the_crash_it_is():
+    r, sc = _run("fault-motor-failed")
+    # A quadrotor on three rotors cannot hold its attitude (no failsafe yet): from 100 m it
+    # falls and hits the ground within ~10 s (free fall from 100 m: 4.5 s; measured 7.5 s).
+    assert str(getattr(r.status, "value", r.status)) == "crashed"
+    crash_t = float(r.log.t[-1])
+    assert 200.0 < crash_t < 215.0
+    assert not sc.survived and sc.recovered_at_s is None
+
+
+def test_camera_blackout_coasts_and_reacquires():
+    r, sc = _run("fault-camera-blackout")
+    t, st = r.log.t, r.log.arrays["track_status"]
+    # The filter notices at its first missed frame: coasting within 0.5 s (the track's
+    # coasting rule) of the blackout's start.
+    assert sc.time_to_detect_s is not None and sc.time_to_detect_s < 0.5
+    # 20 s of prediction on the constant-velocity model of a constant-velocity target: the
+    # orbit stays within 5 % R (measured 9.1 m worst of R = 300 m)...
+    assert sc.worst_standoff_error_m < RECOVERY_BAND * 300.0 and sc.survived
+    # ...and the track is back to tracking within 1 s of the end.
+    assert np.all(st[(t > 221.0) & (t < 230.0)] == 1)
+
+
+def test_camera_frozen_is_seen_in_two_frames_and_kept_out():
+    r, sc = _run("fault-camera-frozen")
+    # The second identical box says "frozen": the first frame after the start (within one
+    # camera period) is the one that freezes, the next repeats it; plus a 20 ms log step.
+    cam_hz = r.scenario.camera.rate_hz
+    assert sc.time_to_detect_s is not None and sc.time_to_detect_s <= 2.0 / cam_hz + 0.02 + 1e-6
+    det = r.log.arrays["detections"]
+    # The EKF accepted none of the stale boxes (column 5 of detections: accepted).
+    during = (det[:, 0] > 200.0 + 2.0 / cam_hz - 1e-6) & (det[:, 0] < 220.0)
+    assert during.sum() > 10 * cam_hz and not det[during, 5].any()
+    assert sc.worst_standoff_error_m < RECOVERY_BAND * 300.0 and sc.survived
+    flags = r.log.arrays["fault_flags"]
+    assert flags[(r.log.t > 220.0 + 2.0 / cam_hz)].max() == 0  # fresh boxes clear it
+
+
+def test_metrics_json_carries_the_scores(tmp_path):
+    from standoff_mj.app import cli
+
+    out = tmp_path / "run"
+    code = cli.main(["run", "fault-camera-blackout", "--set", "duration=225", "--no-plots",
+                     "--out", str(out)])  # fmt: skip
+    assert code in (0, 1)
+    m = json.loads((out / "metrics.json").read_text())
+    (f,) = m["faults"]
+    assert f["kind"] == "camera_blackout" and f["end_s"] == 220.0 and f["survived"] is True
+    plain = tmp_path / "plain"
+    cli.main(["run", "paper-2d-moving", "--set", "duration=2", "--no-plots", "--out", str(plain)])
+    assert json.loads((plain / "metrics.json").read_text())["faults"] is None
+
+
+def test_a_sweep_over_a_fault_scores_each_row(tmp_path):
+    # The campaign path: --grid over a fault key; results.csv carries fault 0's score.
+    import csv
+
+    from standoff_mj.app import cli
+
+    out = tmp_path / "sweep"
+    code = cli.main(["sweep", "fault-camera-blackout", "--set", "duration=210",
+                     "--set", "faults.0.start=205.0", "--grid", "faults.0.duration=1,3",
+                     "--seeds", "0:1", "--workers", "1", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert [r["faults.0.duration"] for r in rows] == ["1", "3"]
+    for r in rows:
+        assert r["fault_survived"] == "true" and float(r["fault_detect_s"]) < 0.5
+    # A longer blackout, a larger worst error (the prediction drifts for longer).
+    assert float(rows[1]["fault_worst_m"]) >= float(rows[0]["fault_worst_m"])

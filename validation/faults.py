@@ -1,0 +1,102 @@
+"""Issue #27's fault campaign: every fault preset on seeds 0..N-1, each fault scored.
+
+    python validation/faults.py [--seeds N] [--out runs/faults]
+
+Prints the markdown table recorded in docs/faults.md (kind, detected, time to detect,
+worst |d - R|, time to recover, survived; mean and range over the seeds) and draws
+``faults.png`` in ``--out``: each kind's time to recover and survival. Exit 0 when every
+preset's expected outcome holds on every seed (the same checks as tests/test_faults.py,
+on more seeds), 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import standoff_mj as smj
+from standoff_mj.faults.score import RECOVERY_BAND, score_faults
+
+PRESETS = {  # preset -> expected: survives (and holds 5 % R), detected
+    "fault-gnss-outage": (True, True),
+    "fault-motor-degraded": (True, False),
+    "fault-motor-failed": (False, False),
+    "fault-camera-blackout": (True, True),
+    "fault-camera-frozen": (True, True),
+}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--out", default="runs/faults")
+    a = ap.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ok = True
+    rows = []
+    for name, (survives, detected) in PRESETS.items():
+        scores = []
+        for seed in range(a.seeds):
+            r = smj.run(smj.load_scenario(name, [f"seed={seed}"]))
+            s = r.scenario
+            crashed = str(getattr(r.status, "value", r.status)) in ("crashed", "diverged")
+            (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, crashed)
+            scores.append(sc)
+            good = sc.survived == survives and (sc.detected_at_s is not None) == detected
+            if survives:
+                good &= sc.worst_standoff_error_m < RECOVERY_BAND * s.guidance.radius
+            ok &= good
+            print(f"{name} seed {seed}: {sc.to_dict()}" + ("" if good else "  UNEXPECTED"),
+                  file=sys.stderr)  # fmt: skip
+        rows.append((name, scores))
+
+    def span(vals, fmt="{:.2f}"):
+        v = [x for x in vals if x is not None]
+        if not v:
+            return "-"
+        lo, hi, m = min(v), max(v), float(np.mean(v))
+        return fmt.format(m) + (f" ({fmt.format(lo)}-{fmt.format(hi)})" if hi > lo else "")
+
+    print("| preset | kind | detected | time to detect [s] | worst \\|d - R\\| [m] "
+          "| time to recover [s] | survived | seeds |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for name, scores in rows:
+        det = sum(sc.detected_at_s is not None for sc in scores)
+        surv = sum(sc.survived for sc in scores)
+        n = len(scores)
+        print(f"| `{name}` | {scores[0].kind} | {det}/{n} | "
+              f"{span([sc.time_to_detect_s for sc in scores])} | "
+              f"{span([sc.worst_standoff_error_m for sc in scores])} | "
+              f"{span([sc.time_to_recover_s for sc in scores])} | {surv}/{n} | {n} |")  # fmt: skip
+    _figure(rows, out / "faults.png")
+    print(f"\nfigure: {out / 'faults.png'}", file=sys.stderr)
+    return 0 if ok else 1
+
+
+def _figure(rows, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for k, (_name, scores) in enumerate(rows):
+        for sc in scores:
+            if sc.survived and sc.time_to_recover_s is not None:
+                ax.plot(sc.time_to_recover_s, k, "o", color="tab:green")
+            else:
+                ax.plot(0.0, k, "x", color="tab:red", markersize=9)
+    ax.set_yticks(range(len(rows)), [n.removeprefix("fault-") for n, _ in rows])
+    ax.set_xlabel("time to recover within 5 % R after the fault [s] (x: crashed)")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
