@@ -128,6 +128,27 @@ def test_gnss_outage_is_detected_covered_and_survived(gnss_outage):
     assert flags[(t > 230.0 + 0.2 + 0.2 + 0.02)].max() == 0
 
 
+def test_gnss_lost_for_good_holds_then_lands_without_a_crash():
+    r, sc = _run("fault-gnss-lost")
+    log, t = r.log, r.log.t
+    lost = sc.detected_at_s
+    assert lost is not None and sc.time_to_detect_s <= 0.6 + 0.2 + 0.02 + 1e-6
+    # PX4's order, on the preset's timeouts (10 s, 30 s), to the velocity loop's 20 ms tick.
+    assert sc.failsafe_hold_at_s == pytest.approx(lost + 10.0, abs=0.021)
+    assert sc.failsafe_land_at_s == pytest.approx(lost + 30.0, abs=0.021)
+    # Holding on the INS: from 20 m/s the velocity loop brakes (0.48 m/s left 3 s after the
+    # switch, measured); over the hold's last 5 s the true ground speed is the INS drift's
+    # and the braking's tail: under 0.2 m/s (measured 0.05 m/s at the end).
+    hold = (t > sc.failsafe_land_at_s - 5.0) & (t < sc.failsafe_land_at_s)
+    assert np.abs(log.arrays["uav_vel"][hold, :2]).max() < 0.2
+    # Landing at 1.5 m/s: never faster than 1.6 m/s down, on the ground before the end,
+    # and not a crash (the failsafe may touch the ground).
+    land = t > sc.failsafe_land_at_s + 3.0
+    assert log.arrays["uav_vel"][land, 2].min() > -1.6
+    assert log.arrays["uav_pos"][-1, 2] < 0.3 and sc.survived
+    assert str(getattr(r.status, "value", r.status)) != "crashed"
+
+
 def test_motor_degraded_is_absorbed():
     r, sc = _run("fault-motor-degraded")
     # Rotor 0 at 60 % for good: the velocity loop's integrators take up the lost thrust and

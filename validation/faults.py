@@ -20,12 +20,13 @@ import numpy as np
 import standoff_mj as smj
 from standoff_mj.faults.score import RECOVERY_BAND, score_faults
 
-PRESETS = {  # preset -> expected: survives (and holds 5 % R), detected
-    "fault-gnss-outage": (True, True),
-    "fault-motor-degraded": (True, False),
-    "fault-motor-failed": (False, False),
-    "fault-camera-blackout": (True, True),
-    "fault-camera-frozen": (True, True),
+PRESETS = {  # preset -> expected: survives, detected, holds the orbit within 5 % R
+    "fault-gnss-outage": (True, True, True),
+    "fault-gnss-lost": (True, True, False),  # the failsafe lands it
+    "fault-motor-degraded": (True, False, True),
+    "fault-motor-failed": (False, False, False),
+    "fault-camera-blackout": (True, True, True),
+    "fault-camera-frozen": (True, True, True),
 }
 
 
@@ -38,7 +39,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     ok = True
     rows = []
-    for name, (survives, detected) in PRESETS.items():
+    for name, (survives, detected, holds) in PRESETS.items():
         scores = []
         for seed in range(a.seeds):
             r = smj.run(smj.load_scenario(name, [f"seed={seed}"]))
@@ -47,7 +48,7 @@ def main() -> int:
             (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, crashed)
             scores.append(sc)
             good = sc.survived == survives and (sc.detected_at_s is not None) == detected
-            if survives:
+            if holds:
                 good &= sc.worst_standoff_error_m < RECOVERY_BAND * s.guidance.radius
             ok &= good
             print(f"{name} seed {seed}: {sc.to_dict()}" + ("" if good else "  UNEXPECTED"),

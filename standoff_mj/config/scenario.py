@@ -31,7 +31,7 @@ from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
 from standoff_mj.estimation.initiation_params import InitiationParams
 from standoff_mj.estimation.nav_params import NavParams
-from standoff_mj.faults.spec import FaultSpec
+from standoff_mj.faults.spec import FailsafeSpec, FaultSpec
 from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
@@ -349,6 +349,7 @@ class Scenario:
     output: OutputSpec = field(default_factory=OutputSpec)
     vehicles: VehicleSpec = field(default_factory=VehicleSpec)
     coop: CoopSpec = field(default_factory=CoopSpec)
+    failsafe: FailsafeSpec = field(default_factory=FailsafeSpec)
     faults: tuple[FaultSpec, ...] = field(
         default=(),
         metadata=params.key(

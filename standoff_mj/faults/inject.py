@@ -45,6 +45,7 @@ __all__ = [
     "CameraFault",
     "FrozenImageMonitor",
     "NavigatorFlags",
+    "GnssFailsafe",
     "fault_wraps",
     "FLAG_CAMERA_FROZEN",
     "FLAG_GNSS_LOST",
@@ -270,6 +271,80 @@ class NavigatorFlags(_Delegate):
         return self.inner.log_row(t) + (float(FLAG_GNSS_LOST if self.watch.lost else 0),)
 
 
+FAILSAFE_NONE, FAILSAFE_HOLD, FAILSAFE_LAND = 0, 1, 2  # the ``failsafe`` log column
+
+
+class GnssFailsafe(_Delegate):
+    """A :class:`standoff_mj.interfaces.Guidance` around the mission's ``inner`` guidance:
+    while the GNSS is lost (``watch``, a :class:`ReceiverWatch`) the vehicle flies on as
+    before (coasting on the INS) for ``spec.gnss_hold_after_s``, then holds (zero ground
+    velocity, the altitude it had), then after ``spec.gnss_land_after_s`` lands where it is
+    at ``spec.land_speed`` (PX4's order). Back to the mission if the fixes return before
+    the landing; a landing is never undone. ``mode`` (log column ``failsafe``: 0 none,
+    1 hold, 2 land), ``events`` ((t [s], text)); ``may_touch_ground`` while landing."""
+
+    ALTITUDE_GAIN = 1.0  # [1/s] hold's altitude P term (the 2-D guidance's altitude_gain)
+
+    def __init__(self, inner, watch: ReceiverWatch, spec, clock: Callable[[], float]) -> None:
+        self.inner, self.watch, self.spec, self._clock = inner, watch, spec, clock
+        self.rate_hz = getattr(inner, "rate_hz", None)
+        own = hasattr(inner, "log_columns") and hasattr(inner, "log_row")
+        self.log_columns = {**(inner.log_columns if own else {}), "failsafe": ()}
+        self._inner_row = inner.log_row if own else None
+        self.reset_failsafe()
+
+    def reset_failsafe(self) -> None:
+        self.mode = FAILSAFE_NONE
+        self.events: list[tuple[float, str]] = []
+        self._z_hold = 0.0
+        self._yaw = 0.0
+
+    @property
+    def speed(self) -> float:
+        return self.inner.speed
+
+    @speed.setter
+    def speed(self, v0: float) -> None:  # the phase coordinator's, to the mission's law
+        self.inner.speed = v0
+
+    @property
+    def may_touch_ground(self) -> bool:
+        return self.mode == FAILSAFE_LAND
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.reset_failsafe()
+
+    def update(self, uav_pos_w, target_pos_w, target_vel_w):
+        from standoff_mj.signals import VelocitySetpoint
+
+        t = self._clock()
+        w, sp = self.watch, self.spec
+        lost_for = t - w.lost_since if w.lost and w.lost_since is not None else 0.0
+        if self.mode != FAILSAFE_LAND:
+            if lost_for >= sp.gnss_land_after_s:
+                self.mode = FAILSAFE_LAND
+                self.events.append((t, f"land: GNSS lost for {lost_for:.1f} s"))
+            elif lost_for >= sp.gnss_hold_after_s and self.mode == FAILSAFE_NONE:
+                self.mode, self._z_hold = FAILSAFE_HOLD, uav_pos_w[2]
+                self.events.append((t, f"hold: GNSS lost for {lost_for:.1f} s"))
+            elif lost_for == 0.0 and self.mode == FAILSAFE_HOLD:
+                self.mode = FAILSAFE_NONE
+                self.events.append((t, "mission: GNSS back"))
+        if self.mode == FAILSAFE_NONE:
+            out = self.inner.update(uav_pos_w, target_pos_w, target_vel_w)
+            self._yaw = out.yaw
+            return out
+        if self.mode == FAILSAFE_HOLD:
+            vz = self.ALTITUDE_GAIN * (self._z_hold - uav_pos_w[2])
+            return VelocitySetpoint((0.0, 0.0, vz), yaw=self._yaw)
+        return VelocitySetpoint((0.0, 0.0, -sp.land_speed), yaw=self._yaw)
+
+    def log_row(self, t: float) -> tuple:
+        own = (float(self.mode),)
+        return (self._inner_row(t) + own) if self._inner_row is not None else own
+
+
 class _NavigatorFlagsWithForce(NavigatorFlags):
     """:class:`NavigatorFlags` of a navigator whose type has ``specific_force_b`` (the wind
     observer looks for it on the type, so the wrapper's type must have it too)."""
@@ -279,11 +354,17 @@ class _NavigatorFlagsWithForce(NavigatorFlags):
         return self.inner.specific_force_b
 
 
-def fault_wraps(faults: Sequence[FaultSpec], rng: np.random.Generator, n: int) -> dict:
+def fault_wraps(faults: Sequence[FaultSpec], rng: np.random.Generator, n: int,
+                failsafe=None) -> dict:  # fmt: skip
     """``build_rollout``'s ``wrap`` for ``faults`` on ``n`` vehicles: per vehicle, the
     wrappers its faults need and the monitors (every vehicle gets the monitors, so a
     fleet's columns stack). ``rng``: the faults' own stream (a child per vehicle)."""
     rngs = rng.spawn(n)
+    watches: dict[int, ReceiverWatch] = {}
+    if failsafe is None:
+        from standoff_mj.faults.spec import FailsafeSpec
+
+        failsafe = FailsafeSpec()
 
     def mine(i: int, prefix: str) -> list[FaultSpec]:
         return [f for f in faults if f.hits(i) and f.kind.startswith(prefix)]
@@ -306,6 +387,7 @@ def fault_wraps(faults: Sequence[FaultSpec], rng: np.random.Generator, n: int) -
         receiver = FaultyReceiver(block.gnss, fs, rngs[i]) if fs else block.gnss
         watch = ReceiverWatch(receiver)
         block.gnss = watch
+        watches[i] = watch
         cls = (
             _NavigatorFlagsWithForce
             if hasattr(type(block), "specific_force_b")
@@ -313,5 +395,10 @@ def fault_wraps(faults: Sequence[FaultSpec], rng: np.random.Generator, n: int) -
         )
         return cls(block, watch)
 
+    def guidance(i, block, sim):
+        if i not in watches:  # no navigator: no GNSS to lose
+            return block
+        return GnssFailsafe(block, watches[i], failsafe, lambda d=sim.data: d.time)
+
     return {"controller": controller, "sensor": sensor, "estimator": estimator,
-            "navigator": navigator}  # fmt: skip
+            "navigator": navigator, "guidance": guidance}  # fmt: skip

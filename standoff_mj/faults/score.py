@@ -13,7 +13,9 @@ Per fault and vehicle it hits (``metrics.json`` ``faults``, docs/faults.md):
   start, if permanent) from which |d - R| stays within ``RECOVERY_BAND`` R for
   ``RECOVERY_HOLD_S`` (or to the run's end, if that comes first but after the hold's
   half); None if never, or if the run crashed;
-- ``survived``: the run did not crash or diverge.
+- ``survived``: the run did not crash or diverge;
+- ``failsafe_hold_at_s``, ``failsafe_land_at_s``: when the GNSS failsafe held and landed
+  (``failsafe`` column; None: it did not).
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ class FaultScore:
     recovered_at_s: float | None
     time_to_recover_s: float | None
     survived: bool
+    failsafe_hold_at_s: float | None = None
+    failsafe_land_at_s: float | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready (inf as None)."""
@@ -117,9 +121,14 @@ def score_faults(log, faults: tuple[FaultSpec, ...], radius: float, n: int,
                     det = float(t[hit[0]]) if len(hit) else None
             t0 = f.end if math.isfinite(f.end) else f.start
             rec = None if crashed else _recovered(t, err <= RECOVERY_BAND * radius, t0)
+            fs = _column(log, "failsafe", v, n)
+            acts = []
+            for mode in (1, 2):  # the failsafe's hold and land (faults.inject.GnssFailsafe)
+                hit = [] if fs is None else np.flatnonzero((t >= f.start) & (fs == mode))
+                acts.append(float(t[hit[0]]) if len(hit) else None)
             out.append(FaultScore(
                 k, f.kind, v, f.start, f.end, mon[0] if mon else None, det,
                 None if det is None else det - f.start, worst, rec,
-                None if rec is None else max(rec - t0, 0.0), not crashed,
+                None if rec is None else max(rec - t0, 0.0), not crashed, *acts,
             ))  # fmt: skip
     return out

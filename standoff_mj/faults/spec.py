@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from standoff_mj.params import key
 
-__all__ = ["FaultSpec", "KINDS", "PLANNED_KINDS"]
+__all__ = ["FaultSpec", "FailsafeSpec", "KINDS", "PLANNED_KINDS"]
 
 # kind -> (unit of magnitude, default, (low, high) allowed, meaning of magnitude)
 KINDS: dict[str, tuple[str, float, tuple[float, float], str]] = {
@@ -99,3 +99,34 @@ class FaultSpec:
     def hits(self, vehicle: int) -> bool:
         """Whether it hits vehicle ``vehicle``."""
         return self.vehicle in (-1, vehicle)
+
+
+@dataclass(frozen=True)
+class FailsafeSpec:
+    """What a vehicle does when its GNSS is lost (``[failsafe]``, PX4's semantics: coast on
+    the INS, then hold, then land; times from the monitor's "lost" flag). Active only in a
+    run with ``[[faults]]`` (the monitors come with them)."""
+
+    gnss_hold_after_s: float = field(
+        default=60.0,
+        metadata=key("s", "GNSS lost this long: stop the mission and hold (inf: never)"),
+    )
+    gnss_land_after_s: float = field(
+        default=120.0,
+        metadata=key("s", "GNSS lost this long: land where it is (inf: never)"),
+    )
+    land_speed: float = field(
+        default=0.7, metadata=key("m/s", "failsafe descent rate (PX4 MPC_LAND_SPEED)")
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("gnss_hold_after_s", "gnss_land_after_s", "land_speed"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+        if self.gnss_land_after_s < self.gnss_hold_after_s:
+            land, hold = self.gnss_land_after_s, self.gnss_hold_after_s
+            raise ValueError(f"gnss_land_after_s ({land!r} s) must not come before "
+                             f"gnss_hold_after_s ({hold!r} s)")  # fmt: skip
+        if not math.isfinite(self.land_speed):
+            raise ValueError(f"land_speed must be finite, got {self.land_speed!r}")

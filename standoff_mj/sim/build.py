@@ -208,7 +208,7 @@ def build_rollout(
     if s.faults:
         from standoff_mj.faults.inject import fault_wraps
 
-        wrap = _compose(fault_wraps(s.faults, fault_rng, n), wrap)
+        wrap = _compose(fault_wraps(s.faults, fault_rng, n, s.failsafe), wrap)
     # Each vehicle's own streams: camera, navigator, camera pose, wind observer's IMU.
     streams = [_Streams(cam_rng, nav_rng, pose_rng, wind_obs_rng)] + [
         _Streams(extra[i], nav_rngs[i - 1][0], nav_rngs[i - 1][1], obs_rngs[i - 1])

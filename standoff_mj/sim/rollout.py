@@ -177,7 +177,7 @@ class Rollout:
         self.health = HealthMonitor(sim)
         # A controller that is disarmed, taking off or landing (the offboard endpoint's
         # arming switch) says so: ground contact is then a landing, not a crash.
-        self._grounded = [_grounded_reader(c.controller) for c in self.chains]
+        self._grounded = [_grounded_reader(c.controller, c.guidance) for c in self.chains]
         # A frame's optional parts, resolved once (runtime Protocol checks cost ~10 us).
         self._rotor_src = [_column_reader(c.controller, "rotor_cmd") for c in self.chains]
         self._gimbal_src = [_column_reader(c.sensor, "gimbal") for c in self.chains]
@@ -504,11 +504,13 @@ def _never() -> bool:
     return False
 
 
-def _grounded_reader(controller) -> Callable[[], bool]:
-    """``controller.may_touch_ground`` as a function (always False where it has none)."""
-    if not hasattr(controller, "may_touch_ground"):
+def _grounded_reader(*blocks) -> Callable[[], bool]:
+    """Whether any of ``blocks`` (a vehicle's controller, its guidance) says
+    ``may_touch_ground`` now (always False where none has the attribute)."""
+    says = [b for b in blocks if hasattr(b, "may_touch_ground")]
+    if not says:
         return _never
-    return lambda: bool(controller.may_touch_ground)
+    return lambda: any(b.may_touch_ground for b in says)
 
 
 def __getattr__(name: str):
