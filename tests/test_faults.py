@@ -38,6 +38,7 @@ def test_faults_round_trip_through_toml_and_overrides():
     [
         ('faults.0.kind="meteor"', "'meteor'"),
         ('faults.0.kind="link_lost"', "not built yet"),
+        ("faults.0.axis=3", "axis"),
         ("faults.0.vehicle=2", "vehicle 2"),
         ("faults.0.start=-1.0", "-1.0"),
         ("faults.0.start=300.0", "300.0"),
@@ -57,6 +58,22 @@ def test_a_bad_fault_is_exit_2_naming_it(override, named, tmp_path):
     assert not out.exists()
 
 
+def test_a_stuck_yaw_gyro_misleads_the_navigator():
+    # The yaw-rate axis keeps its value from t = 6 s while the vehicle turns at
+    # v / R ~ 0.07 rad/s on its way: the navigator's yaw error grows past what its
+    # magnetometer alone would allow in a healthy run (measured: healthy < 2 deg).
+    from standoff_mj.estimation.nav import attitude_error
+
+    base = ["duration=20"]
+    ok = smj.run(smj.load_scenario("paper-2d-moving-real", base)).log
+    stuck = 'faults=[{kind="imu_stuck", start=6.0, axis=2}]'
+    bad = smj.run(smj.load_scenario("paper-2d-moving-real", [*base, stuck])).log
+    err_ok = np.degrees(np.abs(attitude_error(ok.arrays["uav_quat"], ok.arrays["nav_quat"])))
+    err_bad = np.degrees(np.abs(attitude_error(bad.arrays["uav_quat"], bad.arrays["nav_quat"])))
+    assert err_ok[:, 2].max() < 2.0
+    assert err_bad[:, 2].max() > 5.0
+
+
 def test_magnitudes_are_checked_against_the_kind():
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         FaultSpec("motor_degraded", magnitude=1.5)
@@ -73,6 +90,8 @@ def test_magnitudes_are_checked_against_the_kind():
         ("paper-2d-moving", '{kind="motor_degraded", start=6.0, magnitude=0.5}'),
         ("paper-2d-moving", '{kind="camera_frozen", start=6.0, duration=2.0}'),
         ("paper-2d-moving-real", '{kind="gnss_degraded", start=6.0, magnitude=10.0}'),
+        ("paper-2d-moving-real", '{kind="imu_stuck", start=6.0, axis=2}'),
+        ("paper-2d-moving-real", '{kind="mag_disturbed", start=6.0, magnitude=2e-5}'),
     ],
 )
 def test_nothing_changes_before_the_fault_starts(base, fault):

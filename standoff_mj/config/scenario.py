@@ -445,7 +445,7 @@ def _check_faults(s: Scenario) -> None:
         if f.start >= s.duration:
             _fail(f"{p}.start", f"{f.start!r} s is not before the run's end "
                                 f"(duration = {s.duration!r} s)")  # fmt: skip
-        if f.kind.startswith("gnss") and s.navigation.source != "estimate":
+        if f.kind.startswith(("gnss", "imu", "mag")) and s.navigation.source != "estimate":
             _fail(f"{p}.kind", f"{f.kind} needs a navigator: set navigation.source = "
                                "'estimate' (the vehicle flies on the truth otherwise)")  # fmt: skip
         if f.kind.startswith("camera") and s.estimation.source == "truth":

@@ -11,6 +11,9 @@ vehicle's simulated time:
   of the navigator's GNSS receiver: no fixes; the wandering bias and the white noise
   ``magnitude`` times larger; a position offset drifting east at ``magnitude`` [m/s] (and
   the velocity by as much, so the two stay consistent: a plausible spoof).
+- ``imu_spike`` / ``imu_stuck`` / ``mag_disturbed``: :class:`FaultyImu` and
+  :class:`FaultyMag` in place of the navigator's IMU and magnetometer: an offset on one
+  gyro axis [rad/s]; that axis frozen at its value; a field offset on one axis [T].
 - ``camera_blackout`` / ``camera_frozen``: :class:`CameraFault` around the camera: no
   detections; every detection carries the box of the last frame before the fault (the
   image is stale, the gimbal's pose is live).
@@ -42,6 +45,8 @@ __all__ = [
     "MotorFault",
     "FaultyReceiver",
     "ReceiverWatch",
+    "FaultyImu",
+    "FaultyMag",
     "CameraFault",
     "FrozenImageMonitor",
     "NavigatorFlags",
@@ -133,6 +138,52 @@ class FaultyReceiver:
                 p = p + np.array([f.level * (fix.t_fix - f.start), 0.0, 0.0])
                 v = v + np.array([f.level, 0.0, 0.0])
         return dataclasses.replace(fix, position_w=tuple(p.tolist()), velocity_w=tuple(v.tolist()))
+
+
+class FaultyImu:
+    """The navigator's IMU (``read() -> (rate [rad/s], specific force [m/s^2])``, body
+    FLU) with ``imu_spike`` (an offset on one gyro axis) and ``imu_stuck`` (that axis keeps
+    the value it had when the fault began)."""
+
+    def __init__(self, inner, faults: Sequence[FaultSpec], clock: Callable[[], float]) -> None:
+        self.inner, self.faults, self._clock = inner, tuple(faults), clock
+        self._stuck: dict[int, float] = {}
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["inner"], name)
+
+    def read(self):
+        w, f = self.inner.read()
+        t = self._clock()
+        w = list(w)
+        for k, flt in enumerate(self.faults):
+            if not flt.active(t):
+                self._stuck.pop(k, None)
+                continue
+            if flt.kind == "imu_spike":
+                w[flt.axis] += flt.level
+            else:  # imu_stuck
+                w[flt.axis] = self._stuck.setdefault(k, w[flt.axis])
+        return tuple(w), f
+
+
+class FaultyMag:
+    """The navigator's magnetometer (``read() -> field [T]``, body FLU) with
+    ``mag_disturbed``: an offset on one axis (a motor current's field, a steel structure)."""
+
+    def __init__(self, inner, faults: Sequence[FaultSpec], clock: Callable[[], float]) -> None:
+        self.inner, self.faults, self._clock = inner, tuple(faults), clock
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["inner"], name)
+
+    def read(self):
+        m = list(self.inner.read())
+        t = self._clock()
+        for flt in self.faults:
+            if flt.active(t):
+                m[flt.axis] += flt.level
+        return tuple(m)
 
 
 class ReceiverWatch:
@@ -383,6 +434,11 @@ def fault_wraps(faults: Sequence[FaultSpec], rng: np.random.Generator, n: int,
     def navigator(i, block, sim):
         if block is None or not hasattr(block, "gnss"):
             return block
+        clock = lambda d=sim.data: d.time  # noqa: E731
+        if mine(i, "imu"):
+            block.imu = FaultyImu(block.imu, mine(i, "imu"), clock)
+        if mine(i, "mag"):
+            block.mag = FaultyMag(block.mag, mine(i, "mag"), clock)
         fs = mine(i, "gnss")
         receiver = FaultyReceiver(block.gnss, fs, rngs[i]) if fs else block.gnss
         watch = ReceiverWatch(receiver)

@@ -23,11 +23,14 @@ KINDS: dict[str, tuple[str, float, tuple[float, float], str]] = {
     "gnss_spoofed": ("m/s", 0.5, (0.0, 50.0), "drift rate of the spoofed position (east)"),
     "camera_blackout": ("-", 0.0, (0.0, 0.0), "unused (no detections)"),
     "camera_frozen": ("-", 0.0, (0.0, 0.0), "unused (the last frame repeats)"),
+    "imu_spike": ("rad/s", 1.0, (-20.0, 20.0), "offset on the gyro axis `axis`"),
+    "imu_stuck": ("-", 0.0, (0.0, 0.0), "unused (the gyro axis `axis` keeps its value)"),
+    "mag_disturbed": ("T", 2e-5, (-1e-3, 1e-3), "field offset on the magnetometer axis `axis`"),
 }
 # Kinds of issue #27 not built yet: refused by name, so a scenario cannot silently fly
 # without the fault it asks for.
-PLANNED_KINDS = ("imu_spike", "imu_stuck", "mag_disturbed", "gimbal_stuck", "link_lost",
-                 "link_degraded", "battery_low", "wind_gust")  # fmt: skip
+PLANNED_KINDS = ("gimbal_stuck", "link_lost", "link_degraded", "battery_low",
+                 "wind_gust")  # fmt: skip
 _MOTORS = 4
 
 
@@ -54,6 +57,9 @@ class FaultSpec:
         ),  # fmt: skip
     )
     motor: int = field(default=0, metadata=key("", "the rotor of a motor fault (0 .. 3)"))
+    axis: int = field(
+        default=0, metadata=key("", "the body axis of an IMU or magnetometer fault (0 x, 1 y, 2 z)")
+    )
 
     def __post_init__(self) -> None:
         if self.kind in PLANNED_KINDS:
@@ -73,6 +79,9 @@ class FaultSpec:
         m = self.motor
         if isinstance(m, bool) or not isinstance(m, int) or not 0 <= m < _MOTORS:
             raise ValueError(f"motor must be a rotor index in [0, 3], got {m!r}")
+        a = self.axis
+        if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a < 3:
+            raise ValueError(f"axis must be a body axis in [0, 2], got {a!r}")
         unit, _, (lo, hi), meaning = KINDS[self.kind]
         x = self.magnitude
         if x is not None and not (math.isfinite(x) and lo <= x <= hi):
