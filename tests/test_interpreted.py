@@ -29,7 +29,9 @@ import numpy as np
 import standoff_mj as s
 from standoff_mj.config.scenario import list_presets
 for p in list_presets():
-    log = s.run(s.load_scenario(p, ["duration={DURATION!r}"])).log
+    # A fault preset's fault moved into the short run (its own start is later).
+    sets = (["faults.0.start=0.5"] if s.load_scenario(p).faults else []) + ["duration={DURATION!r}"]
+    log = s.run(s.load_scenario(p, sets)).log
     h = hashlib.sha256()
     for k in sorted(log.arrays):
         h.update(k.encode() + np.ascontiguousarray(log.arrays[k]).tobytes())
@@ -46,6 +48,12 @@ def _hashes(**env: str) -> dict[str, str]:
     return dict(line.split() for line in p.stdout.splitlines())
 
 
+def _sets(p: str) -> list[str]:
+    """The short run's overrides: a fault preset's fault moved into it."""
+    faults = ["faults.0.start=0.5"] if s.load_scenario(p).faults else []
+    return [*faults, f"duration={DURATION!r}"]
+
+
 def _hash(log) -> str:
     h = hashlib.sha256()
     for k in sorted(log.arrays):
@@ -56,8 +64,7 @@ def _hash(log) -> str:
 def test_every_preset_flies_interpreted_with_the_compiled_bits():
     interpreted = _hashes(NUMBA_DISABLE_JIT="1")
     assert sorted(interpreted) == sorted(list_presets())
-    compiled = {p: _hash(s.run(s.load_scenario(p, [f"duration={DURATION}"])).log)
-                for p in list_presets()}  # fmt: skip
+    compiled = {p: _hash(s.run(s.load_scenario(p, _sets(p))).log) for p in list_presets()}
     differ = [p for p in compiled if compiled[p] != interpreted[p]]
     assert not differ, f"interpreted != compiled for {differ}"
 

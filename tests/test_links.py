@@ -476,3 +476,35 @@ def test_realtime_20_s_run_takes_20_s(tmp_path, capsys):
     assert 19.6 <= wall <= 20.4, wall
     line = next(x for x in err.splitlines() if "real time x1" in x)
     assert "20.00 s simulated" in line and "lag max" in line, line
+
+
+def test_fleet_mavlink_is_one_system_per_vehicle(tmp_path):
+    # coop-2d-moving, 3 vehicles, --mavlink-sysid 7: systems 7, 8, 9, each its own
+    # heartbeat and GLOBAL_POSITION_INT matching its own fleet_pos row; the target's ADS-B
+    # once per frame (from system 7 only).
+    out = tmp_path / "fleet"
+    with _receivers(1) as (ports, got):
+        code = cli.main(["run", "coop-2d-moving", "--set", "duration=2", "--no-plots",
+                         "--out", str(out), "--origin", "47.3769,8.5417,408",
+                         "--mavlink", f"127.0.0.1:{ports[0]}", "--mavlink-sysid", "7"])  # fmt: skip
+        time.sleep(0.3)  # the drain thread's last wake-up
+    assert code in (0, 1)
+    log = Log.load_npz(out / "log.npz")
+    mav = mavlink2.MAVLink(None)
+    msgs = [m for p in got[0] for m in (mav.parse_buffer(p) or [])]
+    hb = {m.get_srcSystem() for m in msgs if m.get_type() == "HEARTBEAT"}
+    assert hb == {7, 8, 9}
+    adsb = {m.get_srcSystem() for m in msgs if m.get_type() == "ADSB_VEHICLE"}
+    assert adsb == {7}
+    fleet = log.arrays["fleet_pos"]
+    for i, sysid in enumerate((7, 8, 9)):
+        gp = [
+            m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == sysid
+        ]
+        assert len(gp) == len(log) - 1  # every observer tick (the log adds the last sample)
+        lat = np.array([m.lat for m in gp]) * 1e-7
+        lon = np.array([m.lon for m in gp]) * 1e-7
+        alt = np.array([m.alt for m in gp]) * 1e-3
+        pos = geodetic_to_enu(ORIGIN, lat, lon, alt)
+        # degE7 and mm: ~1.1 cm in latitude, 1 mm in height.
+        assert np.abs(pos - fleet[: len(gp), i]).max() < 0.02

@@ -92,10 +92,13 @@ def wanted(args: argparse.Namespace) -> bool:
     return any(getattr(args, k) for k in ("flightgear", "flightgear_target", "mavlink"))
 
 
-def build_links(args: argparse.Namespace, report=warn) -> list:
-    """One :class:`standoff_mj.links.Link` per link asked for, with its UDP sender."""
+def build_links(args: argparse.Namespace, report=warn, n_vehicles: int = 1) -> list:
+    """One :class:`standoff_mj.links.Link` per link asked for, with its UDP sender; with a
+    fleet (``n_vehicles`` > 1) MAVLink sends one system per vehicle (``--mavlink-sysid``
+    + its index); FlightGear shows vehicle 0."""
     from standoff_mj.links import (
         DEFAULT_ORIGIN,
+        FleetMavlinkEncoder,
         FlightGearEncoder,
         Link,
         MavlinkEncoder,
@@ -111,7 +114,9 @@ def build_links(args: argparse.Namespace, report=warn) -> list:
         ("flightgear_target", "--flightgear-target",
          lambda: FlightGearEncoder(origin, body="target")),
         ("mavlink", "--mavlink",
-         lambda: MavlinkEncoder(origin, rotors, args.mavlink_sysid, args.mavlink_compid)),
+         lambda: MavlinkEncoder(origin, rotors, args.mavlink_sysid, args.mavlink_compid)
+         if n_vehicles == 1 else FleetMavlinkEncoder(n_vehicles, origin, rotors,
+                                                     args.mavlink_sysid, args.mavlink_compid)),
     ):  # fmt: skip
         ep = getattr(args, key)
         if ep:

@@ -8,7 +8,7 @@ sender, ``HOST:PORT``), observer (the streaming observer and the real-time pacer
 
 from standoff_mj.links.fgnetfdm import FlightGearEncoder, fdm_packet
 from standoff_mj.links.geodetic import DEFAULT_ORIGIN, GeodeticOrigin
-from standoff_mj.links.mavlink import MavlinkEncoder
+from standoff_mj.links.mavlink import FleetMavlinkEncoder, MavlinkEncoder
 from standoff_mj.links.observer import Link, LinkObserver, RealTimePacer
 from standoff_mj.links.rotors import RotorDisplay
 from standoff_mj.links.udp import UdpSender, parse_endpoint
@@ -20,6 +20,7 @@ __all__ = [
     "Link",
     "LinkObserver",
     "MavlinkEncoder",
+    "FleetMavlinkEncoder",
     "RealTimePacer",
     "RotorDisplay",
     "UdpSender",

@@ -30,7 +30,7 @@ from standoff_mj.links.geodetic import GeodeticOrigin, enu_to_geodetic
 from standoff_mj.links.rotors import RotorDisplay
 from standoff_mj.signals import Frame
 
-__all__ = ["MavlinkEncoder", "DEFAULT_TARGET_ICAO"]
+__all__ = ["MavlinkEncoder", "FleetMavlinkEncoder", "DEFAULT_TARGET_ICAO"]
 
 DEFAULT_TARGET_ICAO = 0x5D0001  # any 24-bit address; not a real aircraft's
 _ADSB_FLAGS = (
@@ -186,3 +186,37 @@ class MavlinkEncoder:
     def more_messages(self, frame: Frame, time_boot_ms: int) -> list:
         """Further messages of every tick (none here; the offboard endpoint adds its own)."""
         return []
+
+
+class FleetMavlinkEncoder:
+    """Every vehicle of a fleet as its own MAVLink system: vehicle ``i`` is
+    :class:`MavlinkEncoder` with system id ``sysid + i`` (its own sequence and heartbeat);
+    the target goes out once, with vehicle 0's packets. One vehicle: exactly
+    :class:`MavlinkEncoder`'s packets."""
+
+    def __init__(self, n: int, origin: GeodeticOrigin, rotors: RotorDisplay | None = None,
+                 sysid: int = 1, compid: int = 1) -> None:  # fmt: skip
+        if not 1 <= n or sysid + n - 1 > 255:
+            raise ValueError(f"FleetMavlinkEncoder: {n} vehicles from system id {sysid} pass 255")
+        self.encoders = [MavlinkEncoder(origin, rotors, sysid + i, compid) for i in range(n)]
+
+    def reset(self) -> None:
+        for e in self.encoders:
+            e.reset()
+
+    def encode(self, frame: Frame) -> list[bytes]:
+        """Vehicle 0's packets (a single frame)."""
+        return self.encoders[0].encode(frame)
+
+    def encode_fleet(self, frames) -> list[bytes]:
+        """The packets of every vehicle's frame, in vehicle order; the target's ADS-B only
+        in vehicle 0's (the others would repeat it under their own system ids)."""
+        out = self.encoders[0].encode(frames[0])
+        for e, fr in zip(self.encoders[1:], frames[1:], strict=False):
+            out += [p for p in e.encode(fr) if not _is_adsb(p)]
+        return out
+
+
+def _is_adsb(packet: bytes) -> bool:
+    """Whether a MAVLink 2 packet is ADSB_VEHICLE (message id in bytes 7-9)."""
+    return int.from_bytes(packet[7:10], "little") == mavlink2.MAVLINK_MSG_ID_ADSB_VEHICLE

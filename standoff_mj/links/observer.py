@@ -55,8 +55,16 @@ class LinkObserver:
         self.frames = 0
 
     def observe(self, frame: Frame) -> None:
+        self.observe_fleet((frame,))
+
+    def observe_fleet(self, frames: Sequence[Frame]) -> None:
+        """Every vehicle's frame: an encoder with ``encode_fleet`` (MAVLink: one system per
+        vehicle) takes them all, any other vehicle 0's."""
         for link in self.links:
-            for packet in link.encoder.encode(frame):
+            enc = link.encoder
+            fleet = getattr(enc, "encode_fleet", None)
+            packets = fleet(frames) if fleet is not None else enc.encode(frames[0])
+            for packet in packets:
                 link.sender.send(packet)
         self.frames += 1
 

@@ -132,7 +132,12 @@ def _observers(args: argparse.Namespace, s) -> tuple[list, list, object]:
         steps_per_period("--stream-hz", hz, float(load_model().opt.timestep))
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    links = link_args.build_links(args)
+    n = s.vehicles.count
+    sid = args.mavlink_sysid
+    if args.mavlink and sid + n - 1 > 255:
+        raise ScenarioError(f"--mavlink-sysid {sid}: {n} vehicles need the ids "
+                            f"{sid}..{sid + n - 1}, past 255")  # fmt: skip
+    links = link_args.build_links(args, n_vehicles=n)
     obs: list = []
     pacer = None
     if args.realtime:
