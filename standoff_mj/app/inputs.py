@@ -3,6 +3,8 @@ its load-time warnings and the default output folder."""
 
 from __future__ import annotations
 
+import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -21,6 +23,27 @@ __all__ = [
 ]
 
 PROG = "standoff-mj"
+
+
+def _number(text: str, low_ok: bool) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not low_ok):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number "
+                                         f"{'>=' if low_ok else '>'} 0")  # fmt: skip
+    return v
+
+
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number > 0 (a usage error naming the text otherwise)."""
+    return _number(text, False)
+
+
+def nonnegative_number(text: str) -> float:
+    """An argparse type: a finite number >= 0 (a usage error naming the text otherwise)."""
+    return _number(text, True)
 
 
 def build_scenario(

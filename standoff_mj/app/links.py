@@ -30,7 +30,9 @@ def _endpoint(text: str) -> tuple[str, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _origin(text: str):
+def origin_arg(text: str):
+    """An argparse type: ``LAT,LON,ALT`` as a
+    :class:`~standoff_mj.links.geodetic.GeodeticOrigin`."""
     from standoff_mj.links.geodetic import GeodeticOrigin
 
     try:
@@ -78,7 +80,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="MAVLink component id, 1-255 (default 1, autopilot)")  # fmt: skip
     g.add_argument(
         "--origin",
-        type=_origin,
+        type=origin_arg,
         default=None,
         metavar="LAT,LON,ALT",
         help="WGS-84 position of the world origin: degrees, degrees, metres above the "

@@ -10,30 +10,11 @@ cannot be written or is not an MCAP file to replace), nothing written.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
-from standoff_mj.app.inputs import PROG
+from standoff_mj.app.inputs import PROG, nonnegative_number
+from standoff_mj.app.links import origin_arg
 from standoff_mj.config.scenario import ScenarioError
-
-
-def _origin(text: str):
-    from standoff_mj.links.geodetic import GeodeticOrigin
-
-    try:
-        return GeodeticOrigin.parse(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v) or v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return v
 
 
 def add_parser(sub, common) -> None:
@@ -50,7 +31,7 @@ def add_parser(sub, common) -> None:
     e.add_argument("--mcap", required=True, metavar="OUT.mcap", help="the MCAP file to write")
     e.add_argument(
         "--origin",
-        type=_origin,
+        type=origin_arg,
         default=None,
         metavar="LAT,LON,ALT",
         help="WGS-84 position of the world origin for the map: degrees, degrees, metres above "
@@ -58,7 +39,7 @@ def add_parser(sub, common) -> None:
     )
     e.add_argument(
         "--trail",
-        type=_seconds,
+        type=nonnegative_number,
         default=30.0,
         metavar="S",
         help="length of the vehicles' and target's trails in the 3-D scene [s] (default 30)",

@@ -9,24 +9,13 @@ value); 130 on Ctrl-C.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 from standoff_mj.app import links as link_args
-from standoff_mj.app.inputs import PROG
+from standoff_mj.app.inputs import PROG, positive_number
 from standoff_mj.app.outputs import LOG_FILE
 from standoff_mj.config.scenario import ScenarioError
-
-
-def _speed(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
-    return v
 
 
 def add_parser(sub, common) -> None:
@@ -41,7 +30,7 @@ def add_parser(sub, common) -> None:
     r.add_argument("run_dir", metavar="RUN_DIR", help="a run's output folder (or its log.npz)")
     r.add_argument(
         "--speed",
-        type=_speed,
+        type=positive_number,
         default=1.0,
         metavar="X",
         help="simulated seconds per wall second (default 1: real time)",

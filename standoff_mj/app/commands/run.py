@@ -7,7 +7,6 @@ unchanged), ``--realtime`` locks simulated time to the wall clock (docs/live-lin
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from standoff_mj.app.inputs import (
     build_scenario,
     default_run_dir,
     output_flags,
+    positive_number,
     preset_name,
     warn,
 )
@@ -74,7 +74,7 @@ def add_parser(sub, common) -> None:
     )
     r.add_argument(
         "--speed",
-        type=float,
+        type=positive_number,
         metavar="X",
         help="with --realtime: simulated seconds per wall second (default 1)",
     )
@@ -93,7 +93,7 @@ def add_parser(sub, common) -> None:
     o.add_argument("--lockstep", action="store_true",
                    help="advance one telemetry period only when a command or setpoint "
                    "arrives (or --lockstep-timeout passes): a deterministic run")  # fmt: skip
-    o.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
+    o.add_argument("--lockstep-timeout", type=positive_number, default=1.0, metavar="S",
                    help="wall seconds a lockstep frame waits for the client "
                    "(default 1)")  # fmt: skip
     r.add_argument(
@@ -142,8 +142,6 @@ def _observers(args: argparse.Namespace, s) -> tuple[list, list, object]:
     pacer = None
     if args.realtime:
         speed = 1.0 if args.speed is None else args.speed
-        if not (math.isfinite(speed) and speed > 0):
-            raise ScenarioError(f"--speed must be a positive number, got {args.speed!r}")
         pacer = RealTimePacer(hz, speed, report=link_args.warn)
         obs.append(pacer)  # first: a packet leaves at its wall time
     if links:
@@ -181,8 +179,6 @@ def _offboard(args: argparse.Namespace, s):
     if not 0 <= args.offboard_port <= 65535:
         raise ScenarioError(f"--offboard-port {args.offboard_port} is out of range [0, 65535]")
     t_out = args.lockstep_timeout
-    if not (math.isfinite(t_out) and t_out > 0):
-        raise ScenarioError(f"--lockstep-timeout must be a positive number, got {t_out!r}")
     z0 = resting_height(load_model())
     p, off = s.uav.position, s.vehicles.start_offset
     ground = [f"uav.position=[{p[0]!r}, {p[1]!r}, {z0!r}]", "uav.velocity=[0.0, 0.0, 0.0]"]
