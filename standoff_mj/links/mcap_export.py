@@ -290,26 +290,14 @@ class _Run:
 
 
 def _read_run(run_dir: Path) -> _Run:
-    path = Path(run_dir)
-    if path.is_dir():
-        if not (path / LOG_FILE).is_file():
-            where = f"{str(path)!r}" + (f" ({path.resolve()})" if not path.is_absolute() else "")
-            raise ExportError(f"export: no {LOG_FILE} in the folder {where}")
-        path = path / LOG_FILE
-    if not path.is_file():
-        raise ExportError(f"export: no such run folder or file {str(path)!r}")
+    from standoff_mj.sim.log import load_run_log
+
     try:
-        log = Log.load_npz(path)
-    except (OSError, ValueError, KeyError) as exc:
-        raise ExportError(f"export: cannot read {str(path)!r} ({exc})") from None
-    if len(log) == 0:
-        raise ExportError(f"export: {str(path)!r} holds no samples")
-    missing = [c for c in REQUIRED if c not in log.arrays]
-    if missing:
-        raise ExportError(
-            f"export: {str(path)!r} lacks the column(s) {', '.join(missing)} "
-            "(not a log of `standoff-mj run`, or an older format)"
-        )
+        log = load_run_log(run_dir, "export", REQUIRED)
+    except ValueError as exc:
+        raise ExportError(str(exc)) from None
+    path = Path(run_dir)
+    path = path / LOG_FILE if path.is_dir() else path
     folder = path.parent
     scenario: dict = {}
     scenario_text = _read_text(folder / SCENARIO_FILE)

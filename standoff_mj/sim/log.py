@@ -165,3 +165,31 @@ class LogBuffer:
                 arrays[k] = np.full((n, *shape), np.nan)
         arrays.update({k: v[: self.m].copy() for k, v in self.events.items()})
         return Log(arrays, meta)
+
+
+def load_run_log(path, who: str, required: tuple[str, ...] = ()) -> Log:
+    """The log of a run's output folder (its ``log.npz``) or of that file itself;
+    ``ValueError`` naming what is wrong (``who``: the command, e.g. "replay"): no such
+    folder or file, no log in the folder, unreadable, empty, or without the ``required``
+    columns."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        if not (p / "log.npz").is_file():
+            where = f"{str(p)!r}" + (f" ({p.resolve()})" if not p.is_absolute() else "")
+            raise ValueError(f"{who}: no log.npz in the folder {where}")
+        p = p / "log.npz"
+    if not p.is_file():
+        raise ValueError(f"{who}: no such run folder or file {str(p)!r}")
+    try:
+        log = Log.load_npz(p)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"{who}: cannot read {str(p)!r} ({exc})") from None
+    if len(log) == 0:
+        raise ValueError(f"{who}: {str(p)!r} holds no samples")
+    missing = [c for c in required if c not in log.arrays]
+    if missing:
+        raise ValueError(f"{who}: {str(p)!r} lacks the column(s) {', '.join(missing)} "
+                         "(not a log of `standoff-mj run`, or an older format)")  # fmt: skip
+    return log

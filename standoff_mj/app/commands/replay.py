@@ -14,7 +14,6 @@ from pathlib import Path
 
 from standoff_mj.app import links as link_args
 from standoff_mj.app.inputs import PROG, positive_number
-from standoff_mj.app.outputs import LOG_FILE
 from standoff_mj.config.scenario import ScenarioError
 
 
@@ -42,30 +41,17 @@ def add_parser(sub, common) -> None:
 def main(args: argparse.Namespace) -> int:
     """Replay; 0 when every frame went out (a link that cannot send is reported, once)."""
     from standoff_mj.links.replay import REPLAY_COLUMNS, replay
-    from standoff_mj.sim.log import Log
+    from standoff_mj.sim.log import load_run_log
 
     if not link_args.wanted(args):
         raise ScenarioError("replay needs --flightgear, --flightgear-target or --mavlink")
     path = Path(args.run_dir)
-    if path.is_dir():
-        if not (path / LOG_FILE).is_file():
-            where = f"{str(path)!r}" + (f" ({path.resolve()})" if not path.is_absolute() else "")
-            raise ScenarioError(f"replay: no {LOG_FILE} in the folder {where}")
-        path = path / LOG_FILE
-    if not path.is_file():
-        raise ScenarioError(f"replay: no such file {str(path)!r}")
     try:
-        log = Log.load_npz(path)
-    except (OSError, ValueError, KeyError) as exc:
-        raise ScenarioError(f"replay: cannot read {str(path)!r} ({exc})") from None
-    if len(log) == 0 or "log_hz" not in log.meta:
-        raise ScenarioError(f"replay: {str(path)!r} holds no samples or no log_hz")
-    missing = [c for c in REPLAY_COLUMNS if c not in log.arrays]
-    if missing:
-        raise ScenarioError(
-            f"replay: {str(path)!r} lacks the column(s) {', '.join(missing)} that the links "
-            "send (not a log of `standoff-mj run`, or an older format)"
-        )
+        log = load_run_log(path, "replay", REPLAY_COLUMNS)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if "log_hz" not in log.meta:
+        raise ScenarioError(f"replay: {str(path)!r} holds no log_hz")
     links = link_args.build_links(args)
     try:
         pacer = replay(log, links, args.speed)
