@@ -29,7 +29,8 @@ from standoff_mj.links.offboard import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-STREAM_HZ = 25.0  # telemetry frames per simulated second (lockstep: one client message each)
+STREAM_HZ = 10.0  # telemetry frames per simulated second (lockstep: one client message each)
+HZ = int(STREAM_HZ)
 IGN_POS, IGN_VEL, IGN_ACC = 0b111, 0b111 << 3, 0b111 << 6
 IGN_YAW, IGN_RATE = 1 << 10, 1 << 11
 
@@ -41,7 +42,7 @@ class Client:
     def __init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(20.0)
+        self.sock.settimeout(0.25)
         self.port = self.sock.getsockname()[1]
         self.mav = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
         self.peer = None
@@ -50,13 +51,20 @@ class Client:
         self.lpos = None  # the newest LOCAL_POSITION_NED
         self.follow = None  # the newest FOLLOW_TARGET
 
+    proc: subprocess.Popen | None = None  # the run: its exit ends the client's wait
+
     def frame(self) -> bool:
-        """Read until a frame's last message (FOLLOW_TARGET); False when the run ended."""
+        """Read until a frame's last message (FOLLOW_TARGET); False when the run ended (its
+        process exited) or sent nothing for 20 s."""
+        waited = 0.0
         while True:
             try:
                 data, self.peer = self.sock.recvfrom(65535)
             except TimeoutError:
-                return False
+                waited += self.sock.gettimeout()
+                if (self.proc is not None and self.proc.poll() is not None) or waited >= 20.0:
+                    return False
+                continue
             for m in self.mav.parse_buffer(data) or []:
                 kind = m.get_type()
                 if kind == "HEARTBEAT":
@@ -116,10 +124,10 @@ def _script(c: Client) -> dict:
     step(sp0)
     step(lambda: c.command(mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, math.nan, math.nan, math.nan))
     step(lambda: c.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1))
-    until(c.armed, sp0, 30, "armed")  # the heartbeat: 1 Hz
+    until(c.armed, sp0, 3 * HZ, "armed")  # the heartbeat: at the mode change
     step(lambda: c.command(mav2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, math.nan, math.nan, math.nan))
     hold = px4_custom_mode(Mode.HOLD)
-    until(lambda: c.hb.custom_mode == hold and -c.lpos.z > 9.0, sp0, 40 * 25, "took off")
+    until(lambda: c.hb.custom_mode == hold and -c.lpos.z > 9.0, sp0, 40 * HZ, "took off")
     step(lambda: c.command(mav2.MAV_CMD_DO_SET_MODE, 1, 6, 0))  # now with a setpoint stream
     seen["offboard_at"] = n
     # Bad messages in between, none of which may advance or stop the run: garbage, a frame
@@ -144,15 +152,20 @@ def _script(c: Client) -> dict:
         lp = c.lpos
         return math.dist((lp.x, lp.y, lp.z), p) < 0.3 and math.hypot(lp.vx, lp.vy, lp.vz) < 0.1
 
-    until(settled, go, 40 * 25, "at point")
+    until(settled, go, 40 * HZ, "at point")
     for _ in range(int(3 * STREAM_HZ)):
         step(go)
     seen["at_point_end"] = n
+    # Yaw rate (yaw masked): 0.3 rad/s clockwise seen from above (NED), standing still.
+    spin = lambda: c.setpoint(IGN_POS | IGN_ACC | IGN_YAW, rate=0.3)  # noqa: E731
+    for _ in range(int(4 * STREAM_HZ)):
+        step(spin)
+    seen["spin_end"] = n
     # The stream stops (other messages keep the lockstep going): hold after 1 s.
     ask = lambda: c.command(mav2.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 1e5)  # noqa: E731
-    until(lambda: c.hb.custom_mode == hold, ask, 5 * 25, "stream lost")
+    until(lambda: c.hb.custom_mode == hold, ask, 5 * HZ, "stream lost")
     step(lambda: c.command(mav2.MAV_CMD_NAV_LAND))
-    until(lambda: not c.armed(), ask, 60 * 25, "landed and disarmed")
+    until(lambda: not c.armed(), ask, 60 * HZ, "landed and disarmed")
     while c.frame():  # to the end of the run
         ask()
     seen["acks"] = c.acks
@@ -164,11 +177,12 @@ def flight(tmp_path_factory):
     out = tmp_path_factory.mktemp("offboard") / "run"
     c = Client()
     cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set",
-           "duration=75", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
+           "duration=80", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
            "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}", "--lockstep",
            "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)  # fmt: skip
+    c.proc = proc
     try:
         seen = _script(c)
         so, se = proc.communicate(timeout=120)
@@ -182,9 +196,9 @@ def flight(tmp_path_factory):
 
 
 def test_the_run_ends_in_time_with_its_log(flight):
-    # Lockstep: the run ends at its duration (75 s), never on a timeout (the client
+    # Lockstep: the run ends at its duration (80 s), never on a timeout (the client
     # answered every frame), and its log is saved.
-    assert flight["log"]["t"][-1] == pytest.approx(75.0), flight["stderr"]
+    assert flight["log"]["t"][-1] == pytest.approx(80.0), flight["stderr"]
     assert flight["meta"]["lockstep_timeouts"] == 0, flight["stderr"]
     assert flight["rc"] in (0, 1), flight["stderr"]  # 1: not converged (nobody flew our law)
 
@@ -235,7 +249,7 @@ def test_velocity_setpoint_with_yaw_is_flown(flight):
     # guidance) takes a step with ~8 % overshoot that decays with a ~3.3 s time constant
     # (measured: 0.25 m/s over at 4 s, 0.07 m/s at 8 s), so 0.1 m/s after 10 s is ~3x
     # what is left then; no wind, ideal sensors.
-    w = _window(flight, s["north_end"] - 2 * 25, s["north_end"])
+    w = _window(flight, s["north_end"] - 2 * HZ, s["north_end"])
     v = log["uav_vel"][w]
     assert np.all(np.abs(v[:, 1] - 3.0) < 0.1)  # ENU y = north
     assert np.all(np.abs(v[:, 0]) < 0.1)
@@ -255,13 +269,23 @@ def test_position_setpoint_is_reached_and_held(flight):
     assert np.all(err < 0.3)  # the client's own arrival test, then held 3 s
 
 
+def test_yaw_rate_setpoint_is_flown(flight):
+    log, s = flight["log"], flight["seen"]
+    # NED yaw rate +0.3 rad/s (clockwise from above) is ENU -0.3 rad/s about +z. The last
+    # 2 s of the 4 s: the heading loop has settled (its step takes < 1 s); level hover, so
+    # the body z rate is the yaw rate to cos(tilt) ~ 1 - 1e-4. Within 0.03 rad/s (10 %).
+    w = _window(flight, s["spin_end"] - 2 * HZ, s["spin_end"])
+    assert np.all(np.abs(log["uav_rate"][w, 2] + 0.3) < 0.03)
+    assert np.all(np.linalg.norm(log["uav_vel"][w, :2], axis=1) < 0.2)  # standing still
+
+
 def test_a_stream_that_stops_falls_back_to_hold(flight):
     log, s, m = flight["log"], flight["seen"], flight["meta"]
     events = m["vehicles"][0]["events"]
     assert any("setpoint stream lost" in e for e in events), events
     # The switch came 1 s (COM_OF_LOSS_T) after the last setpoint (received with frame
-    # at_point_end, at t = (frame - 1) / 25 s), at the next velocity-loop tick (50 Hz).
-    t_last = (s["at_point_end"] - 1) / STREAM_HZ
+    # spin_end, at t = (frame - 1) / STREAM_HZ), at the next velocity-loop tick (50 Hz).
+    t_last = (s["spin_end"] - 1) / STREAM_HZ
     t_lost = float(next(e for e in events if "stream lost" in e).split(" s:")[0])
     assert 1.0 < t_lost - t_last <= 1.0 + 1.0 / 50.0 + 1e-6
     # Then it holds where it was: within 0.2 m until the client's land command.
@@ -294,10 +318,11 @@ def test_lockstep_makes_the_run_deterministic(flight, tmp_path):
     out = tmp_path / "again"
     c = Client()
     cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set",
-           "duration=75", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
+           "duration=80", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
            "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}", "--lockstep",
            "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    c.proc = proc
     try:
         _script(c)
         proc.communicate(timeout=120)
@@ -378,7 +403,7 @@ def test_a_fleet_is_one_system_per_vehicle(tmp_path):
     # ground, disarmed, at their start offsets (0, -150 m) apart.
     out = tmp_path / "fleet"
     c = Client()
-    cmd = [sys.executable, "-m", "standoff_mj", "run", "coop-2d-moving", "--set", "duration=12",
+    cmd = [sys.executable, "-m", "standoff_mj", "run", "coop-2d-moving", "--set", "duration=9",
            "--no-plots", "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}",
            "--lockstep", "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -389,7 +414,11 @@ def test_a_fleet_is_one_system_per_vehicle(tmp_path):
         while True:
             try:
                 data, c.peer = c.sock.recvfrom(65535)
-            except (TimeoutError, OSError):
+            except TimeoutError:
+                if proc.poll() is not None:
+                    break  # the run ended
+                continue
+            except OSError:
                 break
             last = False
             for m in c.mav.parse_buffer(data) or []:
@@ -414,9 +443,9 @@ def test_a_fleet_is_one_system_per_vehicle(tmp_path):
             proc.kill()
     assert heard == {1, 2, 3}
     log = np.load(out / "log.npz")
-    assert log["t"][-1] == pytest.approx(12.0), err
+    assert log["t"][-1] == pytest.approx(9.0), err
     z = log["fleet_pos"][:, :, 2]
     assert np.all(np.abs(z[:, [0, 2]] - 0.05) < 0.01)  # never armed: on the ground
-    assert z[-1, 1] > 9.0  # took off at 1.5 m/s for ~11 s: at its 10 m
+    assert z[-1, 1] > 9.0  # took off at 1.5 m/s from ~0.3 s: at its 10 m by ~7 s
     y0 = log["fleet_pos"][0, :, 1]
     assert np.allclose(np.diff(y0), -150.0)  # on the ground at the start offsets

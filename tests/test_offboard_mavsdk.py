@@ -2,7 +2,7 @@
 
 The client is ``examples/offboard_mavsdk.py``, as a user runs it: MAVSDK (the native
 binding, ``mavsdk`` >= 4: the C++ library in its wheel) connects to ``standoff-mj run ...
---offboard udp://127.0.0.1:PORT --realtime --speed 4``, waits for the vehicle, arms, takes
+--offboard udp://127.0.0.1:PORT --realtime --speed 5``, waits for the vehicle, arms, takes
 off, starts offboard, flies the paper's eq. (19) around the target it sees as ADS-B
 traffic (plus the target's velocity: in the target's frame the relative motion is then
 exactly the field), stops offboard and lands. The orbit is judged from our own log.
@@ -24,8 +24,8 @@ mavsdk = pytest.importorskip("mavsdk")
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "offboard_mavsdk.py"  # the client: the README's example
 R, V0, ALT = 50.0, 6.0, 10.0  # orbit radius [m], field speed [m/s], altitude [m]
-SPEED = 4.0  # simulated seconds per wall second
-ORBIT_WALL_S = 20.0  # offboard for 80 s of simulated time
+SPEED = 5.0  # simulated seconds per wall second
+ORBIT_WALL_S = 14.0  # offboard for 70 s of simulated time
 
 
 def _free_port() -> int:
@@ -41,7 +41,7 @@ def orbit(tmp_path_factory):
     out = tmp_path_factory.mktemp("mavsdk") / "run"
     port = _free_port()
     cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-moving", "--no-plots",
-           "--set", "duration=140", "--set", f"guidance.radius={R}",
+           "--set", "duration=120", "--set", f"guidance.radius={R}",
            "--set", "target.velocity=[2.0, 0.0, 0.0]", "--set", "uav.position=[80.0, 60.0, 100.0]",
            "--stream-hz", "50",
            "--out", str(out), "--offboard", f"udp://127.0.0.1:{port}",
@@ -74,8 +74,8 @@ def test_mavsdk_flies_the_standoff_orbit(orbit):
     t_on = _event_time(events, "mode offboard")
     t_off = next(float(e.split(" s:")[0]) for e in events
                  if "mode hold" in e and float(e.split(" s:")[0]) > t_on)  # fmt: skip
-    # 80 s of offboard at x4 (less if this machine could not keep up with the clock).
-    assert t_off - t_on > 60.0, events
+    # 70 s of offboard at x5 (less if this machine could not keep up with the clock).
+    assert t_off - t_on > 55.0, events
     # After convergence: the last 20 s of the offboard span (the field closes on the
     # circle with a time constant of ~R / v0 = 8 s: 2.6 m off 30 s after the switch). A
     # client that lags the vehicle by tau (telemetry age, its loop, MAVSDK, our velocity

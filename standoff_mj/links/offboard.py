@@ -434,11 +434,25 @@ class ArmingSwitch:
         return self.commander.may_touch_ground
 
     def __getattr__(self, name: str):
-        # set_wind_estimate and the like reach the wrapped cascade; not its compiled inner
-        # path, which would bypass the switch.
-        if name == "bind_inner":
-            raise AttributeError(name)
+        # set_wind_estimate and the like reach the wrapped cascade (bind_inner is our own).
         return getattr(self.__dict__["inner"], name)
+
+    def bind_inner(self, quat_wb, rate_b, out, kt):
+        """The wrapped cascade's compiled inner tick (``FlightController.bind_inner``),
+        followed by the switch: the rotors' ``ctrl`` zeroed while disarmed. None where the
+        cascade has no fast path."""
+        bind = getattr(self.inner, "bind_inner", None)
+        tick = bind(quat_wb, rate_b, out, kt) if bind is not None else None
+        if tick is None:
+            return None
+        commander = self.commander
+
+        def switched() -> None:
+            tick()
+            if not commander.armed:
+                out[:] = 0.0
+
+        return switched
 
     def reset(self, yaw: float) -> None:
         self._yaw, self._arms = yaw, self.commander.arm_count
