@@ -81,8 +81,8 @@ def test_mavsdk_flies_the_standoff_orbit(orbit):
     # client that lags the vehicle by tau (telemetry age, its loop, MAVSDK, our velocity
     # loop) turns its velocity ~omega tau behind the field's, and the field balances that
     # with an outward offset d - R = v0 tau (eq. 19's radial term (d^2 - R^2) / (d^2 + R^2)
-    # = omega tau): measured 1.05-1.09 m here (tau ~ 0.18 s), 2 m with R = 30 m at 10 Hz
-    # telemetry. The issue's bound is 5 % R = 2.5 m.
+    # = omega tau): measured 1.12-1.26 m at x5 (1.05-1.09 at x4; tau ~ 0.2 s), 2 m with
+    # R = 30 m at 10 Hz telemetry. The issue's bound is 5 % R = 2.5 m.
     w = (t >= t_off - 20.0) & (t <= t_off)
     d = np.linalg.norm(log["uav_pos"][w, :2] - log["target_pos"][w, :2], axis=1)
     assert np.abs(d - R).max() < 0.05 * R, (d.min(), d.max())
