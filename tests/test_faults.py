@@ -168,6 +168,37 @@ def test_gnss_lost_for_good_holds_then_lands_without_a_crash():
     assert str(getattr(r.status, "value", r.status)) != "crashed"
 
 
+def test_gnss_spoof_is_caught_by_the_ins_consistency_test():
+    r, sc = _run("fault-gnss-spoof")
+    log, t = r.log, r.log.t
+    flags = log.arrays["nav_flags"].astype(int)
+    # 0.5 m/s of spoofed drift comes with a 0.5 m/s velocity step: the windowed NIS
+    # (10 fixes, 6 dof, gate chi2 at 1e-6) crosses at once (measured 0.12 s); never before.
+    assert sc.time_to_detect_s is not None and sc.time_to_detect_s < 1.0
+    assert not (flags[t < 200.0] & 2).any()
+    # Distrusted from then on: no fix fused, so "lost" follows (3 periods + latency after
+    # the last fused fix) and the navigator coasts: its error when the landing starts is
+    # the INS drift of ~30 s (measured 3.3 m), not the spoofer's 15 m.
+    lost = t[(flags & 1) > 0][0]
+    assert lost - sc.detected_at_s < 0.6 + 0.2 + 0.2 + 0.02
+    err = np.linalg.norm((log.arrays["nav_pos"] - log.arrays["uav_pos"])[:, :2], axis=1)
+    i = int(np.searchsorted(t, sc.failsafe_land_at_s))
+    assert err[i] < 0.5 * 0.5 * (sc.failsafe_land_at_s - 200.0)  # half what it would follow
+    assert sc.failsafe_hold_at_s == pytest.approx(lost + 10.0, abs=0.021)
+    assert sc.survived and log.arrays["uav_pos"][-1, 2] < 0.3
+
+
+def test_a_slow_spoof_goes_unseen_and_the_docs_say_so():
+    # Below the detection floor (docs/faults.md: 0.1 and 0.2 m/s not seen in 100 s, 0.3
+    # m/s in 0.72 s): the navigator follows 0.1 m/s unaware, with no false flag.
+    r = smj.run(smj.load_scenario("fault-gnss-spoof", ["duration=240", "faults.0.magnitude=0.1"]))
+    s = r.scenario
+    (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, False)
+    assert sc.detected_at_s is None and sc.failsafe_hold_at_s is None
+    err = np.linalg.norm((r.log.arrays["nav_pos"] - r.log.arrays["uav_pos"])[-1, :2])
+    assert 0.5 * 0.1 * 40.0 < err < 2.0 * 0.1 * 40.0  # it follows the 4 m drift
+
+
 def test_motor_degraded_is_absorbed():
     r, sc = _run("fault-motor-degraded")
     # Rotor 0 at 60 % for good: the velocity loop's integrators take up the lost thrust and

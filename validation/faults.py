@@ -23,6 +23,7 @@ from standoff_mj.faults.score import RECOVERY_BAND, score_faults
 PRESETS = {  # preset -> expected: survives, detected, holds the orbit within 5 % R
     "fault-gnss-outage": (True, True, True),
     "fault-gnss-lost": (True, True, False),  # the failsafe lands it
+    "fault-gnss-spoof": (True, True, False),  # caught, distrusted, landed
     "fault-motor-degraded": (True, False, True),
     "fault-motor-failed": (False, False, False),
     "fault-camera-blackout": (True, True, True),

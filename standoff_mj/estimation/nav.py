@@ -211,6 +211,7 @@ class InsGnssNavigator:
         self._corr = [0.0] * 6
         self._est = None
         self.n_gnss = 0
+        self.last_gnss_nis = math.nan
         # Error transition since the last error-model mark (take_error_model).
         self._A = np.eye(N_STATES)
         self._mark_t = math.nan
@@ -379,7 +380,8 @@ class InsGnssNavigator:
         H[3:6, V : V + 3] = np.eye(3)
         y = np.concatenate([np.array(fix.position_w) - np.array(ps) - self.bn,
                             np.array(fix.velocity_w) - np.array(vs)])  # fmt: skip
-        self._correct(H, y, self._r_gnss)
+        # The fix's normalised innovation (6 dof): what a consistency monitor reads.
+        self.last_gnss_nis = self._correct(H, y, self._r_gnss)
         self.n_gnss += 1
 
     # ------------------------------------------------------------------ log

@@ -34,9 +34,11 @@ navigator side; ``fleet_*`` with a fleet), so detection times are read from the 
 from __future__ import annotations
 
 import dataclasses
+from collections import deque
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy.stats import chi2
 
 from standoff_mj.faults.spec import FaultSpec
 from standoff_mj.sensing.gnss import GnssFix
@@ -54,10 +56,14 @@ __all__ = [
     "fault_wraps",
     "FLAG_CAMERA_FROZEN",
     "FLAG_GNSS_LOST",
+    "FLAG_GNSS_INCONSISTENT",
 ]
 
 FLAG_CAMERA_FROZEN = 1  # bit of fault_flags
 FLAG_GNSS_LOST = 1  # bit of nav_flags
+FLAG_GNSS_INCONSISTENT = 2  # bit of nav_flags
+NIS_WINDOW = 10  # GNSS fixes (2 s at 5 Hz)
+NIS_GATE = float(chi2.isf(1e-6, 6 * NIS_WINDOW))  # 120.3
 FROZEN_REPEATS = 2  # identical boxes in a row that say "frozen"
 GNSS_TIMEOUT_PERIODS = 3.0  # fix periods without a fix that say "lost"
 
@@ -198,12 +204,15 @@ class ReceiverWatch:
         self._last = 0.0
         self.lost = False
         self.lost_since: float | None = None
+        self.distrusted = False  # set by the consistency test: no fix passes any more
 
     def __getattr__(self, name: str):
         return getattr(self.__dict__["inner"], name)
 
     def poll(self, t: float) -> GnssFix | None:
         fix = self.inner.poll(t)
+        if self.distrusted:
+            fix = None  # a receiver found lying is not believed again in this run
         if fix is not None:
             self._last = t
             self.lost = False
@@ -300,7 +309,13 @@ class FrozenImageMonitor(_Delegate):
 
 class NavigatorFlags(_Delegate):
     """A :class:`standoff_mj.interfaces.Navigator` around ``inner`` (whose receiver is a
-    :class:`ReceiverWatch`) adding the log column ``nav_flags`` (bit 0: GNSS lost)."""
+    :class:`ReceiverWatch`) adding the log column ``nav_flags``: bit 0 GNSS lost; bit 1
+    GNSS inconsistent with the INS, the sum of the last :data:`NIS_WINDOW` fixes'
+    normalised innovations (6 dof each, the navigator's ``last_gnss_nis``) above
+    :data:`NIS_GATE` (chi2 of 6 * NIS_WINDOW dof at 1e-6: one false alarm in a million
+    windows of a consistent filter). Once inconsistent, the receiver is distrusted for the
+    rest of the run: no further fix is fused, so the navigator coasts on the INS, the "lost"
+    flag follows after the watch's timeout, and the GNSS failsafe takes over from there."""
 
     def __init__(self, inner, watch: ReceiverWatch) -> None:
         self.inner, self.watch = inner, watch
@@ -308,18 +323,35 @@ class NavigatorFlags(_Delegate):
         cols = dict(inner.log_columns) if hasattr(inner, "log_columns") else {}
         cols["nav_flags"] = ()
         self.log_columns = cols
+        self._nis: deque = deque(maxlen=NIS_WINDOW)
+        self._seen = 0
+        self.inconsistent = False
+        self.inconsistent_since: float | None = None
 
     def reset(self, initial) -> None:
         self.inner.reset(initial)
+        self._nis.clear()
+        self._seen, self.inconsistent, self.inconsistent_since = 0, False, None
 
     def update(self, t: float) -> None:
         self.inner.update(t)
+        n = getattr(self.inner, "n_gnss", None)
+        if n is not None and n != self._seen:
+            self._seen = n
+            self._nis.append(self.inner.last_gnss_nis)
+            bad = len(self._nis) == NIS_WINDOW and sum(self._nis) > NIS_GATE
+            if bad and not self.inconsistent:
+                self.inconsistent, self.inconsistent_since = True, t
+                self.watch.distrusted = True  # from now on the INS coasts: "lost" follows
 
     def estimate(self):
         return self.inner.estimate()
 
     def log_row(self, t: float) -> tuple:
-        return self.inner.log_row(t) + (float(FLAG_GNSS_LOST if self.watch.lost else 0),)
+        flags = (FLAG_GNSS_LOST if self.watch.lost else 0) | (
+            FLAG_GNSS_INCONSISTENT if self.inconsistent else 0
+        )
+        return self.inner.log_row(t) + (float(flags),)
 
 
 FAILSAFE_NONE, FAILSAFE_HOLD, FAILSAFE_LAND = 0, 1, 2  # the ``failsafe`` log column

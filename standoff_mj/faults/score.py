@@ -34,6 +34,9 @@ RECOVERY_HOLD_S = 10.0  # [s] it must stay there
 # kind -> (log column, test on its values): the monitor that says the fault is seen.
 _MONITORS = {
     "gnss_outage": ("nav_flags", lambda c: (c.astype(np.int64) & 1) > 0),
+    # The INS consistency test (nav_flags bit 1) for a receiver that lies.
+    "gnss_spoofed": ("nav_flags", lambda c: (c.astype(np.int64) & 2) > 0),
+    "gnss_degraded": ("nav_flags", lambda c: (c.astype(np.int64) & 2) > 0),
     "camera_frozen": ("fault_flags", lambda c: (c.astype(np.int64) & 1) > 0),
     # The target filter noticing that detections stopped: it coasts (or loses the track).
     "camera_blackout": ("track_status", lambda c: c >= 2),
