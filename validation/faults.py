@@ -4,7 +4,7 @@
 
 Prints the markdown table recorded in docs/faults.md (kind, detected, time to detect,
 worst |d - R|, time to recover, survived; mean and range over the seeds) and draws
-``faults.png`` in ``--out``: each kind's time to recover and survival. Exit 0 when every
+``faults.png`` in ``--out``: each kind's worst standoff error and outcome. Exit 0 when every
 preset's expected outcome holds on every seed (the same checks as tests/test_faults.py,
 on more seeds), 1 otherwise.
 """
@@ -80,6 +80,7 @@ def main() -> int:
 
 
 def _figure(rows, path: Path) -> None:
+    """Each kind's worst |d - R| during the fault, in % of R (log scale), by outcome."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -88,12 +89,19 @@ def _figure(rows, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for k, (_name, scores) in enumerate(rows):
         for sc in scores:
-            if sc.survived and sc.time_to_recover_s is not None:
-                ax.plot(sc.time_to_recover_s, k, "o", color="tab:green")
+            x = max(100.0 * sc.worst_standoff_error_m / 300.0, 1e-2)  # R = 300 m
+            if not sc.survived:
+                ax.plot(x, k, "x", color="tab:red", markersize=9)
+            elif sc.time_to_recover_s is None:  # a failsafe landing: alive, off the orbit
+                ax.plot(x, k, "s", color="tab:orange")
             else:
-                ax.plot(0.0, k, "x", color="tab:red", markersize=9)
+                ax.plot(x, k, "o", color="tab:green")
+    ax.axvline(100.0 * RECOVERY_BAND, color="k", lw=0.8, ls="--")
+    ax.set_xscale("log")
     ax.set_yticks(range(len(rows)), [n.removeprefix("fault-") for n, _ in rows])
-    ax.set_xlabel("time to recover within 5 % R after the fault [s] (x: crashed)")
+    label = "worst |d - R| during the fault [% of R]; dashed: 5 %"
+    label += " (o: orbit kept, x: crashed, square: landed by failsafe)"
+    ax.set_xlabel(label, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -9,10 +9,11 @@ Per fault and vehicle it hits (``metrics.json`` ``faults``, docs/faults.md):
   (``monitor``: which column, or None);
 - ``worst_standoff_error_m``: max |d - R| over the fault [m] (d: horizontal distance to the
   true target);
-- ``recovered_at_s`` / ``time_to_recover_s``: the first time from the fault's end (its
-  start, if permanent) from which |d - R| stays within ``RECOVERY_BAND`` R for
-  ``RECOVERY_HOLD_S`` (or to the run's end, if that comes first but after the hold's
-  half); None if never, or if the run crashed;
+- ``recovered_at_s`` / ``time_to_recover_s``: the first time from the fault's end from
+  which |d - R| stays within ``RECOVERY_BAND`` R for ``RECOVERY_HOLD_S`` (or to the run's
+  end, if that comes first but after the hold's half); for a permanent fault, from its
+  start, the first time from which it stays there to the end of the run; None if never,
+  or if the run crashed;
 - ``survived``: the run did not crash or diverge;
 - ``failsafe_hold_at_s``, ``failsafe_land_at_s``: when the GNSS failsafe held and landed
   (``failsafe`` column; None: it did not).
@@ -83,9 +84,10 @@ def _distance(log, vehicle: int, n: int) -> np.ndarray:
     return np.linalg.norm(pos - a["target_pos"][:, :2], axis=1)
 
 
-def _recovered(t: np.ndarray, ok: np.ndarray, t0: float) -> float | None:
+def _recovered(t: np.ndarray, ok: np.ndarray, t0: float, to_end: bool = False) -> float | None:
     """The first time >= t0 from which ``ok`` holds for RECOVERY_HOLD_S (or, near the end,
-    for the rest of the run if that is at least half the hold)."""
+    for the rest of the run if that is at least half the hold); ``to_end`` (a permanent
+    fault): from which it holds to the end of the run."""
     idx = np.flatnonzero(t >= t0)
     if not len(idx):
         return None
@@ -97,6 +99,8 @@ def _recovered(t: np.ndarray, ok: np.ndarray, t0: float) -> float | None:
         later_bad = np.flatnonzero(~ok[s:])
         until = t[s + later_bad[0]] if len(later_bad) else math.inf
         hold = until - t[s]
+        if to_end and until != math.inf:
+            continue
         if hold >= RECOVERY_HOLD_S or (until == math.inf and t[-1] - t[s] >= RECOVERY_HOLD_S / 2):
             return float(t[s])
     return None
@@ -123,7 +127,8 @@ def score_faults(log, faults: tuple[FaultSpec, ...], radius: float, n: int,
                     hit = np.flatnonzero((t >= f.start) & mon[1](col))
                     det = float(t[hit[0]]) if len(hit) else None
             t0 = f.end if math.isfinite(f.end) else f.start
-            rec = None if crashed else _recovered(t, err <= RECOVERY_BAND * radius, t0)
+            ok = err <= RECOVERY_BAND * radius
+            rec = None if crashed else _recovered(t, ok, t0, to_end=not math.isfinite(f.end))
             fs = _column(log, "failsafe", v, n)
             acts = []
             for mode in (1, 2):  # the failsafe's hold and land (faults.inject.GnssFailsafe)
