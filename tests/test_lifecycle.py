@@ -305,3 +305,31 @@ def test_a_signal_while_the_files_are_written_keeps_them_whole(tmp_path, when):
     assert len(Log.load_npz(out / "log.npz")) > 2
     if when == "plots":
         assert any("interrupted by SIGTERM" in w for w in rec["warnings"]), rec["warnings"]
+
+
+def test_a_signal_a_library_swallows_during_the_imports_still_stops_the_run(monkeypatch, capsys):
+    # A signal inside a C extension's initialisation reaches Python as an ImportError, and
+    # a library probing an optional module (`try: import x except ImportError`) swallows
+    # it: the run used to fly on and exit 1 (seen once on a clean clone under load). The
+    # entry point remembers the signal and stops before the CLI.
+    from standoff_mj.app import entry
+
+    def probe_swallowing_the_signal():
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler raises here
+        except KeyboardInterrupt:
+            pass  # what `except ImportError` around a C extension's init does to it
+        return None
+
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    monkeypatch.setattr(entry, "backend_problem", probe_swallowing_the_signal)
+    monkeypatch.setattr(entry, "_raised", None)
+    try:
+        code = entry.main(["scenarios"])
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    assert code == 128 + signal.SIGTERM
+    err = capsys.readouterr().err
+    assert "interrupted (SIGTERM) while starting" in err

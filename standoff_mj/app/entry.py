@@ -45,11 +45,20 @@ class _Held:
 _held: _Held | None = None
 
 
+# The first signal that raised: a library that swallows the ImportError a signal becomes
+# inside a C extension's initialisation (``try: import x except ImportError``, for an
+# optional module) would otherwise lose it, and the run would fly on as if none came.
+_raised: int | None = None
+
+
 def _raise(signum: int, _frame) -> None:
+    global _raised
     if _held is not None and not _held.raising:
         if _held.signum is None:
             _held.signum = signum
         return  # the files being written are finished first
+    if _raised is None:
+        _raised = signum
     raise Interrupted(signum)
 
 
@@ -105,4 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         name = signal_name(interrupt_signal(ki))
         print(f"{PROG}: interrupted ({name}) while starting", file=sys.stderr)
         return interrupted_exit_code(ki)
+    if _raised is not None:  # raised during the imports, and swallowed by one of them
+        print(f"{PROG}: interrupted ({signal_name(_raised)}) while starting", file=sys.stderr)
+        return 128 + _raised
     return cli_main(argv)
