@@ -333,3 +333,15 @@ def test_a_signal_a_library_swallows_during_the_imports_still_stops_the_run(monk
     assert code == 128 + signal.SIGTERM
     err = capsys.readouterr().err
     assert "interrupted (SIGTERM) while starting" in err
+
+
+def test_a_signal_swallowed_while_the_rollout_is_built_stops_it(monkeypatch):
+    # The run's own lazy imports (MuJoCo, numba, filterpy) come after the CLI's: a signal
+    # swallowed there stops the run as interrupted too, with the signal's exit code.
+    from standoff_mj.app import entry
+
+    monkeypatch.setattr(entry, "_raised", int(signal.SIGTERM))
+    s = sc.apply_overrides(sc.load("paper-2d-static"), ["duration=1"])
+    r = guarded.run_guarded(s, catch_interrupt=True)
+    assert str(getattr(r.status, "value", r.status)) == "interrupted"
+    assert r.exit_code == 128 + signal.SIGTERM

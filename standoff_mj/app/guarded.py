@@ -81,6 +81,8 @@ def run_guarded(
             return _error_result(scenario, log, exc, t0, catch_interrupt)
     try:
         ro = build_rollout(scenario, observers=observers, wrap=wrap)
+        if catch_interrupt:
+            _raise_lost_signal()  # one a lazy import swallowed while the rollout was built
     except ScenarioError:
         raise
     except (ValueError, RenderBackendError) as exc:  # bad input, or no GL for the renderer
@@ -93,3 +95,13 @@ def run_guarded(
         return _error_result(scenario, ro.partial_log(), exc, t0, catch_interrupt)
     # One wall time everywhere: the whole run's, the model's build and kernels included.
     return dataclasses.replace(res, wall_time=time.perf_counter() - t0)
+
+
+def _raise_lost_signal() -> None:
+    """Raise the signal the CLI's handler raised and some import swallowed (entry.py), if
+    one did: the run stops as interrupted instead of flying on."""
+    from standoff_mj.app import entry
+    from standoff_mj.sim.status import Interrupted
+
+    if entry._raised is not None:
+        raise Interrupted(entry._raised)
