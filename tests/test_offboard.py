@@ -130,14 +130,16 @@ def _script(c: Client) -> dict:
     until(lambda: c.hb.custom_mode == hold and -c.lpos.z > 9.0, sp0, 40 * HZ, "took off")
     step(lambda: c.command(mav2.MAV_CMD_DO_SET_MODE, 1, 6, 0))  # now with a setpoint stream
     seen["offboard_at"] = n
-    # Bad messages in between, none of which may advance or stop the run: garbage, a frame
-    # we do not fly, a NaN where the mask says use, a mask that uses nothing, another system.
+    # Bad messages, none of which may change or stop the run: garbage and a setpoint for
+    # another system (neither is a command: they ride along with the frame's message), then
+    # one frame each (lockstep takes one command a frame): a frame we do not fly, a NaN
+    # where the mask says use, a mask that uses nothing, a command we do not know.
     c.raw(b"\xfd\x09garbage-not-mavlink")
-    c.setpoint(vel_only, vel=(1.0, 0.0, 0.0), frame=mav2.MAV_FRAME_BODY_FRD)
-    c.setpoint(vel_only, vel=(math.nan, 0.0, 0.0))
-    c.setpoint(0xFFF)
     c.setpoint(vel_only, vel=(5.0, 0.0, 0.0), sysid=7)
-    c.command(mav2.MAV_CMD_DO_SET_SERVO, 1, 1500)
+    step(lambda: c.setpoint(vel_only, vel=(1.0, 0.0, 0.0), frame=mav2.MAV_FRAME_BODY_FRD))
+    step(lambda: c.setpoint(vel_only, vel=(math.nan, 0.0, 0.0)))
+    step(lambda: c.setpoint(0xFFF))
+    step(lambda: c.command(mav2.MAV_CMD_DO_SET_SERVO, 1, 1500))
     # Velocity + yaw: 3 m/s north, nose east (NED yaw pi/2 = ENU yaw 0), for 12 s.
     north = lambda: c.setpoint(vel_only, vel=(3.0, 0.0, 0.0), yaw=math.pi / 2)  # noqa: E731
     for _ in range(int(12 * STREAM_HZ)):
@@ -449,3 +451,26 @@ def test_a_fleet_is_one_system_per_vehicle(tmp_path):
     assert z[-1, 1] > 9.0  # took off at 1.5 m/s from ~0.3 s: at its 10 m by ~7 s
     y0 = log["fleet_pos"][0, :, 1]
     assert np.allclose(np.diff(y0), -150.0)  # on the ground at the start offsets
+
+
+def test_lockstep_takes_one_command_a_frame_in_arrival_order():
+    # Three messages arrive at once: a heartbeat (no command) and two setpoints. A lockstep
+    # frame takes the heartbeat and the first setpoint; the second waits for the next
+    # frame, whatever the timing of their arrival (the determinism test's premise).
+    from standoff_mj.links import DEFAULT_ORIGIN
+    from standoff_mj.links.offboard import OffboardEndpoint
+
+    ep = OffboardEndpoint(("127.0.0.1", 9), ground_z=0.05, origin=DEFAULT_ORIGIN, lockstep=True)
+    try:
+        mav = mav2.MAVLink(None, srcSystem=255)
+        hb = mav.heartbeat_encode(6, 8, 0, 0, 0)
+        sp = [mav.set_position_target_local_ned_encode(0, 1, 1, 1, IGN_POS | IGN_ACC | IGN_RATE,
+              0, 0, 0, float(k), 0, 0, 0, 0, 0, 0.0, 0.0) for k in (1, 2)]  # fmt: skip
+        ep._inbox.extend([hb, *sp])
+        assert ep._take(one_command=True) and len(ep._inbox) == 1
+        assert ep.vehicles[0].commander.setpoint.velocity_w == (0.0, 1.0, 0.0)  # NED x = north
+        assert ep._take(one_command=True) and not ep._inbox
+        assert ep.vehicles[0].commander.setpoint.velocity_w == (0.0, 2.0, 0.0)
+        assert not ep._take(one_command=True)  # nothing left: the frame would wait
+    finally:
+        ep.close()

@@ -32,9 +32,11 @@ ground contact while disarmed, taking off or landing. Every mode change is an ev
 (:attr:`VehicleCommander.events`: time [s], text), written to the run's metadata.
 
 Pacing: real time (the run's ``--realtime`` pacer, any speed), or lockstep: after each
-telemetry frame the endpoint waits until a command or setpoint arrives, or
-``lockstep_timeout_s`` of wall time passes, so a client that answers each frame makes the
-run deterministic. Times of modes and timeouts are simulated time.
+telemetry frame the endpoint takes exactly one command or setpoint (with the non-command
+messages before it, in arrival order; later ones wait for the next frames), waiting for it
+up to ``lockstep_timeout_s`` of wall time, so which frame takes which message never
+depends on the clock and a client that answers each frame makes the run deterministic.
+Times of modes and timeouts are simulated time.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ import math
 import select
 import socket
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -599,6 +602,7 @@ class OffboardEndpoint:
         self.stats = _Stats()
         self._t = 0.0
         self._hb_wall = -math.inf
+        self._inbox: deque = deque()  # parsed messages not yet taken (lockstep: one a frame)
 
     @property
     def local_port(self) -> int:
@@ -625,6 +629,7 @@ class OffboardEndpoint:
             v.encoder.reset()
             v.said = ()
         self.stats = _Stats()
+        self._inbox.clear()
 
     def observe(self, frame: Frame) -> None:
         self.observe_fleet([frame])
@@ -642,10 +647,11 @@ class OffboardEndpoint:
         self.stats.frames += 1
         self._frames = frames
         if self.lockstep:
+            # Exactly one command per frame, in arrival order (more wait for the next
+            # frames): which frame takes which message cannot depend on the wall clock.
             t0 = time.monotonic()
             deadline = t0 + self.lockstep_timeout_s
-            got = self.stats.commands
-            while self.stats.commands == got:
+            while not self._take(one_command=True):
                 now = time.monotonic()
                 left = deadline - now
                 if left <= 0:
@@ -657,6 +663,19 @@ class OffboardEndpoint:
                 self._receive()
         else:
             self._receive()
+            self._take(one_command=False)
+
+    def _take(self, one_command: bool) -> bool:
+        """Handle the received messages in order (up to and including the first command
+        with ``one_command``); True if a command was handled."""
+        inbox, took = self._inbox, False
+        while inbox and not (one_command and took):
+            m = inbox.popleft()
+            try:
+                took |= self._handle(m)
+            except Exception:  # noqa: BLE001 - a message we cannot take is counted
+                self.stats.bad += 1
+        return took
 
     def _keep_alive(self) -> None:
         """A heartbeat a wall second while a lockstep frame waits (a client drops a silent
@@ -697,38 +716,37 @@ class OffboardEndpoint:
                 continue
             if parser.buf_len() > 0:  # bytes left over: a truncated or garbage packet
                 self.stats.bad += 1
-            for m in msgs:
-                try:
-                    self._handle(m)
-                except Exception:  # noqa: BLE001 - a message we cannot take is counted
-                    self.stats.bad += 1
+            self._inbox.extend(msgs)
 
     def _vehicle(self, sysid: int) -> tuple[int, _Vehicle] | None:
         i = sysid - self.sysid0
         return (i, self.vehicles[i]) if 0 <= i < len(self.vehicles) else None
 
-    def _handle(self, m) -> None:
+    def _handle(self, m) -> bool:
+        """Take one message; True if it was a command or setpoint for one of ours."""
         kind = m.get_type()
         if kind == "BAD_DATA":
             self.stats.bad += 1
-            return
+            return False
         self.stats.received += 1
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             hit = self._vehicle(m.target_system)
             if hit is None:
                 self.stats.other_system += 1
-                return
+                return False
             self.stats.commands += 1
             hit[1].commander.on_setpoint(parse_setpoint(m, self._t))
-        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
-            self._command(m)
+            return True
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            return self._command(m)
+        return False
 
-    def _command(self, m) -> None:
+    def _command(self, m) -> bool:
         targets = (range(len(self.vehicles)) if m.target_system == 0
                    else [h[0]] if (h := self._vehicle(m.target_system)) else [])  # fmt: skip
         if not targets:
             self.stats.other_system += 1
-            return
+            return False
         self.stats.commands += 1
         for i in targets:
             v = self.vehicles[i]
@@ -741,6 +759,7 @@ class OffboardEndpoint:
             if (v.commander.mode, v.commander.armed) != mode and self._frames:
                 # A heartbeat now, not at the next second: the client sees its mode change.
                 self._send(v.encoder.pack(v.encoder.status_messages(self._frames[i])))
+        return True
 
     def _run_command(self, i: int, m) -> int:
         v, c = self.vehicles[i], self.vehicles[i].commander
