@@ -138,6 +138,10 @@ def test_gnss_outage_is_detected_covered_and_survived(gnss_outage):
     cov = log.arrays["nav_cov"][out][:, :3, :3]
     e = err[out]
     nees = np.einsum("ni,nij,nj->n", e, np.linalg.inv(cov), e)
+    # Every sample under chi2(3)'s 99 % point; their mean (3 for a consistent filter) under
+    # 4.5: one run's 30 s are ~a few independent errors (the INS error's correlation time
+    # is the outage itself), so the mean of one run may sit well above 3 by chance, but an
+    # overconfident covariance (the error outgrowing it) would put it far above.
     assert nees.mean() < 3.0 * 1.5 and nees.max() < 11.34
     # The orbit holds within 5 % R during it (measured 0.31 m of R = 300 m).
     assert sc.worst_standoff_error_m < RECOVERY_BAND * 300.0
