@@ -174,9 +174,8 @@ def _script(c: Client) -> dict:
     return seen
 
 
-@pytest.fixture(scope="module")
-def flight(tmp_path_factory):
-    out = tmp_path_factory.mktemp("offboard") / "run"
+def _fly(out: Path) -> dict:
+    """The script against a fresh lockstep run of paper-2d-static writing to ``out``."""
     c = Client()
     cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set",
            "duration=80", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
@@ -187,14 +186,18 @@ def flight(tmp_path_factory):
     c.proc = proc
     try:
         seen = _script(c)
-        so, se = proc.communicate(timeout=120)
+        _, se = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
     log = np.load(out / "log.npz")
     meta = json.loads(str(log["offboard"]))
-    return {"seen": seen, "log": log, "meta": meta, "rc": proc.returncode, "stderr": se,
-            "out": out}  # fmt: skip
+    return {"seen": seen, "log": log, "meta": meta, "rc": proc.returncode, "stderr": se}
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    return _fly(tmp_path_factory.mktemp("offboard") / "run")
 
 
 def test_the_run_ends_in_time_with_its_log(flight):
@@ -318,19 +321,7 @@ def test_land_touches_down_softly_and_disarms(flight):
 def test_lockstep_makes_the_run_deterministic(flight, tmp_path):
     # The same client against a second run: the logs are bit-identical.
     out = tmp_path / "again"
-    c = Client()
-    cmd = [sys.executable, "-m", "standoff_mj", "run", "paper-2d-static", "--set",
-           "duration=80", "--set", "uav.position=[30.0, 0.0, 100.0]", "--no-plots",
-           "--out", str(out), "--offboard", f"udp://127.0.0.1:{c.port}", "--lockstep",
-           "--stream-hz", str(STREAM_HZ), "--lockstep-timeout", "5"]  # fmt: skip
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    c.proc = proc
-    try:
-        _script(c)
-        proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    _fly(out)
     a, b = flight["log"], np.load(out / "log.npz")
     for k in ("uav_pos", "uav_vel", "uav_quat", "rotor_cmd"):
         assert np.array_equal(a[k], b[k]), k

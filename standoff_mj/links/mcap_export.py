@@ -260,6 +260,13 @@ def _color(rgb, a: float = 1.0) -> Any:
     return _fg().Color(r=rgb[0], g=rgb[1], b=rgb[2], a=a)
 
 
+def _label(text: str, height: float, rgb) -> Any:
+    """A billboard text ``height`` [m] above its entity's frame origin."""
+    fg = _fg()
+    return fg.Text(pose=_pose((0.0, 0.0, height)), billboard=True, font_size=14.0,
+                   scale_invariant=True, color=_color(rgb), text=text)  # fmt: skip
+
+
 def _points(xyz: np.ndarray) -> list:
     P = _fg().Point3
     return [P(x=x, y=y, z=z) for x, y, z in xyz.tolist()]
@@ -474,16 +481,7 @@ class _Scene:
             rgb = PALETTE[k % len(PALETTE)]
             e = fg.SceneEntity(frame_id=name, id=name, frame_locked=True)
             e.cubes.append(fg.Cube(pose=_pose(), size=_vec(VEHICLE_BOX), color=_color(rgb)))
-            e.texts.append(
-                fg.Text(
-                    pose=_pose((0.0, 0.0, 3.0)),
-                    billboard=True,
-                    font_size=14.0,
-                    scale_invariant=True,
-                    color=_color(rgb),
-                    text=name,
-                )
-            )
+            e.texts.append(_label(name, 3.0, rgb))
             self.bodies.append(e)
             if gimbal:
                 g = fg.SceneEntity(
@@ -505,16 +503,7 @@ class _Scene:
         e = fg.SceneEntity(frame_id="target", id="target", frame_locked=True)
         for c, size in TARGET_BOXES:
             e.cubes.append(fg.Cube(pose=_pose(c), size=_vec(size), color=_color(TARGET_RGB)))
-        e.texts.append(
-            fg.Text(
-                pose=_pose((0.0, 0.0, 4.0)),
-                billboard=True,
-                font_size=14.0,
-                scale_invariant=True,
-                color=_color(TARGET_RGB),
-                text="target",
-            )
-        )
+        e.texts.append(_label("target", 4.0, TARGET_RGB))
         self.bodies.append(e)
 
     def _trail(self, xyz: np.ndarray, i: int) -> np.ndarray:

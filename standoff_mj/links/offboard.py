@@ -46,7 +46,7 @@ import select
 import socket
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -228,6 +228,7 @@ class VehicleCommander:
         self.accepted = 0
         self._t_sp = -math.inf
         self._landed_since: float | None = 0.0
+        self._t_yaw: float | None = None  # the last offboard tick (yaw-rate integration)
         self._last: tuple[float, tuple[float, float, float]] | None = None
         self.arm_count = 0  # how often it was armed (the arming switch resets the loops)
 
@@ -393,8 +394,6 @@ class VehicleCommander:
         rate_ff = 0.0 if sp.yaw is not None or sp.yaw_rate is None else sp.yaw_rate
         return VelocitySetpoint(tuple(v), acc, self.yaw_sp, rate_ff)  # type: ignore[arg-type]
 
-    _t_yaw: float | None = None
-
 
 class OffboardGuidance:
     """The :class:`standoff_mj.interfaces.Guidance` of an offboard vehicle: what its
@@ -427,7 +426,7 @@ class ArmingSwitch:
         self.inner, self.commander = inner, commander
         self.velocity_rate_hz = inner.velocity_rate_hz
         self.inner_rate_hz = inner.inner_rate_hz
-        self._yaw, self._arms = 0.0, 0
+        self._arms = 0
         if hasattr(inner, "log_columns"):
             self.log_columns = inner.log_columns
             self.log_row = inner.log_row
@@ -458,7 +457,7 @@ class ArmingSwitch:
         return switched
 
     def reset(self, yaw: float) -> None:
-        self._yaw, self._arms = yaw, self.commander.arm_count
+        self._arms = self.commander.arm_count
         self.inner.reset(yaw)
 
     def update_velocity(self, state, setpoint):
@@ -770,7 +769,7 @@ class OffboardEndpoint:
         if cmd == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
             why = c.arm(t, m.param1 >= 0.5, force=_int(m.param2) == FORCE_DISARM)
         elif cmd == mavlink2.MAV_CMD_NAV_TAKEOFF:
-            alt = m.param7 if kind_is_long(m) else m.z
+            alt = m.param7 if m.get_type() == "COMMAND_LONG" else m.z  # COMMAND_INT: z
             why = c.takeoff(t, pos, float(alt), self.origin.alt_m)
         elif cmd == mavlink2.MAV_CMD_NAV_LAND:
             why = c.land(t, pos)
@@ -841,11 +840,6 @@ def _int(x: float) -> int:
     return int(x) if math.isfinite(x) else -1
 
 
-def kind_is_long(m) -> bool:
-    """Whether ``m`` is a COMMAND_LONG (COMMAND_INT carries altitude in ``z``)."""
-    return m.get_type() == "COMMAND_LONG"
-
-
 @dataclass
 class _Stats:
     """The endpoint's counters (datagrams, messages, commands)."""
@@ -862,8 +856,8 @@ class _Stats:
     unsupported_ids: set = field(default_factory=set)
 
     def as_dict(self) -> dict:
-        out = {k: getattr(self, k) for k in ("frames", "sent", "send_errors", "received",
-               "commands", "bad", "unsupported", "other_system", "lockstep_timeouts")}  # fmt: skip
+        """The counters, and the unsupported command ids as a sorted list (JSON)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "unsupported_ids"}
         out["unsupported_commands"] = sorted(self.unsupported_ids)
         return out
 
