@@ -38,7 +38,7 @@ from standoff_mj.frames import Quat, Vec3, quat_mul, quat_to_mat
 from standoff_mj.sensing.barometer import Barometer
 from standoff_mj.sensing.gnss import Gnss, GnssSpec
 from standoff_mj.sensing.imu import Imu
-from standoff_mj.sensing.magnetometer import Magnetometer
+from standoff_mj.sensing.magnetometer import Magnetometer, ThrustCurrent
 from standoff_mj.sensing.noise import ErrorSpec
 from standoff_mj.signals import NavErrorModel, VehicleState
 from standoff_mj.validate import steps_per_period
@@ -426,6 +426,11 @@ def navigator_from_scenario(scenario, sim, rng: np.random.Generator) -> InsGnssN
     params = NavParams(**{f: getattr(n, f) for f in NavParams.__dataclass_fields__})
     # The vehicle's name prefix: its body's name up to the last "/" ("" for vehicle 0).
     head, sep, _ = sim.vehicle_body.rpartition("/")
-    return InsGnssNavigator(sim.model, sim.data, gyro=s.gyro, accel=s.accel, mag=s.mag,
-                            baro=s.baro, gnss=s.gnss, params=params, rng=rng,
-                            physics_dt=sim.dt, prefix=head + sep)  # fmt: skip
+    nav = InsGnssNavigator(sim.model, sim.data, gyro=s.gyro, accel=s.accel, mag=s.mag,
+                           baro=s.baro, gnss=s.gnss, params=params, rng=rng,
+                           physics_dt=sim.dt, prefix=head + sep)  # fmt: skip
+    if getattr(s.mag, "interference_t_per_a", 0.0):
+        # The motor current from the thrust commands; a power train's own currents replace
+        # it where the rollout builds one (sim/build.py).
+        nav.mag.current_source = ThrustCurrent(sim, s.mag.hover_current_a)
+    return nav

@@ -28,7 +28,7 @@ import numpy as np
 from standoff_mj.params import key
 from standoff_mj.validate import non_negative, positive
 
-__all__ = ["ErrorSpec", "ErrorProcess", "GM_STD_PER_B", "allan_deviation"]
+__all__ = ["ErrorSpec", "ImuErrorSpec", "ErrorProcess", "GM_STD_PER_B", "allan_deviation"]
 
 # Gauss-Markov std per unit bias instability B: its Allan peak 0.6171 sigma equals 0.6643 B.
 GM_STD_PER_B = 0.6643 / 0.6171
@@ -90,6 +90,68 @@ class ErrorSpec:
     def bias_std(self, t: float) -> float:
         """1-sigma of the whole bias at time ``t`` [s] after power-up [unit]."""
         return math.sqrt(self.turn_on_bias**2 + self.gm_std**2 + self.bias_random_walk**2 * t)
+
+
+@dataclass(frozen=True, slots=True)
+class ImuErrorSpec(ErrorSpec):
+    """:class:`ErrorSpec` plus three inertial errors the navigator does not model (issue #25;
+    all zero: none, and the sensor is the :class:`ErrorSpec` one bit for bit).
+
+    scale_factor_ppm: 1-sigma per-axis scale-factor error [ppm] >= 0, drawn once per seed.
+    misalignment_rad: 1-sigma of each of the six off-diagonal axis couplings [rad] >= 0,
+    drawn once per seed (non-orthogonal sensing axes and the board's mounting).
+    The reading is ``(I + diag(s) + M) x_true + e`` with ``e`` the :class:`ErrorSpec` error.
+    thermal_drift: 1-sigma per axis of the warm-up bias change [unit] >= 0, drawn once; the
+    bias follows ``d (1 - exp(-t / thermal_time_constant_s))`` (a deterministic warm-up,
+    the die heating after power-up; its rate at power-up is ``d / tau``).
+    thermal_time_constant_s: that warm-up's time constant [s] > 0.
+    """
+
+    scale_factor_ppm: float = field(
+        default=0.0,
+        metadata=key("ppm", "{sensor} scale-factor error per axis, 1-sigma, fixed per seed"),
+    )
+    misalignment_rad: float = field(
+        default=0.0,
+        metadata=key(
+            "rad", "{sensor} axis misalignment per off-diagonal term, 1-sigma, fixed per seed"
+        ),
+    )
+    thermal_drift: float = field(
+        default=0.0,
+        metadata=key("{unit}", "{sensor} warm-up bias change per axis, 1-sigma, fixed per seed"),
+    )
+    thermal_time_constant_s: float = field(
+        default=600.0, metadata=key("s", "{sensor} warm-up bias drift time constant")
+    )
+
+    def __post_init__(self) -> None:
+        ErrorSpec.__post_init__(self)  # (slots: no zero-argument super())
+        own = type(self).__name__
+        for name in ("scale_factor_ppm", "misalignment_rad", "thermal_drift"):
+            non_negative(own, name, getattr(self, name))
+        positive(own, "thermal_time_constant_s", self.thermal_time_constant_s)
+
+    @property
+    def unmodelled(self) -> bool:
+        """True when any of the errors the navigator does not model is on."""
+        return bool(self.scale_factor_ppm or self.misalignment_rad or self.thermal_drift)
+
+    @property
+    def ideal(self) -> bool:
+        """True when every error is zero."""
+        return ErrorSpec.ideal.fget(self) and not self.unmodelled
+
+    def draw(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One seed's fixed errors: the 3 x 3 axis matrix ``I + diag(s) + M`` [-] and the
+        warm-up bias change ``d`` (3,) [unit]; 12 normal draws from ``rng``, in that order
+        (scale factors, misalignments xy xz yx yz zx zy, drifts)."""
+        z = rng.standard_normal(12)
+        c = np.eye(3) + np.diag(z[:3] * self.scale_factor_ppm * 1e-6)
+        off = [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)]
+        for k, (i, j) in enumerate(off):
+            c[i, j] = z[3 + k] * self.misalignment_rad
+        return c, z[9:12] * self.thermal_drift
 
 
 class ErrorProcess:

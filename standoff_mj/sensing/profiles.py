@@ -3,6 +3,9 @@
 
 * ``ideal``: no error anywhere (the paper's assumption of known own state and camera
   pose; what the ``paper-*`` presets fly).
+* ``unmatched``: ``realistic`` plus errors the navigator does not model (IMU scale
+  factors, misalignments, warm-up drift; magnetometer hard and soft iron, motor-current
+  interference; barometer static-pressure error) and GNSS at the datasheet's 2.0 m CEP.
 * ``realistic``: a PX4-class autopilot (BMI088 / ICM-42688 IMU, u-blox M8/M9 GNSS, a
   calibrated magnetometer, an MS5611 / BMP388 barometer) and a two-axis gimbal with
   14-bit encoders. Every figure and its source: docs/sensors-and-navigation.md.
@@ -15,17 +18,17 @@ sqrt(Hz) (see :mod:`standoff_mj.sensing.noise`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 from standoff_mj.params import key
 from standoff_mj.sensing.gnss import GnssSpec
-from standoff_mj.sensing.noise import ErrorSpec
-from standoff_mj.validate import non_negative, positive
+from standoff_mj.sensing.noise import ErrorSpec, ImuErrorSpec
+from standoff_mj.validate import finite, non_negative, positive
 
 __all__ = [
     "GyroSpec", "AccelSpec", "MagSpec", "BaroSpec", "GimbalSpec", "RangefinderSpec",
-    "SensorsSpec", "PROFILES", "profile",
+    "SensorsSpec", "PROFILES", "REALISTIC", "UNMATCHED", "profile",
 ]  # fmt: skip
 
 _DEG = math.pi / 180.0
@@ -33,31 +36,95 @@ _G = 9.80665
 
 
 @dataclass(frozen=True, slots=True)
-class GyroSpec(ErrorSpec):
-    """Gyro error figures [rad/s, rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)] (:class:`ErrorSpec`)."""
+class GyroSpec(ImuErrorSpec):
+    """Gyro error figures [rad/s, rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)] (:class:`ImuErrorSpec`)."""
 
     KEY_VARS: ClassVar[dict[str, str]] = {"unit": "rad/s", "sensor": "gyro"}
 
 
 @dataclass(frozen=True, slots=True)
-class AccelSpec(ErrorSpec):
-    """Accelerometer error figures [m/s^2 ...] (:class:`ErrorSpec`)."""
+class AccelSpec(ImuErrorSpec):
+    """Accelerometer error figures [m/s^2 ...] (:class:`ImuErrorSpec`)."""
 
     KEY_VARS: ClassVar[dict[str, str]] = {"unit": "m/s^2", "sensor": "accelerometer"}
 
 
 @dataclass(frozen=True, slots=True)
 class MagSpec(ErrorSpec):
-    """Magnetometer error figures [T ...]; turn_on_bias = hard-iron residual."""
+    """Magnetometer error figures [T ...]; turn_on_bias = hard-iron residual (the navigator's
+    bias state). The rest is not in the navigator's model (issue #25; all 0: off):
+
+    hard_iron_t: 1-sigma per axis of a further constant offset [T] >= 0, fixed per seed (the
+    vehicle changed since its calibration: another battery, payload). soft_iron: 1-sigma of
+    each of the six terms of a symmetric soft-iron matrix S [-] in [0, 0.2], fixed per seed:
+    the reading is ``(I + S) m_b``. interference_t_per_a: field per ampere of the total motor
+    current [T/A] >= 0 along a body direction drawn once per seed (the power leads and ESCs
+    near the sensor). hover_current_a: per-motor current at hover [A] > 0, for the current
+    estimated from the thrust commands when the vehicle has no power train
+    (:class:`~standoff_mj.sensing.magnetometer.ThrustCurrent`).
+    """
 
     KEY_VARS: ClassVar[dict[str, str]] = {"unit": "T", "sensor": "magnetometer"}
+
+    hard_iron_t: float = field(
+        default=0.0,
+        metadata=key(
+            "T", "magnetometer hard-iron offset beyond the calibrated one, 1-sigma per axis"
+        ),
+    )
+    soft_iron: float = field(
+        default=0.0,
+        metadata=key("-", "magnetometer soft-iron matrix term, 1-sigma, fixed per seed"),
+    )
+    interference_t_per_a: float = field(
+        default=0.0,
+        metadata=key("T/A", "magnetometer field per ampere of total motor current"),
+    )
+    hover_current_a: float = field(
+        default=8.3,
+        metadata=key("A", "per-motor hover current for the thrust-to-current estimate"),
+    )
+
+    def __post_init__(self) -> None:
+        ErrorSpec.__post_init__(self)  # (slots: no zero-argument super())
+        non_negative("MagSpec", "hard_iron_t", self.hard_iron_t)
+        non_negative("MagSpec", "soft_iron", self.soft_iron)
+        if self.soft_iron > 0.2:  # a calibration residual, not an uncalibrated sensor
+            raise ValueError(f"MagSpec.soft_iron must be in [0, 0.2], got {self.soft_iron!r}")
+        non_negative("MagSpec", "interference_t_per_a", self.interference_t_per_a)
+        positive("MagSpec", "hover_current_a", self.hover_current_a)
+
+    @property
+    def unmodelled(self) -> bool:
+        """True when any of the errors the navigator does not model is on."""
+        return bool(self.hard_iron_t or self.soft_iron or self.interference_t_per_a)
 
 
 @dataclass(frozen=True, slots=True)
 class BaroSpec(ErrorSpec):
-    """Barometric altitude error figures [m, m/sqrt(Hz) ...]."""
+    """Barometric altitude error figures [m, m/sqrt(Hz) ...].
+
+    static_pressure_coefficient: C [-] in [-1, 1], the static-pressure error per dynamic
+    pressure of the airspeed (PX4's EKF2_PCOEF_*, ArduPilot's BARO1_WCF_*): the height
+    reads ``-C q / (rho g) = -C V^2 / (2 g)`` off, V the airspeed at the vehicle. Not in the
+    navigator's model (issue #25); 0: off.
+    """
 
     KEY_VARS: ClassVar[dict[str, str]] = {"unit": "m", "sensor": "barometric height"}
+
+    static_pressure_coefficient: float = field(
+        default=0.0,
+        metadata=key(
+            "-", "barometer static-pressure error / dynamic pressure (height -C V^2 / 2g)"
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        ErrorSpec.__post_init__(self)  # (slots: no zero-argument super())
+        c = self.static_pressure_coefficient
+        finite("BaroSpec", "static_pressure_coefficient", c)
+        if abs(c) > 1.0:  # PX4's and ArduPilot's range for the coefficient
+            raise ValueError(f"BaroSpec.static_pressure_coefficient must be in [-1, 1], got {c!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,7 +200,8 @@ class SensorsSpec:
         default="ideal",
         metadata=key(
             "",
-            "sensor figures: 'ideal' (no errors) or 'realistic' (docs/sensors-and-navigation.md)",
+            "sensor figures: 'ideal' (no errors), 'realistic' or 'unmatched' (realistic plus "
+            "errors the navigator does not model; docs/sensors-and-navigation.md)",
         ),
     )
     gyro: GyroSpec = field(default_factory=GyroSpec)
@@ -206,7 +274,52 @@ REALISTIC = SensorsSpec(
     ),
 )
 
-PROFILES: dict[str, SensorsSpec] = {"ideal": SensorsSpec(), "realistic": REALISTIC}
+# ``realistic`` plus the errors the navigator does not model (issue #25), and GNSS figures
+# at the u-blox M8/M9 datasheet's 2.0 m CEP; the navigator keeps the ``realistic`` error
+# model (it reads only the ErrorSpec figures) and the GNSS figures below (its R and bias
+# state). Every figure and its source: docs/sensors-and-navigation.md ("unmatched").
+_WARM_UP_K = 10.0  # board warm-up after power-up [K] (the drifts below are TCO x this)
+UNMATCHED = replace(
+    REALISTIC,
+    profile="unmatched",
+    # Factory-trimmed gyro scale factor 0.3 %, 0.2 deg axis misalignment (cross-axis
+    # 0.35 %), zero-rate drift 0.005 deg/s/K (ICM-42688-P class) over the 10 K warm-up.
+    gyro=replace(
+        REALISTIC.gyro,
+        scale_factor_ppm=3000.0,
+        misalignment_rad=0.2 * _DEG,
+        thermal_drift=0.005 * _DEG * _WARM_UP_K,
+        thermal_time_constant_s=600.0,
+    ),
+    # Accelerometer scale factor 0.5 %, 0.2 deg misalignment, zero-g drift 0.15 mg/K.
+    accel=replace(
+        REALISTIC.accel,
+        scale_factor_ppm=5000.0,
+        misalignment_rad=0.2 * _DEG,
+        thermal_drift=0.15e-3 * _G * _WARM_UP_K,
+        thermal_time_constant_s=600.0,
+    ),
+    # 1 uT of hard iron beyond the calibration's, 1 % soft iron, 0.3 mGauss/A = 3e-8 T/A of
+    # motor-current interference (1.0 uT at the 33 A of hover).
+    mag=replace(REALISTIC.mag, hard_iron_t=1.0e-6, soft_iron=0.01, interference_t_per_a=3.0e-8),
+    # Static-pressure error 0.075 q: the height reads 1.53 m low at 20 m/s airspeed.
+    baro=replace(REALISTIC.baro, static_pressure_coefficient=0.075),
+    # u-blox M8/M9 2.0 m CEP: sqrt(1.6^2 + 0.5^2) = 1.68 m per axis, CEP = 1.1774 x 1.68 =
+    # 1.98 m, most of it the slow bias; vertical 1.5 x horizontal.
+    gnss=replace(
+        REALISTIC.gnss,
+        horizontal_noise_m=0.5,
+        vertical_noise_m=0.8,
+        horizontal_bias_m=1.6,
+        vertical_bias_m=2.5,
+    ),
+)
+
+PROFILES: dict[str, SensorsSpec] = {
+    "ideal": SensorsSpec(),
+    "realistic": REALISTIC,
+    "unmatched": UNMATCHED,
+}
 
 
 def profile(name: str) -> SensorsSpec:

@@ -40,6 +40,7 @@ from standoff_mj.interfaces import (
 from standoff_mj.sensing.build import build_sensor
 from standoff_mj.sensing.camera import CameraIntrinsics, camera_pose
 from standoff_mj.sensing.imu import Imu, sensor_slice
+from standoff_mj.sensing.magnetometer import Magnetometer
 from standoff_mj.sim.chain import VehicleChain
 from standoff_mj.sim.kinematic_run import run_kinematic
 from standoff_mj.sim.placement import vehicle_guidance
@@ -226,6 +227,14 @@ def build_rollout(
     for i in range(n):
         if i not in navs and s.navigation.source == "estimate":
             navs[i] = navigator_from_scenario(s, sims[i], streams[i].nav)
+    # The magnetometers that see the motor current (issue #25), before any wrapper: a
+    # power train's currents are theirs once the rotor models exist (below).
+    mags = {
+        i: nv.mag
+        for i, nv in navs.items()
+        if isinstance(getattr(nv, "mag", None), Magnetometer)
+        and getattr(nv.mag.spec, "interference_t_per_a", 0.0)
+    }
     if target is None:
         target = s.target.build(target_rng, s.duration)
     cue = _cue(s, target, cue_rng)
@@ -285,6 +294,10 @@ def build_rollout(
                 ]  # fmt: skip
                 for ch in chains
             ]
+    for i, mag in mags.items():
+        rm = vehicle_world[i][0] if i < len(vehicle_world) else None
+        if isinstance(rm, RotorSpeedModel) and rm.power is not None:
+            mag.current_source = lambda rm=rm: rm.motor_current
     if "world" in wrap and vehicle_world:  # each vehicle's own world blocks, kind for kind
         sizes = [len(b) for b in vehicle_world]
         pairs = enumerate(zip(vehicle_world, chains, strict=True))

@@ -423,6 +423,15 @@ class RotorSpeedModel:
         return tuple(self._st[rk.S_W : rk.S_W + 4].tolist())
 
     @property
+    def motor_current(self) -> float:
+        """Total current of the four motors [A], each its mean over the current command
+        interval (the log's ``motor_current`` summed); ``thrust_map = "esc"`` only
+        (``ValueError`` otherwise: no power train, no currents)."""
+        if self.power is None:
+            raise ValueError('motor currents need the power train: rotors.thrust_map = "esc"')
+        return float(self._st[rk.S_I : rk.S_I + 4].sum())
+
+    @property
     def thrust_ratio(self) -> float:
         """Thrust ratio f at the rotors' mean speed and the vehicle's airspeed [-] (1 at reset)."""
         return float(self._st[rk.S_F])
