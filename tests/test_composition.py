@@ -19,7 +19,15 @@ import pytest
 import standoff_mj
 
 FEATURES: dict[str, list[str]] = {
-    "real": ["sensors.profile=realistic", "navigation.source=estimate"],
+    # Realistic sensors as the *-real presets fly them: the target EKF with the navigator's
+    # pose-error states (without them it takes a wrong pose as exact; a load-time warning).
+    "real": [
+        "sensors.profile=realistic",
+        "navigation.source=estimate",
+        "ekf.pose_model=navigator",
+        "ekf.pose_horizontal_std_m=0.85",
+        "ekf.pose_misalignment_std_rad=0.00349",
+    ],
     "rotors": ["rotors.model=speed"],
     "air": [
         "wind.velocity=[3.0, 1.0, 0.0]",

@@ -4,6 +4,7 @@ with the navigator's own error transition between detections."""
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import replace
 
@@ -277,3 +278,67 @@ def test_cue_start_is_consistent_at_the_3d_hand_off_range():
     # 99th percentile 56).
     ten = _long_range_start_nees(p, n, 10)
     assert ten.mean() <= hi and np.mean(ten > 22.5) < 0.01, (ten.mean(), np.sort(ten)[-5:])
+
+
+def test_initialise_takes_the_navigator_error_model_as_update_does():
+    """The gated initiation starts a track through ``initialise`` (a measured velocity
+    prior), not ``update``: with ``pose_model = "navigator"`` both must take the
+    detection's navigator error model first (``initialise`` once skipped it and crashed on
+    the first confirmed chain: coop-street-real with pose states). Same detection, same
+    velocity prior 0 +- init_velocity_std: the same state and covariance, bit for bit."""
+    tamper, _ = _chain(3)
+    params = EKFParams(dim=2, **NAV_EKF)
+    frames, ekf = simulate(6, 0.3, params, tamper=tamper)
+    det = tamper(next(f.detection for f in frames if f.detection is not None))
+    a, b = ekf, copy.deepcopy(ekf)
+    a.reset()
+    b.reset()
+    assert a.update(det)
+    v0 = params.init_velocity_std**2
+    assert b.initialise(det, np.zeros(2), np.eye(2) * v0)
+    assert a._kf.x.shape == (4 + N + 3, 1)
+    np.testing.assert_array_equal(a._kf.x, b._kf.x)
+    np.testing.assert_array_equal(a._kf.P, b._kf.P)
+
+
+def test_every_blob_of_a_frame_carries_the_frames_pose_error_model():
+    """A frame's other car-like blobs (``Detection.others``: the rendered detector's, for
+    the association) share its pose, so they must carry its pose covariance and navigator
+    error model too: the association may feed one of them to a ``pose_model =
+    "navigator"`` filter (coop-street-real once stopped at 105 s with "needs detections
+    carrying the navigator's error model"). A second blob is added to each frame of
+    ``paper-2d-moving-real``'s camera before the pose is attached."""
+    import standoff_mj
+    from standoff_mj.sim.build import build_rollout
+
+    seen = []
+
+    def with_blob(i, cam, sim):
+        own = cam._detect
+
+        def detect(*a):
+            d = own(*a)
+            return None if d is None else replace(d, others=(replace(d, u_px=d.u_px + 40.0),))
+
+        cam._detect = detect
+        return cam
+
+    class Record:
+        def __init__(self, est):
+            self.est = est
+
+        def update(self, det):
+            seen.append(det)
+            return self.est.update(det)
+
+        def __getattr__(self, name):
+            return getattr(self.est, name)
+
+    s = standoff_mj.load_scenario("paper-2d-moving-real", ["duration=0.5"])
+    ro = build_rollout(s, wrap={"sensor": with_blob, "estimator": lambda i, e, sim: Record(e)})
+    ro.run()
+    assert len(seen) >= 5  # 25 Hz for 0.5 s, some missed
+    for det in seen:
+        (o,) = det.others
+        assert det.nav_error is not None and o.nav_error is det.nav_error
+        assert det.pose_cov is not None and o.pose_cov == det.pose_cov

@@ -264,3 +264,22 @@ def test_a_section_error_names_the_key_path_from_a_file():
         sc.parse_toml('[wind]\nturbulence = "extreme"\n')
     with pytest.raises(sc.ScenarioError, match=r"^coop\.spacing: must be > 0 rad, got -1\.0$"):
         sc.parse_toml("[coop]\nspacing = -1.0\n")
+
+
+def test_a_filter_that_takes_a_wrong_pose_as_exact_is_warned_about():
+    """Realistic sensors (a navigator's pose, a misaligned gimbal) with a target EKF that has
+    no pose states: a ScenarioWarning naming the keys. No preset flies that combination."""
+    import warnings
+
+    zero = ["ekf.pose_model='gauss_markov'"] + [
+        f"ekf.{k}=0.0"
+        for k in ("pose_horizontal_std_m", "pose_vertical_std_m", "pose_tilt_std_rad",
+                  "pose_yaw_std_rad", "pose_misalignment_std_rad")
+    ]  # fmt: skip
+    named = r"navigation\.source = .estimate.*misalignment_rad.*every ekf\.pose_\* is 0"
+    with pytest.warns(sc.ScenarioWarning, match=named):
+        sc.apply_overrides(sc.load("paper-2d-moving-real"), zero)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sc.ScenarioWarning)
+        for name in sc.list_presets():
+            sc.load(name)

@@ -22,6 +22,7 @@ import math
 import sys
 import types
 import typing
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -436,6 +437,7 @@ def _check(s: Scenario) -> None:
             "'navigator' needs navigation.source = 'estimate' (the detections carry its "
             f"error model), got navigation.source = {s.navigation.source!r}",
         )
+    _warn_unmodelled_pose(s)
     if s.search.enabled and s.search.max_radius_m < s.guidance.radius:
         _fail(
             "search.max_radius_m",
@@ -455,6 +457,34 @@ def _check(s: Scenario) -> None:
     if s.uav.position[2] <= 0:
         _fail(
             "uav.position", f"the UAV must start above the ground (z > 0), got {s.uav.position!r}"
+        )
+
+
+def _warn_unmodelled_pose(s: Scenario) -> None:
+    """A ScenarioWarning when the camera's pose is wrong (a navigator's estimate, a
+    misaligned gimbal) but the target filter takes it as exact (no ``ekf.pose_*`` state).
+
+    Why it matters: the ground error of a pose error grows with range over the sine of the
+    grazing angle; at 500 m from 100 m up a 3.5 mrad misalignment puts the target ~9 m off,
+    while the filter's 1 px (0.4 mrad) says ~1 m, so it confirms a velocity it has not
+    seen and gates the target out (coop-street-real without pose states: vehicle 0's first
+    track learned -6 m/s from 0.6 s of detections of a car driving +4 m/s, then gated every
+    later one out)."""
+    if s.estimation.source != "ekf" or s.ekf.pose_states:
+        return
+    why = []
+    if s.navigation.source == "estimate":
+        why.append("navigation.source = 'estimate' (the navigator's position and attitude errors)")
+    if s.sensors.gimbal.misalignment_rad > 0.0:
+        why.append(f"sensors.gimbal.misalignment_rad = {s.sensors.gimbal.misalignment_rad!r}")
+    if why:
+        warnings.warn(
+            f"ekf: the camera pose is not exact ({'; '.join(why)}) but every ekf.pose_* is 0, "
+            "so the target filter takes it as exact and becomes overconfident at range; set "
+            "ekf.pose_model = 'navigator' and the pose_* figures as paper-2d-moving-real does "
+            "(docs/sensors-and-navigation.md)",
+            ScenarioWarning,
+            stacklevel=3,
         )
 
 

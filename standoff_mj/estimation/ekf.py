@@ -386,16 +386,7 @@ class TargetEKF:
         elif detection.t_capture > self._t:
             self.predict(detection.t_capture)
         age = self._t - detection.t_capture
-        if self._nav:
-            if detection.nav_error is None:
-                raise ValueError(
-                    "TargetEKF: ekf.pose_model = 'navigator' needs detections carrying the "
-                    "navigator's error model (Detection.nav_error; navigation.source = "
-                    "'estimate'), got one without"
-                )
-            self._follow_nav(detection.nav_error)
-        elif self._pose and detection.pose_cov is not None:
-            self._follow_pose_cov(np.reshape(detection.pose_cov, (6, 6)))
+        self._follow_detection_pose(detection)
         if self.status == SEARCHING or self.status == LOST:
             return self._initialise(detection, age)
         if self.params.measurement == "camera":
@@ -419,6 +410,20 @@ class TargetEKF:
         if self.params.ground_height_std_m > 0.0 and self.params.dim == 3:
             self._ground_update()
         return True
+
+    def _follow_detection_pose(self, detection: Detection) -> None:
+        """The pose block follows the detection's reported pose error: the navigator's
+        error model (``pose_model = "navigator"``) or its live pose covariance."""
+        if self._nav:
+            if detection.nav_error is None:
+                raise ValueError(
+                    "TargetEKF: ekf.pose_model = 'navigator' needs detections carrying the "
+                    "navigator's error model (Detection.nav_error; navigation.source = "
+                    "'estimate'), got one without"
+                )
+            self._follow_nav(detection.nav_error)
+        elif self._pose and detection.pose_cov is not None:
+            self._follow_pose_cov(np.reshape(detection.pose_cov, (6, 6)))
 
     def _follow_pose_cov(self, C: np.ndarray) -> None:
         """Take the detection's live pose covariance ``C`` (6 x 6): the pose states follow
@@ -543,8 +548,7 @@ class TargetEKF:
         elif detection.t_capture > self._t:
             self.predict(detection.t_capture)
         age = self._t - detection.t_capture
-        if self._pose and detection.pose_cov is not None:
-            self._follow_pose_cov(np.reshape(detection.pose_cov, (6, 6)))
+        self._follow_detection_pose(detection)
         d = self.params.dim
         v = np.asarray(velocity_w, float).reshape(d)
         Pv = np.asarray(velocity_cov, float).reshape(d, d)

@@ -655,11 +655,15 @@ class Camera:
         cam_rep, R_rep, var = pose.reported(pan, tilt, cam_est, est, vehicle)
         rng_m = pose.range(cam_true, R_true, target_center_w, self.target_radius_m)
         if det is not None:
+            # The other blobs of the frame share its pose and its pose error model: any of
+            # them may be the one the association feeds to the filter.
+            cov, ne = pose.pose_covariance(), pose.nav_error()
             others = tuple(Detection(o.t_capture, o.u_px, o.v_px, o.size_px, cam_rep, R_rep,
-                                     o.is_outlier, math.nan, var) for o in det.others)  # fmt: skip
+                                     o.is_outlier, math.nan, var, cov, nav_error=ne)
+                           for o in det.others)  # fmt: skip
             det = Detection(det.t_capture, det.u_px, det.v_px, det.size_px, cam_rep, R_rep,
-                            det.is_outlier, rng_m, var, pose.pose_covariance(),
-                            others=others, nav_error=pose.nav_error())  # fmt: skip
+                            det.is_outlier, rng_m, var, cov,
+                            others=others, nav_error=ne)  # fmt: skip
         return self._delayed(det)
 
     def _draw(self) -> tuple[list[float], list[float]]:
