@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from standoff_mj import params
+from standoff_mj.config.envelope import ENVELOPES, envelope_key, orbit_airspeed
 from standoff_mj.config.target import TARGET_PROFILES, ScenarioWarning, TargetSpec  # noqa: F401
 from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
@@ -438,6 +439,7 @@ def _check(s: Scenario) -> None:
             f"error model), got navigation.source = {s.navigation.source!r}",
         )
     _warn_unmodelled_pose(s)
+    _warn_envelope(s)
     if s.search.enabled and s.search.max_radius_m < s.guidance.radius:
         _fail(
             "search.max_radius_m",
@@ -457,6 +459,31 @@ def _check(s: Scenario) -> None:
     if s.uav.position[2] <= 0:
         _fail(
             "uav.position", f"the UAV must start above the ground (z > 0), got {s.uav.position!r}"
+        )
+
+
+def _warn_envelope(s: Scenario) -> None:
+    """A ScenarioWarning when the orbit's airspeed (``guidance.speed`` plus the mean wind at
+    the flight altitude) exceeds what the vehicle holds on its rotor model
+    (:data:`standoff_mj.config.envelope.ENVELOPES`, flown by benchmarks/envelope.py): the
+    vehicle then flies slower than eq. 29's correction assumes and the standoff degrades
+    (paper-2d-moving-real on the rotor-speed model in a 4.2 m/s wind: 297 s to settle, 4.1 m
+    RMS)."""
+    if s.model != "6dof":
+        return
+    name = envelope_key(s.rotors)
+    env = ENVELOPES[name]
+    g = s.guidance
+    alt = g.altitude if g.dimension == 2 else g.height + s.target.position[2]
+    need = orbit_airspeed(g.speed, s.wind, alt)
+    if need > env.airspeed_m_s:
+        warnings.warn(
+            f"guidance.speed: {g.speed!r} m/s plus the mean wind at {alt:.4g} m is an airspeed "
+            f"of {need:.3g} m/s, above the {env.airspeed_m_s:g} m/s the vehicle holds on "
+            f"the {name!r} rotor model ({env.limit}; docs/rotors-and-air.md, 'The envelope'): "
+            "it will fly slower than the guidance assumes",
+            ScenarioWarning,
+            stacklevel=3,
         )
 
 

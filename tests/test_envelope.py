@@ -1,0 +1,45 @@
+"""#25: the envelope the scenario loader warns with (config/envelope.py) is what the vehicle
+flies: each rotor model holds its declared airspeed and climb rate, and does not hold a
+figure above it (benchmarks/envelope.py's runs, shortened)."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from benchmarks.envelope import fly
+from standoff_mj.config import scenario as sc
+from standoff_mj.config.envelope import ENVELOPES
+
+# Above the declared figure by the benchmark's grid step (the next point it flew).
+ABOVE = {"force_lag": (27.0, 18.0), "speed": (21.0, 16.0), "esc": (20.0, 8.5)}
+HOLD_S = 20.0  # 10 s to settle after the ramp, 10 s judged (the benchmark: 30 s)
+
+
+@pytest.mark.parametrize("model", list(ENVELOPES))
+def test_each_rotor_model_holds_its_declared_envelope_and_not_more(model):
+    env = ENVELOPES[model]
+    level = fly(model, (env.airspeed_m_s, 0.0, 0.0), HOLD_S)
+    assert level["held"], level
+    climb = fly(model, (0.0, 0.0, env.climb_m_s), HOLD_S)
+    assert climb["held"], climb
+    v_up, c_up = ABOVE[model]
+    fast = fly(model, (v_up, 0.0, 0.0), HOLD_S)
+    assert not fast["held"], fast
+    if model != "force_lag":  # the force-lag vehicle's climb is not bounded below 18 m/s
+        steep = fly(model, (0.0, 0.0, c_up), HOLD_S)
+        assert not steep["held"], steep
+
+
+def test_an_orbit_beyond_the_envelope_is_warned_about():
+    """guidance.speed plus the mean wind above the rotor model's airspeed: a warning that
+    names both; within it, none."""
+    base = sc.load("paper-2d-moving-real")
+    over = ["rotors.model='speed'", "wind.velocity=[4.2, 0.0, 0.0]"]
+    named = r"guidance\.speed: 20\.0 m/s .* 24\.2 m/s.*'speed'"
+    with pytest.warns(sc.ScenarioWarning, match=named):
+        sc.apply_overrides(base, over)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sc.ScenarioWarning)
+        sc.apply_overrides(base, ["rotors.model='speed'"])  # 20 m/s in still air: held
