@@ -428,6 +428,9 @@ def _check(s: Scenario) -> None:
             f"must equal guidance.dimension ({s.guidance.dimension}): a {s.ekf.dim}-D filter "
             f"cannot serve {s.guidance.dimension}-D guidance, got {s.ekf.dim}",
         )
+    if s.guidance.wind != "none" and s.model == "kinematic":
+        _fail("guidance.wind", f"{s.guidance.wind!r} needs model = '6dof' (the kinematic model "
+                               "has no wind observer)")  # fmt: skip
     if s.camera.detector == "rendered" and s.model == "kinematic":
         _fail(
             "camera.detector", "'rendered' needs model = '6dof' (the kinematic model has no camera)"
@@ -475,7 +478,8 @@ def _warn_envelope(s: Scenario) -> None:
     env = ENVELOPES[name]
     g = s.guidance
     alt = g.altitude if g.dimension == 2 else g.height + s.target.position[2]
-    need = orbit_airspeed(g.speed, s.wind, alt)
+    # With the wind term the field flies v0 of airspeed all round (GuidanceParams.wind).
+    need = g.speed if g.wind == "observer" else orbit_airspeed(g.speed, s.wind, alt)
     if need > env.airspeed_m_s:
         warnings.warn(
             f"guidance.speed: {g.speed!r} m/s plus the mean wind at {alt:.4g} m is an airspeed "

@@ -43,6 +43,12 @@ class GuidanceParams:
     derivative, :func:`corrected_command_acceleration`; feedforward_dt = 0 still disables).
     target_speed_margin: estimated target velocities are scaled down to at most
     this fraction of v0 so that eq. (29) keeps a root on a noisy estimate [-].
+    wind: ``none`` (the paper's assumption, Sec. 4.1: no wind; v0 is the ground speed) or
+    ``observer``: eqs. 11-13's wind term with the vehicle's wind-observer estimate w (world,
+    horizontal): the field is solved for the target's velocity relative to the air,
+    ``v_t - w``, so v0 is the airspeed, and the command is that air velocity plus w. An
+    orbit then asks v0 of airspeed all round (the envelope's figure, not v0 + |w|) and
+    needs ``|v_t - w| < v0``.
     """
 
     radius: float = field(default=300.0, metadata=key("m", "standoff radius R (horizontal)"))
@@ -74,6 +80,10 @@ class GuidanceParams:
         default="difference",
         metadata=key("", "acceleration feed-forward: 'difference' (forward) or 'analytic'"),
     )
+    wind: str = field(
+        default="none",
+        metadata=key("", "wind term of eqs. 11-13: 'none' (v0 = ground speed) or 'observer'"),
+    )
 
     def __post_init__(self) -> None:
         for name in ("radius", "height", "speed", "kappa", "altitude", "altitude_gain",
@@ -89,6 +99,8 @@ class GuidanceParams:
             raise ValueError(
                 f"guidance.feedforward must be 'difference' or 'analytic', got {self.feedforward!r}"
             )
+        if self.wind not in ("none", "observer"):
+            raise ValueError(f"guidance.wind must be 'none' or 'observer', got {self.wind!r}")
         if not (0 < self.target_speed_margin < 1):
             raise ValueError(
                 f"guidance.target_speed_margin must be in (0, 1), got {self.target_speed_margin!r}"
@@ -131,9 +143,10 @@ class GuidanceLaw:
         self._prm = p
 
     def reset(self) -> None:
-        """Forget the last yaw (used while the UAV is right above the target); the speed
-        back to ``params.speed``."""
+        """Forget the last yaw (used while the UAV is right above the target) and the wind
+        estimate; the speed back to ``params.speed``."""
         self._st[S_YAW] = 0.0
+        self._wind: tuple[float, float] | None = None
         # The speed v0 of eqs. 19/29/31 [m/s]: a fleet's phase coordinator sets it per
         # vehicle (standoff_mj.guidance.coordination); alone it is params.speed.
         self.speed = self.params.speed
@@ -153,8 +166,24 @@ class GuidanceLaw:
         return corrected_command(rx, ry, rz, vtx, vty, vtz, p.radius, self.speed,
                                  p.direction, p.dimension, p.height, p.kappa)  # fmt: skip
 
+    def set_wind_estimate(self, wind_w) -> None:
+        """The wind estimate [m/s, world ENU] (its horizontal part is used) with
+        ``params.wind = "observer"``; ignored otherwise."""
+        if self._params.wind == "observer":
+            self._wind = (float(wind_w[0]), float(wind_w[1]))
+
     def update(self, uav_pos_w, target_pos_w, target_vel_w) -> VelocitySetpoint:
         """Velocity setpoint for the UAV at ``uav_pos_w`` and the (estimated) target state."""
+        w = self._wind
+        if w is not None:
+            # Eq. 13: relative to the air the target moves at v_t - w; the field's command
+            # is then an air velocity, the ground velocity that plus w.
+            tvx, tvy, tvz = target_vel_w[0] - w[0], target_vel_w[1] - w[1], target_vel_w[2]
+            cx, cy, cz, ax, ay, az, yaw, yaw_rate = self._update(
+                uav_pos_w[0], uav_pos_w[1], uav_pos_w[2], target_pos_w[0], target_pos_w[1],
+                target_pos_w[2], tvx, tvy, tvz, self._prm, self._st,
+            )  # fmt: skip
+            return VelocitySetpoint((cx + w[0], cy + w[1], cz), (ax, ay, az), yaw, yaw_rate)
         cx, cy, cz, ax, ay, az, yaw, yaw_rate = self._update(
             uav_pos_w[0], uav_pos_w[1], uav_pos_w[2], target_pos_w[0], target_pos_w[1],
             target_pos_w[2], target_vel_w[0], target_vel_w[1], target_vel_w[2], self._prm,

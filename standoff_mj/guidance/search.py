@@ -149,6 +149,15 @@ class SearchGuidance:
         self._sigma = math.nan
         self._orbit_law: GuidanceLaw | None = None
         self._orbit_radius = math.nan
+        self._wind_w = None
+
+    def set_wind_estimate(self, wind_w) -> None:
+        """The wind estimate [m/s, world] for the law and the search orbit (used with
+        ``guidance.wind = "observer"``, :meth:`GuidanceLaw.set_wind_estimate`)."""
+        self._wind_w = wind_w
+        self.law.set_wind_estimate(wind_w)
+        if self._orbit_law is not None:
+            self._orbit_law.set_wind_estimate(wind_w)
 
     def _phase(self) -> int:
         e = self.estimator.estimate()
@@ -190,6 +199,8 @@ class SearchGuidance:
             if self._orbit_law is None:
                 self._orbit_law = GuidanceLaw(self._replace(self.law.params, radius=radius))
                 self._orbit_law.speed = self.law.speed  # the coordinated speed in a fleet
+                if self._wind_w is not None:
+                    self._orbit_law.set_wind_estimate(self._wind_w)
             else:  # keep its yaw memory: only the radius changes
                 self._orbit_law.params = self._replace(self.law.params, radius=radius)
             self._orbit_radius = radius

@@ -374,6 +374,12 @@ def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, na
     observe = s.control.velocity.wind_estimate == "observer" and (
         vc.drag_coefficient > 0.0 or vc.rotor_drag > 0.0
     )
+    if s.guidance.wind == "observer" and not observe:
+        raise ValueError(
+            'guidance.wind = "observer" needs the vehicle\'s wind observer: '
+            'control.velocity.wind_estimate = "observer" (got '
+            f"{s.control.velocity.wind_estimate!r}) on a vehicle with a drag model"
+        )
     wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
     return VehicleChain(i, sim, truth, sensor=sensor, estimator=estimator, guidance=guidance,
                         controller=controller, navigator=navigator, names=names,

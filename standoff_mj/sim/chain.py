@@ -71,6 +71,8 @@ class VehicleChain:
         if wind_observer is not None and specific_force is None:
             raise ValueError("a wind observer needs specific_force (the accelerometer)")
         self._set_wind = getattr(controller, "set_wind_estimate", None)
+        # The guidance's wind term (guidance.wind = "observer") takes the same estimate.
+        self._set_guidance_wind = getattr(guidance, "set_wind_estimate", None)
         self.shared = None
         self.sink: Callable | None = None
         self.dropped = False  # its camera failed / it left the ring (coop.drop_*)
@@ -228,6 +230,8 @@ class VehicleChain:
         w = self.wind_observer.update(self.nav_state(), self._specific_force(), c)
         if self._set_wind is not None:
             self._set_wind(w)
+        if self._set_guidance_wind is not None:
+            self._set_guidance_wind(w)
 
     def _task_guidance(self) -> None:
         st = self.nav_state()
