@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from standoff_mj.sensing.camera import Camera, CameraIntrinsics, CameraParams
@@ -36,6 +38,15 @@ def build_sensor(
             intrinsics, params, mount, sim.target_radius, rng, sim.model, sim.data, pose=pose,
             camera=sim.model.camera(sim.camera_id).name,
         )  # fmt: skip
+    if params.image.enabled or params.image.offsamples:
+        # The model detector projects the truth: there is no frame for the image model.
+        warnings.warn(
+            "camera.image: the image model degrades rendered frames only; with "
+            "camera.detector = 'model' it does nothing (its noise is camera.pixel_noise_px, "
+            "size_noise_px)",
+            UserWarning,
+            stacklevel=2,
+        )
     # The rays leave from this vehicle's camera: its own body is no obstacle (the others are).
     own = sim.vehicle_body
     los = None

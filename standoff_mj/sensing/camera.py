@@ -19,6 +19,7 @@ import numpy as np
 from standoff_mj.frames import Mat3, Vec3, quat_to_mat, wrap_angle
 from standoff_mj.params import key
 from standoff_mj.sensing.geometry import ray_plane_distance
+from standoff_mj.sensing.image_model import ImageModelParams
 from standoff_mj.signals import Detection, VehicleState
 from standoff_mj.validate import non_negative, positive, probability
 
@@ -165,7 +166,9 @@ class CameraParams:
     ``"rendered"`` (:mod:`standoff_mj.sensing.rendered`: the frame is rendered and searched;
     the noise, miss and outlier keys are then unused). render_width, render_height: size of
     the rendered frame [px] in [16, 4096] (the detections are mapped to the model camera's
-    pixels whatever the size).
+    pixels whatever the size). image: ``[camera.image]``, what the sensor does to the
+    rendered frame (:class:`standoff_mj.sensing.image_model.ImageModelParams`: noise, blur,
+    anti-aliasing, gains, JPEG; the rendered detector only, all off by default).
     """
 
     rate_hz: float = field(
@@ -201,6 +204,7 @@ class CameraParams:
     render_height: int = field(
         default=240, metadata=key("px", "rendered frame height (rendered detector)")
     )
+    image: ImageModelParams = field(default_factory=ImageModelParams)
 
     def __post_init__(self) -> None:
         own = "CameraParams"
@@ -213,6 +217,13 @@ class CameraParams:
             if isinstance(v, bool) or not isinstance(v, int) or not (16 <= v <= 4096):
                 raise ValueError(f"{own}.{name} must be an integer in [16, 4096] px, got {v!r}")
         positive(own, "rate_hz", self.rate_hz)
+        if not isinstance(self.image, ImageModelParams):
+            raise ValueError(f"{own}.image must be an ImageModelParams, got {self.image!r}")
+        if self.image.exposure_s >= 1.0 / self.rate_hz:
+            raise ValueError(
+                f"{own}.image.exposure_s must be below the camera period "
+                f"{1.0 / self.rate_hz:.6g} s, got {self.image.exposure_s!r}"
+            )
         non_negative(own, "pixel_noise_px", self.pixel_noise_px)
         non_negative(own, "size_noise_px", self.size_noise_px)
         probability(own, "miss_probability", self.miss_probability)

@@ -11,8 +11,10 @@ kinematics), so rendering never changes the physics.
 
 The frame's pixels are mapped to the model camera's intrinsics (``cam_fovy``,
 ``cam_resolution``: the EKF's pixels) through the focal lengths, so any render resolution
-serves the same estimator. Noise is the detector's own (pixel quantisation, blob shape,
-partial occlusion): no noise is added. ``is_outlier`` (a truth flag for logs and tests, never
+serves the same estimator. What a real sensor does to the frame (noise, blur, gains, JPEG:
+``[camera.image]``, :mod:`standoff_mj.sensing.image_model`) is applied between the render
+and the detector; by default none is, and the noise is then the detector's own (pixel
+quantisation, blob shape, partial occlusion). ``is_outlier`` (a truth flag for logs and tests, never
 read by the estimator) is set when the reported box is farther than one box size from the
 true target's projection.
 """
@@ -26,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from standoff_mj.frames import Vec3
+from standoff_mj.frames import Vec3, quat_to_mat
 from standoff_mj.sensing.camera import Camera, CameraIntrinsics, CameraParams
 from standoff_mj.sensing.detector import BlobDetector, BlobParams, CarModel
-from standoff_mj.signals import Detection
+from standoff_mj.sensing.image_model import ImageModel, camera_rate_c
+from standoff_mj.signals import Detection, VehicleState
 
 __all__ = ["RenderedCamera", "FrameRenderer"]
 
@@ -39,12 +42,13 @@ class FrameRenderer:
 
     model, data: the world (never written). width, height: render size [px]. camera: the
     model camera whose fovy is used. near_m: near clip [m] (hides the vehicle's own arms and
-    rotors, as the onboard video view does).
+    rotors, as the onboard video view does). offsamples: multisampling samples per pixel
+    (anti-aliasing; 0: none, 4 is MuJoCo's default, about 2x the render time on llvmpipe).
     """
 
     def __init__(
         self, model: Any, data: Any, width: int, height: int, camera: str = "gimbal",
-        near_m: float = 1.0,
+        near_m: float = 1.0, offsamples: int = 0,
     ) -> None:  # fmt: skip
         from standoff_mj.offscreen.backend import check_backend, import_mujoco
         from standoff_mj.offscreen.gl import GLResources
@@ -54,7 +58,7 @@ class FrameRenderer:
         self._mj = mj
         self._src = data
         self.model = m = copy.copy(model)  # offscreen size, near clip: ours, not the world's
-        m.vis.quality.offsamples = 0  # read at context creation: no multisampling
+        m.vis.quality.offsamples = int(offsamples)  # read when the GL context is made
         m.vis.map.znear = near_m / float(m.stat.extent)
         self.data = mj.MjData(m)
         self.width, self.height = int(width), int(height)
@@ -101,10 +105,11 @@ class RenderedCamera(Camera):
     """A :class:`Camera` whose detections come from rendered frames (the Sensor contract).
 
     intrinsics: the model camera's (the EKF's pixels); params: ``[camera]`` (rate, latency,
-    gimbal limits, max range, min box, render size; the model's noise/miss/outlier keys are
-    not used: the noise is the detector's own). mount_offset_b, target_radius_m: as Camera.
-    model, data: the world to render (read only). rng: a Generator (kept for the contract:
-    nothing random is drawn). blob: :class:`BlobParams`. camera: the model camera of this
+    gimbal limits, max range, min box, render size, ``image``: the image model; the model
+    detector's noise/miss/outlier keys are not used). mount_offset_b, target_radius_m: as
+    Camera. model, data: the world to render (read only). rng: a Generator; drawn from only
+    through a child spawned when the image model is on (so a run without it has the streams
+    of one before it existed). blob: :class:`BlobParams`. camera: the model camera of this
     vehicle (``uav{i}/gimbal`` in a fleet; its fovy, the pose is the sensor's).
     """
 
@@ -123,8 +128,13 @@ class RenderedCamera(Camera):
     ) -> None:
         super().__init__(intrinsics, params, mount_offset_b, target_radius_m, rng, pose=pose)
         w, h = params.render_width, params.render_height
-        self.frames = FrameRenderer(model, data, w, h, camera=camera)
+        self.frames = FrameRenderer(model, data, w, h, camera=camera,
+                                    offsamples=params.image.offsamples)  # fmt: skip
         self.render_intrinsics = CameraIntrinsics(w, h, intrinsics.fovy_rad)
+        self.image_model = None
+        if params.image.enabled:
+            (child,) = rng.spawn(1)  # a child: the camera's own stream is not shifted
+            self.image_model = ImageModel(params.image, self.render_intrinsics.f_px, child)
         self.detector = BlobDetector(blob or BlobParams(), CarModel.from_model(model))
         self._img = np.empty((h, w, 3), np.uint8)
         self.n_frames = 0
@@ -135,9 +145,44 @@ class RenderedCamera(Camera):
         """Free the GL context."""
         self.frames.close()
 
+    def reset(self) -> None:
+        """As :meth:`Camera.reset`, and the image model's motion and gain state."""
+        super().reset()
+        self._rate_w: Vec3 = (0.0, 0.0, 0.0)
+        self._prev: tuple[float, Any] | None = None
+        if getattr(self, "image_model", None) is not None:
+            self.image_model.reset()
+
+    def capture(
+        self, t: float, vehicle: VehicleState, aim_w: Vec3, target_center_w: Vec3
+    ) -> Detection | None:
+        """:meth:`Camera.capture`, keeping the body rate for the image model's motion blur."""
+        if self.image_model is not None:
+            R = quat_to_mat(vehicle.quat_wb)
+            w = vehicle.rate_b
+            self._rate_w = tuple(R[3 * i] * w[0] + R[3 * i + 1] * w[1] + R[3 * i + 2] * w[2]
+                                 for i in range(3))  # fmt: skip
+        return super().capture(t, vehicle, aim_w, target_center_w)
+
+    def _camera_rate(self, t: float, R) -> Vec3:
+        """The camera's angular rate [rad/s, camera frame]: the gimbal's mean rate since the
+        last frame plus the leaked fraction of the body rate."""
+        gim = (0.0, 0.0, 0.0)
+        if self._prev is not None and t > self._prev[0]:
+            gim = camera_rate_c(self._prev[1], R, t - self._prev[0])
+        self._prev = (t, R)
+        k = self.params.image.body_rate_leak
+        if k == 0.0:
+            return gim
+        w = self._rate_w  # world -> camera: R_wc^T (the columns of R are the camera axes)
+        return tuple(gim[i] + k * (R[i] * w[0] + R[3 + i] * w[1] + R[6 + i] * w[2])
+                     for i in range(3))  # fmt: skip
+
     def _detect(self, t: float, cam: Vec3, R, target: Vec3) -> Detection | None:
         ri = self.render_intrinsics
         img = self.frames.render(cam, R, out=self._img)
+        if self.image_model is not None:
+            img = self.image_model.apply(img, t, self._camera_rate(t, R))
         self.n_frames += 1
         blobs = self.detector.detect_all(img, self.gimbal.tilt)
         dets = [d for d in (self._box(t, cam, R, target, b) for b in blobs) if d is not None]
