@@ -12,8 +12,10 @@ from benchmarks.envelope import fly
 from standoff_mj.config import scenario as sc
 from standoff_mj.config.envelope import ENVELOPES
 
-# Above the declared figure by the benchmark's grid step (the next point it flew).
-ABOVE = {"force_lag": (27.0, 18.0), "speed": (21.0, 16.0), "esc": (20.0, 8.5)}
+# Above the declared figure, far enough that the 2 % band cannot straddle it: the tilt
+# limit's 28.0 / 21.5 m/s against 30 / 23 commanded (7 % short), the power train's 19.3
+# against 20 (3.5 %); climbs 14.4 against 16, 8.2 against 8.5.
+ABOVE = {"force_lag": (30.0, 18.0), "speed": (23.0, 16.0), "esc": (20.0, 8.5)}
 HOLD_S = 20.0  # 10 s to settle after the ramp, 10 s judged (the benchmark: 30 s)
 
 
@@ -43,3 +45,12 @@ def test_an_orbit_beyond_the_envelope_is_warned_about():
     with warnings.catch_warnings():
         warnings.simplefilter("error", sc.ScenarioWarning)
         sc.apply_overrides(base, ["rotors.model='speed'"])  # 20 m/s in still air: held
+
+
+def test_below_the_tilt_limit_the_speed_is_the_command_not_the_limit():
+    """27 m/s commanded on the force-lag model (the tilt limit at 28.0): 27.00 flown. The
+    horizontal integrators once froze whenever the tilt saturated, whichever way the error
+    pointed, so an integrator wound up on the ramp kept the vehicle at the limit, 28.0 m/s
+    (3.7 % over the command)."""
+    o = fly("force_lag", (27.0, 0.0, 0.0), HOLD_S)
+    assert o["held"] and o["tilt_deg"] < 44.0, o

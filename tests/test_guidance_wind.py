@@ -39,7 +39,7 @@ def test_the_wind_term_is_the_field_relative_to_the_air():
 def _airspeed(wind_term: str):
     sets = ["duration=200", "rotors.model=speed", "wind.velocity=[4.2, 0.0, 0.0]",
             f"guidance.wind={wind_term!r}"]  # fmt: skip
-    # The loader warns about the windless orbit (24.2 m/s asked of a 20 m/s envelope) only.
+    # The loader warns about the windless orbit (24.2 m/s asked of a 21 m/s envelope) only.
     with pytest.warns(ScenarioWarning) if wind_term == "none" else nullcontext():
         s = standoff_mj.load_scenario("paper-2d-moving", sets)
     r = standoff_mj.run(s)
@@ -50,7 +50,7 @@ def _airspeed(wind_term: str):
 
 
 def test_in_wind_the_orbit_flies_constant_airspeed_inside_the_envelope():
-    """paper-2d-moving on the rotor-speed model (20 m/s held, the tilt limit at 21.5) in a
+    """paper-2d-moving on the rotor-speed model (21 m/s held, the tilt limit at 21.5) in a
     4.2 m/s wind. Without the wind term the ground speed is 20 and the upwind arc asks 24.2
     of airspeed: the vehicle runs into the tilt limit there (airspeed > 21). With it the
     airspeed stays at v0 within 0.2 m/s (1 % of v0, half the envelope's 2 % band: the wind

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Envelope", "ENVELOPES", "envelope_key", "orbit_airspeed"]
+__all__ = ["Envelope", "ENVELOPES", "envelope_key", "mean_wind_at", "orbit_airspeed"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,10 +36,10 @@ class Envelope:
 _VRS = 3.1  # 0.5 v_h, v_h = 6.29 m/s (world.rotors.RotorSpeedModel.v_h of the MJCF)
 
 ENVELOPES = {
-    # Body drag only: 26 held at 40.8 deg; the 45 deg tilt limit at ~28 (sqrt(m g / k)).
-    "force_lag": Envelope(26.0, 16.0, _VRS, "tilt limit (45 deg) near 28 m/s"),
-    # Rotor drag as well: 20 held at 40.7 deg, the tilt limit reached at 21.5.
-    "speed": Envelope(20.0, 14.0, _VRS, "tilt limit (45 deg) at 21.5 m/s"),
+    # Body drag only: 28 held at the 45 deg tilt limit (sqrt(m g / k) = 28.0).
+    "force_lag": Envelope(28.0, 16.0, _VRS, "tilt limit (45 deg) at 28.0 m/s"),
+    # Rotor drag as well: 21 held at 43.6 deg, the tilt limit reached at 21.5.
+    "speed": Envelope(21.0, 14.0, _VRS, "tilt limit (45 deg) at 21.5 m/s"),
     # Throttle through PX4's static thrust curve, which knows no inflow: at 20 m/s and
     # 39 deg the rotors give ~63 % of the commanded thrust, the integrators run out (19.3
     # of 20); the rotors' speed ceiling at 20.9.
@@ -54,13 +54,21 @@ def envelope_key(rotors) -> str:
     return "speed" if rotors.model == "speed" else "force_lag"
 
 
+def mean_wind_at(wind, altitude: float) -> tuple[float, float]:
+    """Horizontal mean wind [m/s, world ENU] of a ``[wind]`` section at ``altitude`` [m]:
+    ``wind.velocity`` times the log profile's ``ln(z / z0) / ln(z_ref / z0)`` if
+    ``wind.shear = "log"`` (turbulence and gusts left out)."""
+    wx, wy = float(wind.velocity[0]), float(wind.velocity[1])
+    if wind.shear == "log" and (wx or wy):
+        z0, zr = wind.roughness_length, wind.shear_reference_height
+        f = math.log(max(altitude, z0 * 1.0001) / z0) / math.log(zr / z0)
+        wx, wy = wx * f, wy * f
+    return wx, wy
+
+
 def orbit_airspeed(speed: float, wind, altitude: float) -> float:
     """Largest airspeed [m/s] of an orbit flown at ground speed ``speed`` [m/s] in the mean
     wind of ``wind`` (a ``[wind]`` section) at ``altitude`` [m]: ``speed + |w|``, with the
     log profile's factor ``ln(z / z0) / ln(z_ref / z0)`` if ``wind.shear = "log"``
     (turbulence and gusts left out: they are not a steady demand)."""
-    w = math.hypot(wind.velocity[0], wind.velocity[1])
-    if wind.shear == "log" and w > 0.0:
-        z0, zr = wind.roughness_length, wind.shear_reference_height
-        w *= math.log(max(altitude, z0 * 1.0001) / z0) / math.log(zr / z0)
-    return speed + w
+    return speed + math.hypot(*mean_wind_at(wind, altitude))

@@ -171,7 +171,10 @@ def velocity_command(
     # in the direction the error pushes (prevents wind-up during large steps).
     dt = prm[P_DT]
     lim = prm[P_LIM]
-    if not sat_xy:
+    # Horizontally the direction is the force's: an error against the limited force
+    # unwinds the integrator (frozen always, an integrator wound up on the way to the
+    # tilt limit held the vehicle there, faster than commanded).
+    if not sat_xy or ex * fx + ey * fy < 0.0:
         ix = _clamp(ix + prm[P_KI_XY] * ex * dt, lim)
         iy = _clamp(iy + prm[P_KI_XY] * ey * dt, lim)
     if not (sat_z > 0 and ez > 0) and not (sat_z < 0 and ez < 0):
