@@ -18,7 +18,9 @@ def _fake(seed: int, n: int, dof: int):
     nz = rng.chisquare(1, (n, 9))
     tn = tz.sum(axis=1)
     err = np.sqrt(tz) * np.where(rng.random((n, dof)) < 0.5, -1.0, 1.0)
-    z2 = {"target_z2": tz, "nav_z2": nz, "target_err": err}
+    h = dof // 2
+    z2 = {"target_z2": tz, "nav_z2": nz, "target_err": err,
+          "target_pos": tz[:, :h].sum(axis=1), "target_vel": tz[:, h:].sum(axis=1)}  # fmt: skip
     return t, tn, nz.sum(axis=1), dof, ("ok", 0.1, 0.2), z2
 
 
@@ -75,3 +77,22 @@ def test_bad_save_path_exits_2_naming_it(tmp_path, capsys, bad):
     assert ex.value.code == 2
     assert "--save" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_windows_judge_each_10_s_and_find_an_overconfident_one():
+    """30 consistent seeds (chi-square samples of the right dof, 25 Hz for 100 s) but an
+    excess of 1.5x in 60-70 s: every whole window from 20 s in band except that one,
+    named as the worst. The band is the per-sample one (a window's samples are taken as one)."""
+    rng = np.random.default_rng(7)
+    t = np.arange(2500) * 0.04
+    arr = rng.chisquare(4, (30, t.size))
+    # Within a window the samples here are independent, so their mean is tighter than the
+    # per-sample band: every honest window is inside it.
+    bad = (t >= 60.0) & (t < 70.0)
+    arr[:, bad] *= 1.5  # 6.0 against the band's top of 4.77 (30 seeds, 4 dof)
+    arr[:, :10] = np.nan  # no track in the first samples (before 20 s: not judged)
+    w = mc.windows(t, arr, mc.band(30, 4))
+    # Whole windows only: 20-30 ... 80-90 s (the log ends at 99.96 s).
+    assert w["starts"][0] == 20.0 and len(w["starts"]) == 7
+    assert w["high"] == 1 / 7 and w["in_band"] == 6 / 7 and w["low"] == 0.0
+    assert w["worst"][0] == 60.0 and 5.5 < w["worst"][1] < 6.5

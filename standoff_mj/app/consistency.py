@@ -4,7 +4,9 @@
 [--workers 2] [--set KEY=VALUE ...] [--save PATH.npz]``
 prints, for the target EKF (``target_est_cov``) and the navigator (``nav_cov``), the
 ensemble-average NEES per log sample and the fraction of time it lies inside its 95 %
-chi-square band ``chi2(n_seeds * dof) / n_seeds`` (the issue #12 criterion: >= 90 %).
+chi-square band ``chi2(n_seeds * dof) / n_seeds`` (the issue #12 criterion: >= 90 %), and
+per 10 s window after 20 s (issue #25: >= 90 % of the windows), with the target's
+position and velocity blocks also on their own.
 
 ``--save`` writes the ensemble's time series (``save_npz``) so that *where* in time a
 filter leaves its band, and which states are overconfident, can be read afterwards.
@@ -18,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-__all__ = ["nees_series", "band", "run_seed", "summarise", "save_npz", "main"]
+__all__ = ["nees_series", "band", "run_seed", "summarise", "windows", "save_npz", "main"]
 
 
 def _chi2_ppf_large(p: float, k: int) -> float:
@@ -51,6 +53,15 @@ def nees_series(log) -> dict[str, np.ndarray]:
     ok = log.track_status >= 1
     tn = np.full(len(e), np.nan)
     tn[ok] = np.einsum("ni,nij,nj->n", e[ok], np.linalg.inv(C[ok]), e[ok])
+    # The position and velocity blocks on their own (their marginal covariances): the full
+    # state's figure can hide a conservative block beside an overconfident one.
+    h = len(idx) // 2
+    blocks = {}
+    for name, sl in (("target_pos", slice(0, h)), ("target_vel", slice(h, 2 * h))):
+        b = np.full(len(e), np.nan)
+        eb, Cb = e[ok][:, sl], C[ok][:, sl, sl]
+        b[ok] = np.einsum("ni,nij,nj->n", eb, np.linalg.inv(Cb), eb)
+        blocks[name] = b
     x = np.concatenate([log.uav_pos - log.nav_pos, log.uav_vel - log.nav_vel,
                         attitude_error(log.uav_quat, log.nav_quat)], axis=1)  # fmt: skip
     nn = np.einsum("ni,nij,nj->n", x, np.linalg.inv(log.nav_cov), x)
@@ -61,7 +72,7 @@ def nees_series(log) -> dict[str, np.ndarray]:
     te = np.where(ok[:, None], e, np.nan)
     nz = x**2 / np.diagonal(log.nav_cov, axis1=1, axis2=2)
     return {"target": tn, "nav": nn, "t": log.t, "dof": len(idx),
-            "target_z2": tz, "nav_z2": nz, "target_err": te}  # fmt: skip
+            "target_z2": tz, "nav_z2": nz, "target_err": te, **blocks}  # fmt: skip
 
 
 def run_seed(args: tuple[str, int, float, tuple[str, ...]]):
@@ -75,7 +86,7 @@ def run_seed(args: tuple[str, int, float, tuple[str, ...]]):
     r = standoff_mj.run(s)
     n = nees_series(r.log)
     m = r.metrics
-    z2 = {k: n[k] for k in ("target_z2", "nav_z2", "target_err")}
+    z2 = {k: n[k] for k in ("target_z2", "nav_z2", "target_err", "target_pos", "target_vel")}
     return n["t"], n["target"], n["nav"], n["dof"], (r.status, m.standoff_rms, m.height_rms), z2
 
 
@@ -96,8 +107,49 @@ def summarise(results) -> dict:
                          fraction_low=float((mean < lo).mean()),
                          fraction_high=float((mean > hi).mean()),
                          median=float(np.median(mean)))  # fmt: skip
+    t = np.asarray(results[0][0][:k], dtype=float)
+    blocks = (("target", tgt, dof), ("target_pos", None, dof // 2),
+              ("target_vel", None, dof // 2), ("nav", nav, 9))  # fmt: skip
+    for name, arr, d in blocks:
+        if arr is None:
+            arr = np.array([r[5][name][:k] for r in results])
+        out.setdefault(name, {"dof": d, "band": band(n, d)})
+        out[name]["windows"] = windows(t, arr, band(n, d))
     out["runs"] = [r[4] for r in results]
     return out
+
+
+WINDOW_S = 10.0  # the issue's windows (#25): consistency per 10 s, not only over the run
+WINDOW_FROM_S = 20.0  # after the acquisition transient
+
+
+def windows(t, arr, band_: tuple[float, float], width: float = WINDOW_S,
+            start: float = WINDOW_FROM_S) -> dict:  # fmt: skip
+    """Per ``width`` s window from ``start`` s: the window's mean of the ensemble-average
+    NEES (``arr`` (seeds, T), NaN where a seed has no track: samples without every seed are
+    left out), judged against the per-sample 95 % band ``band_`` (samples inside a window
+    are strongly correlated, so its mean has about the per-sample spread). Returns the
+    window starts [s], means, the fraction of windows inside / below / above the band and
+    the worst window (largest mean)."""
+    have = ~np.isnan(arr).any(axis=0)
+    mean = np.where(have, np.nanmean(np.where(have, arr, 0.0), axis=0), np.nan)
+    lo, hi = band_
+    starts, means = [], []
+    t0 = start
+    while t0 + width <= t[-1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + width) & have
+        if sel.any():
+            starts.append(t0)
+            means.append(float(mean[sel].mean()))
+        t0 += width
+    m = np.asarray(means)
+    if not m.size:
+        return {"starts": [], "means": [], "in_band": math.nan, "low": math.nan,
+                "high": math.nan, "worst": None}  # fmt: skip
+    w = int(np.argmax(m))
+    return {"starts": starts, "means": means, "in_band": float(np.mean((m >= lo) & (m <= hi))),
+            "low": float(np.mean(m < lo)), "high": float(np.mean(m > hi)),
+            "worst": (starts[w], float(m[w]))}  # fmt: skip
 
 
 TARGET_STATES = {3: ("x", "y", "z", "vx", "vy", "vz"), 2: ("x", "y", "vx", "vy")}
@@ -169,12 +221,25 @@ def main(argv=None) -> int:
         print(f"{a.preset} {name}: dof {r['dof']}, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}], "
               f"in band {100 * r['fraction_in_band']:.1f} % (low {100 * r['fraction_low']:.1f} %, "
               f"high {100 * r['fraction_high']:.1f} %), median {r['median']:.2f}")  # fmt: skip
+    for name in ("target", "target_pos", "target_vel", "nav"):
+        r = s[name]
+        w = r["windows"]
+        worst = ""
+        if w["worst"] is not None:
+            t0, m = w["worst"]
+            worst = f", worst {m:.2f} at {t0:.0f}-{t0 + WINDOW_S:.0f} s"
+        print(f"{a.preset} {name} ({r['dof']} dof, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}]):"
+              f" {WINDOW_S:.0f} s windows from {WINDOW_FROM_S:.0f} s in band "
+              f"{100 * w['in_band']:.0f} % (low {100 * w['low']:.0f} %, high "
+              f"{100 * w['high']:.0f} %){worst}")  # fmt: skip
     st = [x[0] for x in s["runs"]]
     rms = [x[1] for x in s["runs"]]
     hr = [x[2] for x in s["runs"] if x[2] == x[2]]
     h = f", height RMS max {max(hr):.2f} m" if hr else ""
     print(f"{a.preset}: {st.count('ok')}/{len(st)} ok, standoff RMS max {max(rms):.2f} m{h}")
-    ok = s["target"]["fraction_in_band"] >= 0.9 and s["nav"]["fraction_in_band"] >= 0.9
+    # The issue #12 criterion (time in band) and #25's (10 s windows after 20 s), >= 90 %.
+    ok = all(s[k]["fraction_in_band"] >= 0.9 and s[k]["windows"]["in_band"] >= 0.9
+             for k in ("target", "nav"))  # fmt: skip
     return 0 if ok else 1
 
 
