@@ -8,8 +8,9 @@
 * every run: converged (``metrics.converged``, status ok) and the standoff RMS over the final
   60 s <= 1.5 % R (the issue's bound for ``paper-2d-moving``, applied to all three);
 * street presets: no look-alike detection accepted. An accepted detection is a look-alike's
-  if its ground point (``det_ground``) is nearer a look-alike (their fixed motions,
-  ``world.scenes.DISTRACTORS``) than the target, or farther than ``MISS_M`` from the target;
+  if its ground point (``det_ground``) is nearer a look-alike (their fixed motions: the
+  scene's and the scenario's ``[[traffic]]``, ``world.scenes.scenario_look_alikes``) than
+  the target, or farther than ``MISS_M`` from the target;
 * ``lost-and-found``: every loss reacquired, the worst time from the target reappearing to
   the track (``metrics.json`` ``track.time_to_reacquire_s``) <= 60 s.
 
@@ -28,7 +29,7 @@ import time
 import standoff_mj
 from standoff_mj.app.estimate import estimate_errors
 from standoff_mj.sim.track_metrics import accepted_look_alikes, track_losses
-from standoff_mj.world.scenes import distractors
+from standoff_mj.world.scenes import scenario_look_alikes
 
 RUNS = ("occluded-street", "lost-and-found", "paper-2d-moving")
 RENDERED = ['camera.detector="rendered"', "ekf.pixel_noise_px=0.6", "ekf.size_noise_px=2.0"]
@@ -44,7 +45,7 @@ MISS_M = 4.0
 def _look_alike_accepted(s, log) -> tuple[int, float]:
     """(accepted detections that were a look-alike's, worst miss from the target [m])."""
     target = s.target.build(None, s.duration)
-    return accepted_look_alikes(log, target, distractors(s.world.scene).values(), MISS_M)
+    return accepted_look_alikes(log, target, scenario_look_alikes(s).values(), MISS_M)
 
 
 def one(job: tuple[str, int]) -> dict:
@@ -81,7 +82,7 @@ def one(job: tuple[str, int]) -> dict:
         "all_reacquired": track["all_reacquired"],
         "time_to_reacquire_s": track["time_to_reacquire_s"],
     }
-    if s.world.scene != "default":
+    if scenario_look_alikes(s):
         bad, worst = _look_alike_accepted(s, log)
         out["look_alike_accepted"], out["accepted_worst_miss_m"] = bad, worst
         checks["no_look_alike"] = bad == 0

@@ -38,6 +38,7 @@ from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.sensing.profiles import SensorsSpec, profile
+from standoff_mj.world.traffic import CarSpec
 from standoff_mj.world.wind_params import WindParams
 
 if sys.version_info >= (3, 11):
@@ -163,12 +164,20 @@ class WorldSpec:
             "", "'default' (ground, target) or 'street' (buildings, look-alike cars)"
         ),
     )
+    scene_cars: bool = field(
+        default=True,
+        metadata=params.key(
+            "", "keep the scene's shipped look-alike cars (street: 3); false: only [[traffic]]"
+        ),
+    )
 
     def __post_init__(self) -> None:
         from standoff_mj.world.scenes import SCENES
 
         if self.scene not in SCENES:
             _fail("world.scene", f"must be one of {', '.join(SCENES)}, got {self.scene!r}")
+        if not isinstance(self.scene_cars, bool):
+            _fail("world.scene_cars", f"must be true or false, got {self.scene_cars!r}")
 
 
 @dataclass(frozen=True)
@@ -384,6 +393,14 @@ class Scenario:
             "", "faults in flight: [[faults]] tables, one per fault (docs/faults.md)"
         ),  # fmt: skip
     )
+    traffic: tuple[CarSpec, ...] = field(
+        default=(),
+        metadata=params.key(
+            "",
+            "cars besides the target: [[traffic]] tables, one per car, added to the "
+            "scene's own (docs/vision.md, Traffic)",
+        ),  # fmt: skip
+    )
 
     def __post_init__(self) -> None:
         _check(self)
@@ -410,6 +427,9 @@ def _check(s: Scenario) -> None:
     if s.model not in ("6dof", "kinematic"):
         _fail("model", f"must be '6dof' or 'kinematic', got {s.model!r}")
     _check_faults(s)
+    if s.traffic and s.model != "6dof":
+        _fail("traffic", f"cars are bodies of the MuJoCo world: need model = '6dof', "
+                         f"got {s.model!r}")  # fmt: skip
     if s.target.profile not in TARGET_PROFILES:
         _fail(
             "target.profile",
@@ -665,6 +685,8 @@ def from_dict(cls, data: dict, path: str = ""):
         msg = str(exc)
         if path and msg.startswith(f"{path}."):  # already names the key path
             raise ScenarioError(msg) from None
+        if getattr(exc, "key", None) in names:  # names its own key (CarSpecError)
+            _fail(f"{path}.{exc.key}" if path else exc.key, exc.msg)
         _fail(path or cls.__name__, msg)
 
 
@@ -806,6 +828,7 @@ def load(name_or_path: str | Path) -> Scenario:
 
 _UNSET_OK = ("ekf.dim", "rotors.tau_up", "rotors.tau_down")
 _FAULT_KEYS = tuple(f.name for f in dataclasses.fields(FaultSpec))
+_LISTS = {"faults": _FAULT_KEYS, "traffic": tuple(f.name for f in dataclasses.fields(CarSpec))}
 
 
 def may_be_unset(key: str) -> bool:
@@ -813,8 +836,8 @@ def may_be_unset(key: str) -> bool:
     set: ``[target]``'s keys (the profile judges them), ``ekf.dim`` and the optional (unset)
     keys."""
     parts = key.split(".")
-    if parts[0] == "faults" and len(parts) == 3 and parts[1].isdigit():
-        return parts[2] in _FAULT_KEYS  # a fault's key it leaves at its default
+    if parts[0] in _LISTS and len(parts) == 3 and parts[1].isdigit():
+        return parts[2] in _LISTS[parts[0]]  # an entry's key it leaves at its default
     return (parts[0] == "target" and len(parts) == 2) or key in _UNSET_OK
 
 
@@ -847,7 +870,7 @@ def apply_overrides(
                                         f"{label} {item!r} ({len(node)} entries)")  # fmt: skip
                 node = node[int(part)]
                 continue
-            if part == "faults" and i == 0 and part not in node:
+            if part in _LISTS and i == 0 and part not in node:
                 node[part] = []
             if not isinstance(node.get(part), (dict, list)):
                 raise ScenarioError(

@@ -49,7 +49,7 @@ from standoff_mj.sim.rollout import Rollout, TargetTruth
 from standoff_mj.world.fleet import fleet_simulations, vehicle_prefix
 from standoff_mj.world.physics import Simulation
 from standoff_mj.world.rotors import RotorSpeedModel
-from standoff_mj.world.scenes import distractors, load_world
+from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
 from standoff_mj.world.wind import WindField
 
 __all__ = ["build_rollout", "run"]
@@ -193,8 +193,8 @@ def build_rollout(
     kinds = tuple(given)
     guidance, estimator, controller, sensor = (given[k].get(0) for k in kinds)
     if sim is None:
-        w = s.world.scene
-        sim = Simulation(load_world(w, s.rotors.model, n), movers=distractors(w))
+        # The scene, its shipped look-alikes and the scenario's [[traffic]], moved together.
+        sim = Simulation(scenario_world(s), movers=scenario_look_alikes(s))
     # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
     sims = fleet_simulations(n, first=sim)
     sim = sims[0]
@@ -487,9 +487,11 @@ def _vehicle_blocks(s, sim, i, target, cue, cam_rng, gparams, *, sensor=None, es
     truth_fed = estimator is None and s.estimation.source == "truth"
     on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
     if sensor is None and not truth_fed and on_frames:
-        street = s.world.scene != "default"
-        cars = distractors(s.world.scene) if street else None
-        sensor = build_sensor(s.camera, sim, cam_rng, occlusion=street, pose=pose,
+        # Every car but the target is a look-alike the camera may report; cars occlude too,
+        # so a world with any gets rays (the default scene without traffic: none, as before).
+        cars = scenario_look_alikes(s) or None
+        blind = s.world.scene != "default" or cars is not None
+        sensor = build_sensor(s.camera, sim, cam_rng, occlusion=blind, pose=pose,
                               look_alikes=cars)  # fmt: skip
     if estimator is None:
         if truth_fed:

@@ -65,8 +65,16 @@ def run_meta(scenario: Scenario, *, log_hz: float, physics_dt: float, model: str
         v = scenario.vehicles
         fleet = {"vehicles": v.count, "coop_spacing": scenario.coop.spacing,
                  "drop_index": v.drop_index, "drop_time": v.drop_time}  # fmt: skip
+    traffic = {}
+    if scenario.traffic or not scenario.world.scene_cars:
+        # The cars are not logged (their motion is data): a video replays them from these.
+        import json
+
+        cars = [c.to_table() for c in scenario.traffic]
+        traffic = {"traffic": json.dumps(cars), "scene_cars": scenario.world.scene_cars}
     return {
         **fleet,
+        **traffic,
         "log_hz": float(log_hz),
         "physics_dt": float(physics_dt),
         "radius": g.radius,

@@ -23,7 +23,14 @@ import numpy as np
 
 from standoff_mj.world.physics import ROTOR_NAMES, Simulation, load_model
 
-__all__ = ["VehicleNames", "vehicle_prefix", "vehicle_names", "compose_fleet", "fleet_simulations"]
+__all__ = [
+    "VehicleNames",
+    "vehicle_prefix",
+    "vehicle_names",
+    "compose_fleet",
+    "fleet_mjcf",
+    "fleet_simulations",
+]
 
 
 @dataclass(frozen=True)
@@ -51,15 +58,25 @@ def vehicle_names(i: int) -> VehicleNames:
 def compose_fleet(n: int, scene: str = "default", rotor_model: str = "force_lag") -> mujoco.MjModel:
     """World ``scene`` (``world.scene``) with ``n`` >= 1 quadrotors of ``rotor_model``
     (``rotors.model``); ``n = 1`` is the world file itself, compiled by :func:`load_model`."""
-    from standoff_mj.world.scenes import vehicle_file, world_path
+    from standoff_mj.world.scenes import world_path
 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"vehicles.count must be an integer >= 1, got {n!r}")
     path = world_path(scene, rotor_model)
     if n == 1:
         return load_model(path)
+    root = fleet_mjcf(n, scene, rotor_model)
+    return mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+
+
+def fleet_mjcf(n: int, scene: str = "default", rotor_model: str = "force_lag"):
+    """The dm_control ``mjcf`` root of :func:`compose_fleet`'s world, not compiled (``n`` >= 2;
+    :func:`standoff_mj.world.scenes.load_world` adds a scenario's traffic to it)."""
     from dm_control import mjcf
 
+    from standoff_mj.world.scenes import vehicle_file, world_path
+
+    path = world_path(scene, rotor_model)
     root = mjcf.from_path(str(path))
     key = root.find("key", "hover")
     qpos0 = np.asarray(key.qpos, dtype=float)  # the one vehicle's hover pose (7)
@@ -77,7 +94,7 @@ def compose_fleet(n: int, scene: str = "default", rotor_model: str = "force_lag"
     key.qvel = np.zeros(6 * n)
     key.ctrl = np.tile(ctrl0, n)
     key.act = np.tile(act0, n)
-    return mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    return root
 
 
 def fleet_simulations(n: int, first: Simulation | None = None) -> list[Simulation]:

@@ -8,6 +8,13 @@ and :func:`load_world` builds any of them with N vehicles. The look-alikes
 are mocap bodies moved on their own profiles (:data:`DISTRACTORS`) by
 :class:`standoff_mj.world.physics.Simulation` together with the target; they have no
 contacts, so the flight physics is the same in every scene.
+
+A scenario's ``[[traffic]]`` (:mod:`standoff_mj.world.traffic`) adds cars of its own to any
+scene, and ``world.scene_cars = false`` drops the scene's shipped ones:
+:func:`load_world` builds them into the model (``traffic=``, ``scene_cars=``) and
+:func:`look_alikes` gives every car's motion, what the physics moves and scoring reads
+(:func:`scenario_world`, :func:`scenario_look_alikes` for a scenario). With neither, the
+world is the shipped file compiled as it was.
 """
 
 from __future__ import annotations
@@ -23,6 +30,9 @@ __all__ = [
     "world_path",
     "vehicle_file",
     "load_world",
+    "look_alikes",
+    "scenario_world",
+    "scenario_look_alikes",
 ]
 
 SCENES = {"default": "scene.xml", "street": "street.xml"}
@@ -85,9 +95,68 @@ def vehicle_file(rotor_model: str = "force_lag"):
     return models_dir() / VEHICLES[rotor_model]
 
 
-def load_world(scene: str = "default", rotor_model: str = "force_lag", n: int = 1):
+def load_world(
+    scene: str = "default",
+    rotor_model: str = "force_lag",
+    n: int = 1,
+    traffic=(),
+    scene_cars: bool = True,
+):
     """The compiled MjModel of ``scene`` with ``n`` vehicles of ``rotor_model``: the world
-    file itself for one vehicle, else :func:`standoff_mj.world.fleet.compose_fleet`."""
-    from standoff_mj.world.fleet import compose_fleet
+    file itself for one vehicle, else :func:`standoff_mj.world.fleet.compose_fleet`.
 
-    return compose_fleet(n, scene=scene, rotor_model=rotor_model)
+    traffic: :class:`~standoff_mj.world.traffic.CarSpec` s added as mocap bodies
+    ``traffic{i}`` (:func:`standoff_mj.world.traffic.add_cars`); scene_cars: False deletes
+    the scene's own look-alikes (:data:`DISTRACTORS`). With neither the model is compiled
+    from the file as before (``mujoco.MjSpec`` is used only to change it)."""
+    import mujoco
+
+    from standoff_mj.world.fleet import compose_fleet, fleet_mjcf
+    from standoff_mj.world.traffic import add_cars
+
+    traffic = tuple(traffic)
+    if not traffic and scene_cars:
+        return compose_fleet(n, scene=scene, rotor_model=rotor_model)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"vehicles.count must be an integer >= 1, got {n!r}")
+    if n == 1:
+        spec = mujoco.MjSpec.from_file(str(world_path(scene, rotor_model)))
+    else:
+        root = fleet_mjcf(n, scene, rotor_model)
+        spec = mujoco.MjSpec.from_string(root.to_xml_string(), assets=root.get_assets())
+    if not scene_cars:
+        for name in DISTRACTORS[scene]:
+            spec.delete(spec.body(name))
+    if traffic:
+        # The target's geoms as compiled (orientations resolved) are what each car copies.
+        add_cars(spec, spec.copy().compile(), traffic)
+    try:
+        return spec.compile()
+    except ValueError as exc:  # MuJoCo's compile errors arrive as ValueError
+        raise ValueError(f"world {scene!r} with traffic failed to compile: {exc}") from exc
+
+
+def look_alikes(scene: str = "default", traffic=(), scene_cars: bool = True) -> dict:
+    """``{body name: motion}`` of every car but the target in the world :func:`load_world`
+    builds with these arguments: the scene's own (unless ``scene_cars`` is False), then
+    ``traffic{i}`` for each entry of ``traffic``. Their motions' ``state(t).position_w`` is
+    the body origin [m, world ENU]."""
+    from standoff_mj.world.traffic import car_name
+
+    out = distractors(scene) if scene_cars else {}
+    for i, car in enumerate(traffic):
+        out[car_name(i)] = car.build()
+    return out
+
+
+def scenario_world(s):
+    """:func:`load_world` for a scenario ``s`` (its ``world``, ``rotors.model``,
+    ``vehicles.count``, ``traffic``)."""
+    return load_world(s.world.scene, s.rotors.model, s.vehicles.count, s.traffic,
+                      s.world.scene_cars)  # fmt: skip
+
+
+def scenario_look_alikes(s) -> dict:
+    """:func:`look_alikes` of a scenario ``s``: every car its world holds besides the target
+    (what the physics moves, the model detector sees and scoring counts as a look-alike)."""
+    return look_alikes(s.world.scene, s.traffic, s.world.scene_cars)

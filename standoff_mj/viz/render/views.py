@@ -69,10 +69,12 @@ class LogRenderer:
         self.gl_renderer = check_backend()
         # The scene the log was flown in (meta "scene", world.scene; older logs: default).
         scene = str(log.meta.get("scene", "default"))
+        # A scenario's [[traffic]] and world.scene_cars (meta "traffic", "scene_cars").
+        traffic, scene_cars = _traffic(log.meta)
         if model is None:
-            from standoff_mj.world.scenes import load_scene
+            from standoff_mj.world.scenes import load_world
 
-            model = load_scene(scene)
+            model = load_world(scene, traffic=traffic, scene_cars=scene_cars)
         else:
             model = copy.copy(model)  # a deep copy: the caller's model is never touched
         self.model = m = model
@@ -127,10 +129,10 @@ class LogRenderer:
         self._state_index = -1
         # The scene's look-alike cars move on fixed profiles (world.scenes.DISTRACTORS): the
         # log does not record them, their motion is replayed from the same profiles.
-        from standoff_mj.world.scenes import distractors
+        from standoff_mj.world.scenes import look_alikes
 
         self._movers = []
-        for name, motion in distractors(scene).items():
+        for name, motion in look_alikes(scene, traffic, scene_cars).items():
             b = mujoco.mj_name2id(m, obj.mjOBJ_BODY, name)
             if b >= 0 and m.body_mocapid[b] >= 0:
                 self._movers.append((int(m.body_mocapid[b]), motion))
@@ -339,3 +341,17 @@ class LogRenderer:
                 x, y = bounds[k], h + (height - h - text_h) // 2
         f.draw(out, x, y, lines)
         return out
+
+
+def _traffic(meta: dict) -> tuple[tuple, bool]:
+    """The ``[[traffic]]`` cars and ``world.scene_cars`` a log's meta records (none, True for
+    a run without traffic and for older logs)."""
+    raw = meta.get("traffic")
+    if raw is None:
+        return (), True
+    import json
+
+    from standoff_mj.world.traffic import CarSpec
+
+    cars = tuple(CarSpec(**d) for d in json.loads(str(raw)))
+    return cars, bool(meta.get("scene_cars", True))
