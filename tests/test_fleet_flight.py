@@ -84,3 +84,25 @@ def test_a_lost_vehicle_leaves_the_ring_and_the_others_respace():
     gap = math.degrees((psi[1] - psi[0]) % (2 * math.pi))
     assert abs(abs(gap) - 180.0) <= 8.0
     print(f"re-lock {f.lock_time:.1f} s after the drop, gap {gap:.2f} deg")
+
+
+def test_a_fleet_in_wind_flies_the_wind_term_and_locks_its_phase_relative_to_the_air():
+    """guidance.wind = "observer" in a 5.4 m/s wind: each vehicle flies v0 of airspeed, so
+    the phase it traverses uniformly is the one around the target's velocity relative to
+    the air (v_t - w); the coordinator spaces that phase on each vehicle's wind estimate and
+    the metric (``fleet_phase``) takes it around the true target in the mean wind. The
+    spacing holds the issue's 3 deg RMS / 8 deg max over the final 60 s (measured 0.23 deg,
+    the observer's noise in the phase), and the logged phase is the air-relative one."""
+    from standoff_mj.guidance.coordination import orbit_phase
+
+    sets = ["duration=300", "wind.velocity=[5.0, 2.0, 0.0]", "guidance.wind=observer"]
+    s = standoff_mj.load_scenario("coop-2d-moving", sets)
+    r = standoff_mj.run(s)
+    f = r.fleet
+    assert r.status == "ok", r.reason
+    assert f.phase_rms_deg <= 3.0 and f.phase_max_deg <= 8.0, (f.phase_rms_deg, f.phase_max_deg)
+    assert max(f.standoff_rms) <= 0.01 * s.guidance.radius, f.standoff_rms
+    log = r.log
+    rel = log.fleet_pos[:, :, :2] - log.target_pos[:, None, :2]
+    air = orbit_phase(rel, log.target_vel - np.array([5.0, 2.0, 0.0]), 20.0, 1)
+    assert np.array_equal(log.fleet_phase, air)

@@ -279,15 +279,8 @@ def test_a_filter_that_takes_a_wrong_pose_as_exact_is_warned_about():
     named = r"navigation\.source = .estimate.*misalignment_rad.*every ekf\.pose_\* is 0"
     with pytest.warns(sc.ScenarioWarning, match=named):
         sc.apply_overrides(sc.load("paper-2d-moving-real"), zero)
-    # Every preset loads without a warning, but one that flies outside the envelope on
-    # purpose: coop-street-real's 20 m/s orbit in its 4 m/s mean wind asks 24 m/s of
-    # airspeed on the upwind arc, where the rotor-speed model holds 20 (docs/cooperative.md).
-    for name in sc.list_presets():
-        with warnings.catch_warnings(record=True) as got:
-            warnings.simplefilter("always", sc.ScenarioWarning)
+    # No preset warns (this one nor the envelope's, config/envelope.py).
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sc.ScenarioWarning)
+        for name in sc.list_presets():
             sc.load(name)
-        msgs = [str(w.message) for w in got]
-        if name == "coop-street-real":
-            assert len(msgs) == 1 and msgs[0].startswith("guidance.speed: 20.0 m/s"), msgs
-        else:
-            assert not msgs, (name, msgs)

@@ -448,9 +448,6 @@ def _check(s: Scenario) -> None:
             f"must equal guidance.dimension ({s.guidance.dimension}): a {s.ekf.dim}-D filter "
             f"cannot serve {s.guidance.dimension}-D guidance, got {s.ekf.dim}",
         )
-    if s.guidance.wind != "none" and s.model == "kinematic":
-        _fail("guidance.wind", f"{s.guidance.wind!r} needs model = '6dof' (the kinematic model "
-                               "has no wind observer)")  # fmt: skip
     if s.camera.detector == "rendered" and s.model == "kinematic":
         _fail(
             "camera.detector", "'rendered' needs model = '6dof' (the kinematic model has no camera)"

@@ -48,7 +48,8 @@ class GuidanceParams:
     horizontal): the field is solved for the target's velocity relative to the air,
     ``v_t - w``, so v0 is the airspeed, and the command is that air velocity plus w. An
     orbit then asks v0 of airspeed all round (the envelope's figure, not v0 + |w|) and
-    needs ``|v_t - w| < v0``.
+    needs ``|v_t - w| < v0``. The kinematic model flies in still air (eq. 11 with w = 0),
+    where both are the same.
     """
 
     radius: float = field(default=300.0, metadata=key("m", "standoff radius R (horizontal)"))

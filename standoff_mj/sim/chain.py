@@ -149,6 +149,7 @@ class VehicleChain:
         self.vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=yaw)
         self.dropped = False
         self.latest_det = None
+        self.wind_w = (0.0, 0.0, 0.0)  # the wind observer's last estimate [m/s, world]
 
     def first_estimate(self) -> None:
         """Give the estimator its start time, so every estimate carries a time (the cue's)."""
@@ -228,6 +229,7 @@ class VehicleChain:
         rd = self._rotor_drag
         c = None if rd is None else rd()
         w = self.wind_observer.update(self.nav_state(), self._specific_force(), c)
+        self.wind_w = w
         if self._set_wind is not None:
             self._set_wind(w)
         if self._set_guidance_wind is not None:

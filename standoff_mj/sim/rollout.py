@@ -27,6 +27,7 @@ from functools import reduce
 import mujoco
 import numpy as np
 
+from standoff_mj.config.envelope import mean_wind_at
 from standoff_mj.control import inner_kernel
 from standoff_mj.guidance.coordination import orbit_phase
 from standoff_mj.interfaces import (
@@ -252,10 +253,17 @@ class Rollout:
         if k >= 0 and t >= s.vehicles.drop_time and not chains[k].dropped:
             chains[k].dropped = True  # its camera fails and it leaves the ring
         pos, est, active = [], [], []
+        air = s.guidance.wind == "observer"
         for c in chains:
             pos.append(c.nav_state().position_w)
             e = c.flown()
-            est.append((extrapolate(e, t), e.velocity_w))
+            v = e.velocity_w
+            if air:
+                # With the wind term a vehicle flies v0 relative to the air around a target
+                # that moves at v_t - w there: the phase it traverses uniformly is that one.
+                w = c.wind_w
+                v = (v[0] - w[0], v[1] - w[1], v[2])
+            est.append((extrapolate(e, t), v))
             active.append(not c.dropped)
         for c, v in zip(chains, self._coordinator.speeds(t, pos, est, active), strict=True):
             c.guidance.speed = v
@@ -327,9 +335,16 @@ class Rollout:
         n = b.n
         if n == 0:
             return
-        g = self.scenario.guidance
+        s = self.scenario
+        g = s.guidance
         rel = b.fleet_pos[:n, :, :2] - b.target_pos[:n, None, :2]
-        b.fleet_phase[:n] = orbit_phase(rel, b.target_vel[:n], g.speed, g.direction)
+        vt = b.target_vel[:n]
+        if g.wind == "observer":
+            # Relative to the air (the mean wind at the flight altitude, as the coordinator
+            # flies it on the observer's estimate): see _task_coordination.
+            w = mean_wind_at(s.wind, g.altitude if g.dimension == 2 else g.height)
+            vt = vt - np.array([w[0], w[1], 0.0])
+        b.fleet_phase[:n] = orbit_phase(rel, vt, g.speed, g.direction)
 
     def meta(self) -> dict:
         """The log's metadata (:func:`standoff_mj.sim.result.run_meta`)."""
