@@ -48,7 +48,10 @@ class GuidanceParams:
     horizontal): the field is solved for the target's velocity relative to the air,
     ``v_t - w``, so v0 is the airspeed, and the command is that air velocity plus w. An
     orbit then asks v0 of airspeed all round (the envelope's figure, not v0 + |w|) and
-    needs ``|v_t - w| < v0``. The kinematic model flies in still air (eq. 11 with w = 0),
+    needs ``|v_t - w| < v0``. wind_time_constant: the wind term takes the estimate's mean,
+    a first-order low-pass of this time constant [s] >= 0 (0: the estimate itself): the
+    velocity loop rejects the turbulence; flown by the guidance, every gust would carry the
+    vehicle along (30 s: above the Dryden scales' L / V of 10-25 s at 100 m). The kinematic model flies in still air (eq. 11 with w = 0),
     where both are the same.
     """
 
@@ -85,6 +88,10 @@ class GuidanceParams:
         default="none",
         metadata=key("", "wind term of eqs. 11-13: 'none' (v0 = ground speed) or 'observer'"),
     )
+    wind_time_constant: float = field(
+        default=30.0,
+        metadata=key("s", "low-pass of the wind estimate the wind term takes (0: none)"),
+    )
 
     def __post_init__(self) -> None:
         for name in ("radius", "height", "speed", "kappa", "altitude", "altitude_gain",
@@ -99,6 +106,10 @@ class GuidanceParams:
         if self.feedforward not in ("difference", "analytic"):
             raise ValueError(
                 f"guidance.feedforward must be 'difference' or 'analytic', got {self.feedforward!r}"
+            )
+        if not (math.isfinite(self.wind_time_constant) and self.wind_time_constant >= 0):
+            raise ValueError(
+                f"guidance.wind_time_constant must be >= 0 s, got {self.wind_time_constant!r}"
             )
         if self.wind not in ("none", "observer"):
             raise ValueError(f"guidance.wind must be 'none' or 'observer', got {self.wind!r}")

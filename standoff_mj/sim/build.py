@@ -383,7 +383,8 @@ def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, na
     wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
     return VehicleChain(i, sim, truth, sensor=sensor, estimator=estimator, guidance=guidance,
                         controller=controller, navigator=navigator, names=names,
-                        wind_observer=wo[0], specific_force=wo[1], rotor_drag=wo[2])  # fmt: skip
+                        wind_observer=wo[0], specific_force=wo[1], rotor_drag=wo[2],
+                        wind_mean_time_constant=s.guidance.wind_time_constant)  # fmt: skip
 
 
 def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None):

@@ -13,6 +13,8 @@ velocity loop, inner loop.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 
 from standoff_mj.interfaces import Estimator, FlightController, Guidance, Navigator, Sensor
@@ -58,6 +60,7 @@ class VehicleChain:
         wind_observer=None,
         specific_force: Callable[[], tuple[float, float, float]] | None = None,
         rotor_drag: Callable[[], float] | None = None,
+        wind_mean_time_constant: float = 0.0,
     ) -> None:
         self.index = index
         self.sim = sim
@@ -71,8 +74,12 @@ class VehicleChain:
         if wind_observer is not None and specific_force is None:
             raise ValueError("a wind observer needs specific_force (the accelerometer)")
         self._set_wind = getattr(controller, "set_wind_estimate", None)
-        # The guidance's wind term (guidance.wind = "observer") takes the same estimate.
+        # The guidance's wind term (guidance.wind = "observer") and the fleet's phase take
+        # the estimate's mean: first-order low-pass of time constant
+        # wind_mean_time_constant [s] (0: the estimate itself). The velocity loop rejects
+        # the turbulence; flown by the guidance it would carry the vehicle with every gust.
         self._set_guidance_wind = getattr(guidance, "set_wind_estimate", None)
+        self._wind_tau = float(wind_mean_time_constant)
         self.shared = None
         self.sink: Callable | None = None
         self.dropped = False  # its camera failed / it left the ring (coop.drop_*)
@@ -149,7 +156,16 @@ class VehicleChain:
         self.vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=yaw)
         self.dropped = False
         self.latest_det = None
-        self.wind_w = (0.0, 0.0, 0.0)  # the wind observer's last estimate [m/s, world]
+        # The wind the guidance and the phase take [m/s, world]: the observer's estimate, or
+        # its mean (wind_mean_time_constant).
+        self.wind_w = (0.0, 0.0, 0.0)
+        self._wind_n = 0
+        wo = self.wind_observer
+        self._wind_alpha = (
+            1.0 - math.exp(-1.0 / (wo.rate_hz * self._wind_tau))
+            if wo is not None and self._wind_tau > 0.0
+            else 1.0
+        )
 
     def first_estimate(self) -> None:
         """Give the estimator its start time, so every estimate carries a time (the cue's)."""
@@ -229,9 +245,18 @@ class VehicleChain:
         rd = self._rotor_drag
         c = None if rd is None else rd()
         w = self.wind_observer.update(self.nav_state(), self._specific_force(), c)
-        self.wind_w = w
         if self._set_wind is not None:
             self._set_wind(w)
+        tau = self._wind_tau
+        if tau > 0.0:
+            if self._wind_n == 0:
+                m = tuple(w)
+            else:
+                a = self._wind_alpha
+                m = tuple(x + a * (y - x) for x, y in zip(self.wind_w, w, strict=True))
+            self._wind_n += 1
+            w = m
+        self.wind_w = w
         if self._set_guidance_wind is not None:
             self._set_guidance_wind(w)
 
