@@ -51,8 +51,8 @@ class GuidanceParams:
     needs ``|v_t - w| < v0``. wind_time_constant: the wind term takes the estimate's mean,
     a first-order low-pass of this time constant [s] >= 0 (0: the estimate itself): the
     velocity loop rejects the turbulence; flown by the guidance, every gust would carry the
-    vehicle along (30 s: above the Dryden scales' L / V of 10-25 s at 100 m). The kinematic model flies in still air (eq. 11 with w = 0),
-    where both are the same.
+    vehicle along (30 s: above the Dryden scales' L / V of 10-25 s at 100 m). The
+    kinematic model flies in still air (eq. 11 with w = 0), where both are the same.
     """
 
     radius: float = field(default=300.0, metadata=key("m", "standoff radius R (horizontal)"))

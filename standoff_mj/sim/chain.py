@@ -14,7 +14,6 @@ velocity loop, inner loop.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Callable
 
 from standoff_mj.interfaces import Estimator, FlightController, Guidance, Navigator, Sensor
