@@ -396,3 +396,35 @@ def test_while_searching_a_look_alike_reached_only_by_the_gate_growth_must_conti
     assert g.log_row(13.0)[3] == 1.0  # refused after the window: another car's track
     acc = _feed(g, 13.0, 14.0, lambda t: (4.0 * t - 10.0, 3.0))  # the target, 45 m from the cue
     assert acc.index(True) == 4 and g.status == TrackStatus.TRACKING  # M-of-N: 5th frame
+
+
+class _Fleet:
+    """A fleet's shared estimate: the car tracked at ``pos`` (2-D), 2 m 1-sigma, at rest."""
+
+    def __init__(self, pos, status=TrackStatus.TRACKING):
+        self.pos, self.status = pos, status
+
+    def estimate(self) -> TargetEstimate:
+        c = np.diag([4.0, 4.0, 0.25, 0.25])
+        return TargetEstimate(0.0, (*self.pos, 0.0), (0.0, 0.0, 0.0), c,
+                              (2.0, 2.0, 0.0, 0.5, 0.5, 0.0), self.status, math.nan)  # fmt: skip
+
+
+def test_in_a_fleet_a_candidate_must_agree_with_the_fleets_track_while_it_has_one():
+    """#23, coop-street-real seed 2: a vehicle's own track lost (and drifted), its reach
+    set admits a parked look-alike 40 m off the road while two other vehicles track the
+    car. With the fleet's shared estimate tracking elsewhere the candidate is refused at
+    the gate; at the fleet's estimate it is confirmed; with the fleet coasting (nobody sees
+    the car) the vehicle's own gate alone decides, as without a fleet."""
+    where = lambda t: (5.0, 0.0)  # noqa: E731  (inside the cue's gate)
+    alone = _gated()
+    assert any(_feed(alone, 0.0, 1.0, where))
+    g = _gated()
+    g.fleet = _Fleet((5.0, 40.0))  # the fleet sees the car 40 m away (d2 = 400 / 13 > 11.6)
+    assert not any(_feed(g, 0.0, 1.0, where)) and g.n_gate_rejected == 25
+    g = _gated()
+    g.fleet = _Fleet((6.0, 1.0))  # the fleet's car is this one
+    assert any(_feed(g, 0.0, 1.0, where))
+    g = _gated()
+    g.fleet = _Fleet((5.0, 40.0), TrackStatus.COASTING)
+    assert any(_feed(g, 0.0, 1.0, where))

@@ -13,6 +13,12 @@ goes to it unchanged (its own chi-square gate). While it has no track ("searchin
    1-sigma ``sigma``, dt since the start) while searching, and the last accepted estimate
    (dt since then) once lost: a target that stopped or turned under cover is still inside
    this reach set, where the EKF's constant-velocity prediction has driven on without it.
+   In a fleet (``fleet``: the shared, fused estimate) a candidate must also lie inside the
+   chi-square gate of that estimate's prediction while it is tracking: another vehicle
+   sees the car now, so a car elsewhere is not it, whatever this vehicle's own lost track
+   (which may have drifted off the road) still admits (coop-street-real, seed 2: a parked
+   look-alike 40 m off the road confirmed from a drifted track while two vehicles tracked
+   the car).
 3. Refused if within ``clutter_radius_m`` of the clutter map: detections the tracking EKF
    rejected farther than ``clutter_radius_m`` from its estimate (a look-alike the gate kept
    out), remembered for ``clutter_memory_s`` after they were last seen (a parked look-alike
@@ -72,6 +78,10 @@ class GatedInitiation:
     def __init__(self, ekf: TargetEKF, params: InitiationParams) -> None:
         self.ekf = ekf
         self.params = params
+        # A fleet's shared estimate (``estimate()`` -> TargetEstimate, e.g. CI fusion), set
+        # by the composition root: while it is tracking, a candidate must also fall inside
+        # its gate (:meth:`_in_fleet_gate`). None: alone.
+        self.fleet = None
         self._gate = chi2_ppf(params.gate_probability, 2)
         self._gate4 = chi2_ppf(params.gate_probability, 4)  # position + velocity
         self._plane_z = ekf.cue_position_w[2] + ekf.target_center_height_m
@@ -145,7 +155,7 @@ class GatedInitiation:
             self.n_gate_rejected += 1
             return False
         t = detection.t_capture
-        if not self._in_gate(z, t):
+        if not self._in_gate(z, t) or not self._in_fleet_gate(z, t):
             self.n_gate_rejected += 1
             return False
         if self._on_clutter(z, t):
@@ -421,6 +431,34 @@ class GatedInitiation:
         reach = math.sqrt(self._gate * (sigma * sigma + p.consistency_m**2))
         reach += p.max_speed_m_s * max(t - t_ref, 0.0)
         return math.hypot(z[0] - x, z[1] - y) <= min(reach, p.max_gate_m)
+
+    def _in_fleet_gate(self, z: tuple[float, float], t: float) -> bool:
+        """Inside the chi-square gate (``gate_probability``, 2 dof) of the fleet's shared
+        estimate predicted to ``t`` (its horizontal covariance plus ``consistency_m^2``),
+        while that estimate is tracking: another vehicle sees the car now, so a candidate
+        elsewhere is not it, however well it fits this vehicle's own (lost, perhaps wrong)
+        reach set. True without a fleet (``fleet`` None) or when the fleet has no track."""
+        fleet = self.fleet
+        if fleet is None:
+            return True
+        e = fleet.estimate()
+        if e is None or e.status != TrackStatus.TRACKING:
+            return True
+        h = t - e.t
+        dx = z[0] - (e.position_w[0] + e.velocity_w[0] * h)
+        dy = z[1] - (e.position_w[1] + e.velocity_w[1] * h)
+        c = e.covariance
+        r2 = self.params.consistency_m**2
+        d = self.ekf.params.dim
+        # Position and velocity blocks of the fused covariance, predicted over h.
+        pxx = float(c[0, 0] + 2 * h * c[0, d] + h * h * c[d, d]) + r2
+        pyy = float(c[1, 1] + 2 * h * c[1, d + 1] + h * h * c[d + 1, d + 1]) + r2
+        pxy = float(c[0, 1] + h * (c[0, d + 1] + c[1, d]) + h * h * c[d, d + 1])
+        det = pxx * pyy - pxy * pxy
+        if det <= 0.0:
+            return True
+        d2 = (pyy * dx * dx - 2.0 * pxy * dx * dy + pxx * dy * dy) / det
+        return d2 <= self._gate
 
     def _near_cue(self, z: tuple[float, float]) -> bool:
         """Inside the cue's gate without its growth: ``sqrt(chi2(gate_probability, 2)

@@ -262,6 +262,13 @@ def build_rollout(
         # A vehicle flies the fused estimate, so it searches when that one is lost.
         for ch in chains:
             search_on_shared(ch.guidance, fusion)
+    if fusion is not None and s.initiation.enabled:
+        from standoff_mj.estimation.initiation import GatedInitiation
+
+        # A vehicle's new track must agree with the fleet's while the fleet has one.
+        for ch in chains:
+            if isinstance(ch.estimator, GatedInitiation):
+                ch.estimator.fleet = fusion
     if coordinator is None and n > 1:
         for ch in chains:
             if not isinstance(ch.guidance, SpeedCommanded):
