@@ -24,13 +24,16 @@ demo: $(STAMP)
 # One pytest worker per core (CI: 2); --dist loadfile keeps a file's tests on one worker so
 # its module fixtures (shared rollouts) are built once. TEST_JOBS=0 runs in this process.
 TEST_JOBS ?= auto
+# Tests marked "validate" (acceptance-length runs, each with a smaller one beside it) run in
+# make validate: make test stays under CI's 10 minutes on 2 cores.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "not validate"
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
 # issue #15 rendered-detector runs (validate-vision), then issue #23's coop-street-real on
 # three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
 validate: $(STAMP)
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile -m validate || status=1; \
 	for p in paper-2d-static-real paper-2d-moving-real paper-3d-real; do \
 		$(BIN)/python -m standoff_mj.app.consistency $$p --seeds 30 --workers 2 || status=1; \
 	done; \

@@ -367,6 +367,8 @@ def _sweep(cluster, out, **kw):
     )  # fmt: skip
 
 
+# 34 s: in make validate; make test keeps test_shipped_package_reaches_both_nodes.
+@pytest.mark.validate
 def test_sweep_over_both_nodes_gives_the_local_rows_and_a_killed_node_costs_none(cluster, tmp_path):
     t0 = time.perf_counter()
     local = _local_rows(tmp_path)

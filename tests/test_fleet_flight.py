@@ -32,7 +32,11 @@ def _check_fleet(r6, rk, s):
     return f
 
 
-@pytest.mark.parametrize("n", [2, 3, 4])
+# N = 3 in make test; N = 2 and 4 (23 s more) in make validate.
+_LONG = pytest.mark.validate
+
+
+@pytest.mark.parametrize("n", [pytest.param(2, marks=_LONG), 3, pytest.param(4, marks=_LONG)])
 def test_coop_2d_moving_phase_locks_n_vehicles(n):
     ov = (f"vehicles.count={n}",)
     s = standoff_mj.load_scenario("coop-2d-moving", list(ov))

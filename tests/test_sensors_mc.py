@@ -135,12 +135,17 @@ def test_monte_carlo_target_and_navigator_consistent(moving):
     ("extra", "which", "side"),
     [
         # R wrong: the target EKF believes the camera pose 10x (variance) better than the
-        # navigator says -> overconfident.
-        (("ekf.pose_cov_scale=0.1",), "target", "fraction_high"),
+        # navigator says -> overconfident. (R and the navigator's case in make validate;
+        # make test keeps Q: the test can fail either way it is wrong.)
+        pytest.param(
+            ("ekf.pose_cov_scale=0.1",), "target", "fraction_high", marks=pytest.mark.validate
+        ),
         # Q wrong: the target EKF's process noise 100x too large -> too cautious (low).
         (("ekf.accel_intensity=1.0",), "target", "fraction_low"),
         # Q and R wrong in the navigator: it believes its sensors 5x better -> overconfident.
-        (("navigation.noise_scale=0.2",), "nav", "fraction_high"),
+        pytest.param(
+            ("navigation.noise_scale=0.2",), "nav", "fraction_high", marks=pytest.mark.validate
+        ),
     ],
     ids=["target-R", "target-Q", "nav-QR"],
 )

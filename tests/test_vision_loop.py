@@ -37,7 +37,10 @@ WINDOW_S = 30.0
 MISS_M = 4.0
 
 
+# 56 s on one core: in make validate (with validation/vision.py's full preset); make test
+# keeps the rendered detector's shorter runs (tests/test_vision.py, the 3 s preset flights).
 @pytest.mark.slow
+@pytest.mark.validate
 def test_rendered_lost_and_found_reacquires_after_the_carport_and_converges_again():
     s = standoff_mj.load_scenario("lost-and-found", SHORT)
     r = standoff_mj.run(s)
