@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from standoff_mj.world.wind_params import log_shear_factor
+
 __all__ = ["Envelope", "ENVELOPES", "envelope_key", "mean_wind_at", "orbit_airspeed"]
 
 
@@ -59,9 +61,8 @@ def mean_wind_at(wind, altitude: float) -> tuple[float, float]:
     ``wind.velocity`` times the log profile's ``ln(z / z0) / ln(z_ref / z0)`` if
     ``wind.shear = "log"`` (turbulence and gusts left out)."""
     wx, wy = float(wind.velocity[0]), float(wind.velocity[1])
-    if wind.shear == "log" and (wx or wy):
-        z0, zr = wind.roughness_length, wind.shear_reference_height
-        f = math.log(max(altitude, z0 * 1.0001) / z0) / math.log(zr / z0)
+    if wind.shear == "log":
+        f = log_shear_factor(altitude, wind.shear_reference_height, wind.roughness_length)
         wx, wy = wx * f, wy * f
     return wx, wy
 

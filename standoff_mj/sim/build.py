@@ -388,10 +388,12 @@ def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, na
             f"{s.control.velocity.wind_estimate!r}) on a vehicle with a drag model"
         )
     wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
+    # The estimate's mean only where the wind term flies it (and the phase is taken on it).
+    wind_mean = s.guidance.wind_time_constant if s.guidance.wind == "observer" else 0.0
     return VehicleChain(i, sim, truth, sensor=sensor, estimator=estimator, guidance=guidance,
                         controller=controller, navigator=navigator, names=names,
                         wind_observer=wo[0], specific_force=wo[1], rotor_drag=wo[2],
-                        wind_mean_time_constant=s.guidance.wind_time_constant)  # fmt: skip
+                        wind_mean_time_constant=wind_mean)  # fmt: skip
 
 
 def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None):

@@ -34,7 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from standoff_mj.world.wind_params import SEVERITIES, WindParams  # noqa: F401  (re-exported)
+from standoff_mj.world.wind_params import (  # noqa: F401  (re-exported)
+    SEVERITIES,
+    WindParams,
+    log_shear_factor,
+)
 
 __all__ = [
     "SEVERITIES",
@@ -152,13 +156,6 @@ def one_minus_cosine(t, start: float, duration: float, period: float = math.inf)
         tt = np.where(tt >= 0, np.mod(tt, period), tt)
     inside = (tt >= 0) & (tt <= duration)
     return np.where(inside, 0.5 * (1.0 - np.cos(2.0 * math.pi * tt / duration)), 0.0)
-
-
-def log_shear_factor(z: float, reference_height: float, roughness: float) -> float:
-    """ln(z / z0) / ln(z_ref / z0) for z > z0, else 0 (logarithmic wind profile)."""
-    if z <= roughness:
-        return 0.0
-    return math.log(z / roughness) / math.log(reference_height / roughness)
 
 
 class WindField:

@@ -9,7 +9,15 @@ from dataclasses import dataclass, field
 
 from standoff_mj.params import key
 
-__all__ = ["SEVERITIES", "WindParams"]
+__all__ = ["SEVERITIES", "WindParams", "log_shear_factor"]
+
+
+def log_shear_factor(z: float, reference_height: float, roughness: float) -> float:
+    """ln(z / z0) / ln(z_ref / z0) for z > z0, else 0 (logarithmic wind profile). Here, in
+    the light parameter module, so the scenario loader uses it without the wind block."""
+    if z <= roughness:
+        return 0.0
+    return math.log(z / roughness) / math.log(reference_height / roughness)
 
 
 # MIL-HDBK-1797: wind speed at 20 ft for the three turbulence levels [kt].
