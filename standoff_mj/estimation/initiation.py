@@ -454,10 +454,9 @@ class GatedInitiation:
         pxx = float(c[0, 0] + 2 * h * c[0, d] + h * h * c[d, d]) + r2
         pyy = float(c[1, 1] + 2 * h * c[1, d + 1] + h * h * c[d + 1, d + 1]) + r2
         pxy = float(c[0, 1] + h * (c[0, d + 1] + c[1, d]) + h * h * c[d, d + 1])
-        det = pxx * pyy - pxy * pxy
-        if det <= 0.0:
+        if pxx * pyy - pxy * pxy <= 0.0:
             return True
-        d2 = (pyy * dx * dx - 2.0 * pxy * dx * dy + pxx * dy * dy) / det
+        d2, _ = _cost(np.array([dx, dy]), np.array([[pxx, pxy], [pxy, pyy]]))
         return d2 <= self._gate
 
     def _near_cue(self, z: tuple[float, float]) -> bool:
