@@ -25,6 +25,8 @@ import time
 import types
 from collections.abc import Callable
 
+from standoff_mj.interrupts import native_section
+
 __all__ = [
     "KERNEL_MODULES",
     "KernelSet",
@@ -96,10 +98,11 @@ def compile_kernels(signatures: Callable[[object], dict]) -> types.SimpleNamespa
                     )
         return done
 
-    try:
-        done = build(cache=True)
-    except RuntimeError:  # "no locator available": nowhere writable to cache (builds each time)
-        done = build(cache=False)
+    with native_section():  # a signal in llvmlite's callbacks would be swallowed
+        try:
+            done = build(cache=True)
+        except RuntimeError:  # "no locator available": nowhere writable (builds each time)
+            done = build(cache=False)
     return types.SimpleNamespace(**done)
 
 

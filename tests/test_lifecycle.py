@@ -65,12 +65,12 @@ class _Stderr:
         while ch := proc.stderr.read(1):
             self.text += ch
 
-    def wait_for(self, pattern: str, timeout: float) -> re.Match | None:
+    def wait_for(self, pattern: str, timeout: float, poll: float = 0.05) -> re.Match | None:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if m := re.search(pattern, self.text):
                 return m
-            time.sleep(0.05)
+            time.sleep(poll)
         return None
 
     def join(self) -> str:
@@ -107,21 +107,54 @@ def test_a_signal_in_flight_keeps_the_partial_log_metrics_and_exits_128_plus_n(t
     assert re.search(r"not judged: the run stopped at t = \d", stdout), stdout
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.0])
+# Where the signal lands, found from the child's own import log (``-X importtime`` writes a
+# line as each module's import ends), not from a delay that a faster or busier machine
+# moves into the run (0.3 s and 1 s were: 1 s became the run's kernel load here): in the
+# CLI's imports, its handlers installed (after its first module), and just after them
+# (between the call of the CLI's main and its own handler, then the parser's set-up and the
+# command's lazy imports: the config, MuJoCo, numba's C extensions, where a bare
+# KeyboardInterrupt made CPython kill the process with SIGINT at exit, status -2).
+@pytest.mark.parametrize("after", ["standoff_mj.app.artifacts", "standoff_mj.app.cli"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_during_the_imports_is_one_line_not_a_traceback(sig, delay, tmp_path):
-    # `standoff-mj run` imports the config, then MuJoCo, numba...: ~1-4 s here. 0.3 s in,
-    # the process is past interpreter start-up (~30 ms) and in the first imports; 1 s in, in
-    # the run's lazy imports (C extensions: a bare KeyboardInterrupt through one made
-    # CPython kill the process with SIGINT at exit, status -2, though we had caught it).
-    proc = _start(["run", "paper-2d-static", "--set", "duration=1", "--out", str(tmp_path / "x")])
-    time.sleep(delay)
+def test_a_signal_during_the_imports_is_one_line_not_a_traceback(sig, after, tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-X", "importtime", "-m", "standoff_mj", "run", "paper-2d-static",
+         "--set", "duration=1", "--out", str(tmp_path / "x")],
+        cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_as_from_a_terminal,
+    )  # fmt: skip
+    err = _Stderr(proc)
+    assert err.wait_for(rf"\|\s+{re.escape(after)}\n", timeout=60, poll=0.005), err.text[-2000:]
     proc.send_signal(sig)
     rc = proc.wait(timeout=60)
-    stderr = proc.stderr.read()
+    stderr = "\n".join(x for x in err.join().splitlines() if not x.startswith("import time:"))
     assert rc == 128 + sig, (rc, stderr)
     assert "Traceback" not in stderr and "interrupted" in stderr, stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
+    assert not (tmp_path / "x").exists()  # nothing ran: nothing half-written
+
+
+def test_a_signal_in_native_code_is_delivered_after_it():
+    """A signal inside a numba compile (llvmlite's ctypes callbacks swallow what a handler
+    raises: a Ctrl-C there was printed as a traceback and lost, the run flew on) is held
+    by :class:`standoff_mj.interrupts.native_section` and raised as it ends."""
+    code = """
+import os, signal
+from standoff_mj import interrupts
+from standoff_mj.app import entry
+from standoff_mj.sim.status import Interrupted
+entry.install_signal_handlers()
+try:
+    with interrupts.native_section():
+        os.kill(os.getpid(), signal.SIGTERM)
+        print("held", flush=True)
+    print("not raised")
+except Interrupted as e:
+    print("raised after", e)
+"""
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=_env(), capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert p.stdout.split("\n")[:2] == ["held", "raised after SIGTERM"], (p.stdout, p.stderr)
 
 
 def test_a_signal_inside_a_c_extension_import_is_an_interruption(monkeypatch, tmp_path, capsys):

@@ -115,6 +115,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
+    try:
+        return _main(argv)
+    except (KeyboardInterrupt, ImportError) as exc:  # Ctrl-C, SIGTERM/SIGHUP (app/entry.py)
+        # A signal inside a C extension's import arrives as that ImportError; one in the
+        # parser's set-up or a command's lazy imports is as much an interruption.
+        ki = interruption_of(exc)
+        if ki is None:
+            raise
+        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(ki))})",
+              file=sys.stderr)  # fmt: skip
+        return interrupted_exit_code(ki)
+
+
+def _main(argv: list[str] | None) -> int:
     from standoff_mj.app.sweep import SweepError
 
     parser = build_parser()
@@ -133,14 +147,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, SweepError) as exc:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except (KeyboardInterrupt, ImportError) as exc:  # Ctrl-C, SIGTERM/SIGHUP (app/entry.py)
-        # A signal inside a C extension's import arrives as that ImportError.
-        ki = interruption_of(exc)
-        if ki is None:
-            raise
-        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(ki))})",
-              file=sys.stderr)  # fmt: skip
-        return interrupted_exit_code(ki)
     except BrokenPipeError:
         # The reader went away (e.g. `standoff-mj scenarios | head`): not an error of ours.
         # Point stdout at devnull so the interpreter's final flush does not raise again.

@@ -18,6 +18,7 @@ from __future__ import annotations
 import signal
 import sys
 
+from standoff_mj import interrupts
 from standoff_mj._gl import backend_problem
 from standoff_mj.sim.status import (
     EXIT_BAD_INPUT,
@@ -57,6 +58,9 @@ def _raise(signum: int, _frame) -> None:
         if _held.signum is None:
             _held.signum = signum
         return  # the files being written are finished first
+    if interrupts.holding():
+        interrupts.hold(signum)  # raised at the end of numba's compile (standoff_mj.interrupts)
+        return
     if _raised is None:
         _raised = signum
     raise Interrupted(signum)
@@ -100,6 +104,7 @@ def install_signal_handlers() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``standoff-mj`` script and ``python -m standoff_mj``."""
+    when = " while starting"
     try:
         install_signal_handlers()
         problem = backend_problem()
@@ -107,14 +112,31 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{PROG}: error: {problem}", file=sys.stderr)
             return EXIT_BAD_INPUT
         from standoff_mj.app.cli import main as cli_main
+
+        if _raised is not None:  # raised during the imports, and swallowed by one of them
+            print(f"{PROG}: interrupted ({signal_name(_raised)}){when}", file=sys.stderr)
+            return 128 + _raised
+        when = ""
+        # cli_main reports a signal inside it; one between its call and its own handler
+        # (the first bytecode of a call checks for pending signals) is caught below.
+        return cli_main(argv)
     except (KeyboardInterrupt, ImportError) as exc:  # a signal while the modules load
         ki = interruption_of(exc)
         if ki is None:
             raise
-        name = signal_name(interrupt_signal(ki))
-        print(f"{PROG}: interrupted ({name}) while starting", file=sys.stderr)
+        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(ki))}){when}",
+              file=sys.stderr)  # fmt: skip
         return interrupted_exit_code(ki)
-    if _raised is not None:  # raised during the imports, and swallowed by one of them
-        print(f"{PROG}: interrupted ({signal_name(_raised)}) while starting", file=sys.stderr)
-        return 128 + _raised
-    return cli_main(argv)
+    finally:
+        if argv is None:
+            _ignore_from_now()
+
+
+def _ignore_from_now() -> None:
+    # The process has its exit status, its files and summary are complete: a signal in the
+    # interpreter's shutdown (numba's, EGL's, the threads' teardown, ~0.1 s) changes nothing.
+    # Left to CPython, which restores the default handlers as it shuts down, it would kill
+    # the process (status -2 for SIGINT) and hide the status.
+    for sig in _SIGNALS:
+        if signal.getsignal(sig) is _raise:
+            signal.signal(sig, signal.SIG_IGN)
