@@ -9,31 +9,14 @@ gain, as in PX4's ``mc_att_control``, because yaw authority is small.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from standoff_mj.control.gains import AttitudeGains
 from standoff_mj.control.inner_kernel import make_params
 from standoff_mj.control.inner_kernel import rate_command as _kernel_rate_command
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
 from standoff_mj.frames import Quat, Vec3
-from standoff_mj.params import key
-from standoff_mj.validate import positive
-
-
-@dataclass(frozen=True, slots=True)
-class AttitudeGains:
-    """kp_rp, kp_yaw: proportional gains [1/s] (rad/s per rad); rate_max_rp, rate_max_yaw:
-    body-rate setpoint limits [rad/s]."""
-
-    kp_rp: float = field(default=6.0, metadata=key("1/s", "roll/pitch attitude P gain"))
-    kp_yaw: float = field(default=2.5, metadata=key("1/s", "yaw attitude P gain"))
-    rate_max_rp: float = field(default=4.0, metadata=key("rad/s", "roll/pitch rate limit"))
-    rate_max_yaw: float = field(default=1.5, metadata=key("rad/s", "yaw rate limit"))
-
-    def __post_init__(self) -> None:
-        for name in ("kp_rp", "kp_yaw", "rate_max_rp", "rate_max_yaw"):
-            positive("AttitudeGains", name, getattr(self, name))
 
 
 def attitude_error(q: Quat, q_sp: Quat) -> Vec3:

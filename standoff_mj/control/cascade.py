@@ -17,9 +17,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from standoff_mj.control import inner_kernel as ik
-from standoff_mj.control.attitude import AttitudeController, AttitudeGains
+from standoff_mj.control.attitude import AttitudeController
+from standoff_mj.control.gains import AttitudeGains, RateGains
 from standoff_mj.control.mixer import Mixer
-from standoff_mj.control.rate import RateController, RateGains
+from standoff_mj.control.rate import RateController
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
 from standoff_mj.control.velocity import VelocityController, VelocityGains
 from standoff_mj.frames import Quat, Vec3, quat_from_yaw

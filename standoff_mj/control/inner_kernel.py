@@ -11,26 +11,16 @@ costs 0.6-1.2 us, most of it numba's dispatch, against 3.5-3.6 us for the tuple-
 it replaced (BENCHMARKS.md); inside ``mj_step`` (:mod:`standoff_mj.sim.instep`) no Python
 call at all.
 
-Parameters ``prm`` (float64, constant after construction), by section:
-
-* attitude ``A_*``: kp_rp, kp_yaw [1/s], rate_max_rp, rate_max_yaw [rad/s];
-* rate ``R_*``: kp_rp [1/s], ki_rp [1/s^2], kd_rp [-], kp_yaw, ki_yaw, kd_yaw, integrator
-  limits (roll/pitch, yaw) [rad/s^2], the D low-pass factor [-] (1: unfiltered), dt [s],
-  inertia Jx, Jy, Jz [kg m^2];
-* mixer ``M_*``: thrust_max [N], then the inverse allocation B^-1 column by column
-  (``M_C + 4 j + i``: rotor i's thrust per unit of input j = T, tau_x, tau_y, tau_z);
-* cascade ``C_*``: attitude every k-th tick [-], freeze on saturation (1/0).
-
-State ``st`` (float64, mutable), by section:
-
-* rate ``S_I`` integrals (3) [rad/s^2], ``S_PREV`` last body rates (3) [rad/s],
-  ``S_HAS_PREV`` (1/0), ``S_D`` filtered derivative (3) [rad/s^2];
-* mixer ``S_SAT_RP``, ``S_SAT_YAW``: the last mix saturated roll/pitch/collective, yaw (1/0);
-* cascade ``S_K`` inner ticks so far, ``S_WSP`` rate setpoint (3) [rad/s, body FLU] and
-  ``S_TSP`` its collective thrust [N] (the attitude loop's last output), ``S_QSP`` attitude
-  setpoint (4, wxyz body FLU -> world ENU), ``S_YAWFF`` heading-rate feed-forward [rad/s],
-  ``S_THRUST`` the setpoint's collective thrust [N] (the velocity loop's last output),
-  ``S_F`` rotor thrust commands (4) [N].
+Parameters ``prm`` (float64, constant after construction) and state ``st`` (float64,
+mutable): the layouts :data:`PRM` and :data:`ST` (:mod:`standoff_mj.kernel_layout`), the
+parameters generated from the fields of :class:`~standoff_mj.control.gains.AttitudeGains`
+(``A_*``) and :class:`~standoff_mj.control.gains.RateGains` (``R_*``, with the rate loop's
+period and the inertia), then the mixer's ``M_*`` (thrust_max [N], B^-1 column by column:
+``M_C + 4 j + i`` is rotor i's thrust per unit of input j = T, tau_x, tau_y, tau_z) and the
+cascade's ``C_*`` (attitude every k-th tick, freeze on saturation). The state: rate
+integrals, last rates and filtered derivative, the mixer's saturation flags, the cascade's
+tick count, rate and attitude setpoints, feed-forward, collective and rotor thrusts (units
+beside :data:`ST`'s slots).
 """
 
 from __future__ import annotations
@@ -40,7 +30,9 @@ import math
 
 import numpy as np
 
+from standoff_mj.control.gains import AttitudeGains, RateGains
 from standoff_mj.jit import kernel_set
+from standoff_mj.kernel_layout import Fields, Layout
 
 __all__ = [
     "BoundTick",
@@ -53,49 +45,93 @@ __all__ = [
     "rate_torque",
 ]
 
-A_KP_RP, A_KP_YAW, A_RMAX_RP, A_RMAX_YAW = 0, 1, 2, 3
-R0 = 4
+# The vectors, laid out from the gains' fields (standoff_mj.kernel_layout).
+PRM = Layout(
+    "inner-loop parameters",
+    Fields("attitude", AttitudeGains, optional=True, prefix="att_"),
+    Fields(
+        "rate",
+        RateGains,
+        derived={
+            "integrator_limit_yaw": "integrator_limit_z",  # min(limit, limit_yaw)
+            "d_cutoff_hz": "d_alpha",  # the derivative low-pass factor [-] at dt
+            "freeze_on_saturation": "freeze",  # 1/0, the compiled cascade's; 0 alone
+        },
+        optional=True,
+        extra=("dt", ("inertia_b", 3)),  # the rate loop's period [s]; Jx, Jy, Jz [kg m^2]
+        prefix="rate_",
+    ),
+    "thrust_max",  # [N] per rotor
+    ("inv_allocation", 16),  # B^-1 column by column: M_C + 4 j + i, rotor i, input j
+    "att_every",  # the attitude loop runs every k-th inner tick [-]
+)
+A_KP_RP, A_KP_YAW, A_RMAX_RP, A_RMAX_YAW = PRM.offsets(
+    "att_kp_rp", "att_kp_yaw", "att_rate_max_rp", "att_rate_max_yaw"
+)
 (
     R_KP_RP, R_KI_RP, R_KD_RP, R_KP_YAW, R_KI_YAW, R_KD_YAW, R_LIM, R_LIM_Z, R_ALPHA, R_DT,
-    R_JX, R_JY, R_JZ,
-) = range(R0, R0 + 13)  # fmt: skip
-M_UMAX = R0 + 13
-M_C = M_UMAX + 1
-C_ATT_EVERY = M_C + 16
-C_FREEZE = C_ATT_EVERY + 1
-P_SIZE = C_FREEZE + 1
+    R_J,
+) = PRM.offsets(
+    "rate_kp_rp", "rate_ki_rp", "rate_kd_rp", "rate_kp_yaw", "rate_ki_yaw", "rate_kd_yaw",
+    "rate_integrator_limit", "rate_integrator_limit_z", "rate_d_alpha", "rate_dt",
+    "rate_inertia_b",
+)  # fmt: skip
+R_JX, R_JY, R_JZ = R_J, R_J + 1, R_J + 2
+M_UMAX, M_C, C_ATT_EVERY, C_FREEZE = PRM.offsets(
+    "thrust_max", "inv_allocation", "att_every", "rate_freeze"
+)
+P_SIZE = PRM.size
 
-S_I, S_PREV, S_HAS_PREV, S_D = 0, 3, 6, 7
-S_SAT_RP, S_SAT_YAW = 10, 11
-S_K, S_WSP, S_TSP, S_QSP, S_YAWFF, S_THRUST, S_F = 12, 13, 16, 17, 21, 22, 23
-S_SIZE = 27
+ST = Layout(
+    "inner-loop state",
+    ("integral", 3),  # rate integrals [rad/s^2]
+    ("prev_rate", 3),  # last body rates [rad/s]
+    "has_prev",  # 1/0
+    ("d_filtered", 3),  # filtered derivative [rad/s^2]
+    "sat_rp",  # the last mix saturated roll/pitch/collective (1/0)
+    "sat_yaw",  # ... yaw (1/0)
+    "tick",  # inner ticks so far [-]
+    ("rate_sp", 3),  # the attitude loop's last output [rad/s, body FLU]
+    "rate_sp_thrust",  # ... with its collective thrust [N]
+    ("q_sp", 4),  # attitude setpoint (wxyz, body FLU -> world ENU)
+    "yaw_rate_ff",  # [rad/s]
+    "thrust_sp",  # the velocity loop's last collective thrust [N]
+    ("rotor_thrust", 4),  # rotor thrust commands [N]
+)
+S_I, S_PREV, S_HAS_PREV, S_D, S_SAT_RP, S_SAT_YAW = ST.offsets(
+    "integral", "prev_rate", "has_prev", "d_filtered", "sat_rp", "sat_yaw"
+)
+S_K, S_WSP, S_TSP, S_QSP, S_YAWFF, S_THRUST, S_F = ST.offsets(
+    "tick", "rate_sp", "rate_sp_thrust", "q_sp", "yaw_rate_ff", "thrust_sp", "rotor_thrust"
+)
+S_SIZE = ST.size
 
 
 def make_params(attitude, rate, inertia_b, dt: float, inv_allocation, thrust_max: float,
                 att_every: int = 1, freeze: bool = False) -> np.ndarray:  # fmt: skip
-    """The ``prm`` vector from :class:`~standoff_mj.control.attitude.AttitudeGains`
-    ``attitude`` (or ``None``: zeros), :class:`~standoff_mj.control.rate.RateGains` ``rate``
-    (or ``None``), inertia [kg m^2], the rate loop's period ``dt`` [s], B^-1 (4 x 4, or
-    ``None``) and ``thrust_max`` [N]."""
-    p = np.zeros(P_SIZE)
-    if attitude is not None:
-        p[A_KP_RP:A_RMAX_YAW + 1] = (attitude.kp_rp, attitude.kp_yaw, attitude.rate_max_rp,
-                                     attitude.rate_max_yaw)  # fmt: skip
+    """The ``prm`` vector (:data:`PRM`) from :class:`~standoff_mj.control.gains.AttitudeGains`
+    ``attitude`` (or ``None``: zeros), :class:`~standoff_mj.control.gains.RateGains` ``rate``
+    (or ``None``: zeros, with ``dt`` and the inertia), inertia [kg m^2], the rate loop's
+    period ``dt`` [s], B^-1 (4 x 4, or ``None``: zeros), ``thrust_max`` [N], the attitude
+    loop's decimation and whether the compiled cascade freezes the rate integrators on
+    saturation (``freeze``; needs ``rate``)."""
+    extra = {}
     if rate is not None:
         fc = rate.d_cutoff_hz
         # Discrete first-order low-pass on the derivative: a = dt / (dt + 1 / (2 pi fc)).
         alpha = dt / (dt + 1.0 / (2.0 * math.pi * fc)) if math.isfinite(fc) else 1.0
-        p[R_KP_RP:R_JZ + 1] = (
-            rate.kp_rp, rate.ki_rp, rate.kd_rp, rate.kp_yaw, rate.ki_yaw, rate.kd_yaw,
-            rate.integrator_limit, min(rate.integrator_limit, rate.integrator_limit_yaw),
-            alpha, dt, *inertia_b,
+        extra = dict(
+            rate_integrator_limit_z=min(rate.integrator_limit, rate.integrator_limit_yaw),
+            rate_d_alpha=alpha, rate_freeze=1.0 if freeze else 0.0, rate_dt=dt,
+            rate_inertia_b=inertia_b,
         )  # fmt: skip
-    p[M_UMAX] = thrust_max
-    if inv_allocation is not None:
-        p[M_C : M_C + 16] = np.asarray(inv_allocation, dtype=float).T.ravel()
-    p[C_ATT_EVERY] = att_every
-    p[C_FREEZE] = 1.0 if freeze else 0.0
-    return p
+    elif freeze:
+        raise ValueError("make_params: freeze needs the rate gains")
+    inv = np.zeros((4, 4)) if inv_allocation is None else np.asarray(inv_allocation, float)
+    return PRM.pack(
+        attitude=attitude, rate=rate, thrust_max=thrust_max, inv_allocation=inv.T,
+        att_every=att_every, **extra,
+    )  # fmt: skip
 
 
 def rate_command(

@@ -15,6 +15,7 @@ import numpy as np
 from standoff_mj.control.setpoints import AttitudeSetpoint
 from standoff_mj.frames import Vec3, body_z_axis, mat_to_quat
 from standoff_mj.jit import kernel_set
+from standoff_mj.kernel_layout import Fields, Layout
 from standoff_mj.params import key
 from standoff_mj.signals import VehicleConstants, VehicleState, VelocitySetpoint
 from standoff_mj.validate import in_range, non_negative, positive
@@ -104,12 +105,38 @@ def thrust_vector_to_attitude(f_w: Vec3, yaw: float) -> tuple[float, float, floa
     return mat_to_quat((b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z))
 
 
-# Parameters (``prm``) and state (``st``) of :func:`velocity_command`.
+# Parameters (``prm``) and state (``st``) of :func:`velocity_command`, laid out from the
+# gains' fields (standoff_mj.kernel_layout) and the vehicle's constants.
+PRM = Layout(
+    "velocity-loop parameters",
+    Fields(
+        "gains",
+        VelocityGains,
+        derived={"tilt_max": "tan_tilt_max", "thrust_min_fraction": "thrust_min"},
+        host={
+            "wind_estimate": "the rollout's choice of the wind estimate's source",
+            "wind_time_constant": "the wind observer's low-pass, not the controller's",
+        },
+    ),
+    "drag_per_mass",  # [1/m] drag coefficient / mass
+    "rotor_drag_per_mass",  # [1/s] the rotors' linear drag / mass
+    "mass",  # [kg]
+    "gravity",  # [m/s^2]
+    "thrust_max",  # [N]
+    "dt",  # [s] the loop period
+)
 (
     P_KP_XY, P_KI_XY, P_KP_Z, P_KI_Z, P_LIM, P_DESCENT, P_DRAG_AIR, P_K, P_C, P_M, P_G,
-    P_TMAX, P_TMIN, P_TAN, P_DT, P_SIZE,
-) = range(16)  # fmt: skip
-S_I, S_WIND, S_SIZE = 0, 3, 6
+    P_TMAX, P_TMIN, P_TAN, P_DT,
+) = PRM.offsets(
+    "kp_xy", "ki_xy", "kp_z", "ki_z", "integrator_limit", "descent_rate_max", "drag_airspeed",
+    "drag_per_mass", "rotor_drag_per_mass", "mass", "gravity", "thrust_max", "thrust_min",
+    "tan_tilt_max", "dt",
+)  # fmt: skip
+P_SIZE = PRM.size
+ST = Layout("velocity-loop state", ("integral_w", 3), ("wind_w", 3))  # [m/s^2], [m/s] world
+S_I, S_WIND = ST.offsets("integral_w", "wind_w")
+S_SIZE = ST.size
 
 
 def velocity_command(
@@ -206,22 +233,19 @@ class VelocityController:
     def __init__(self, gains: VelocityGains, vehicle: VehicleConstants, dt: float) -> None:
         positive("VelocityController", "dt", dt)
         self._gains, self._vehicle, self._dt = gains, vehicle, dt
-        p = np.zeros(P_SIZE)
-        p[P_KP_XY], p[P_KI_XY], p[P_KP_Z], p[P_KI_Z] = (
-            gains.kp_xy,
-            gains.ki_xy,
-            gains.kp_z,
-            gains.ki_z,
+        p = PRM.pack(
+            gains=gains,
+            tan_tilt_max=math.tan(gains.tilt_max),
+            thrust_min=gains.thrust_min_fraction * vehicle.thrust_max,
+            drag_per_mass=vehicle.drag_coefficient / vehicle.mass,
+            rotor_drag_per_mass=vehicle.rotor_drag / vehicle.mass,
+            mass=vehicle.mass,
+            gravity=vehicle.gravity,
+            thrust_max=vehicle.thrust_max,
+            dt=dt,
         )
-        p[P_LIM], p[P_DESCENT] = gains.integrator_limit, gains.descent_rate_max
-        p[P_DRAG_AIR] = 1.0 if gains.drag_airspeed else 0.0
-        p[P_K] = vehicle.drag_coefficient / vehicle.mass
-        p[P_C] = vehicle.rotor_drag / vehicle.mass  # [1/s]
-        p[P_M], p[P_G], p[P_TMAX] = vehicle.mass, vehicle.gravity, vehicle.thrust_max
-        p[P_TMIN] = gains.thrust_min_fraction * vehicle.thrust_max
-        p[P_TAN], p[P_DT] = math.tan(gains.tilt_max), dt
         self._prm = p
-        self._st = np.zeros(S_SIZE)
+        self._st = ST.zeros()
         self._command = compiled().velocity_command
         self.reset()
 

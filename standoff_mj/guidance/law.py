@@ -20,6 +20,7 @@ from standoff_mj.guidance.command import (
     speed_correction_root,
 )
 from standoff_mj.jit import kernel_set
+from standoff_mj.kernel_layout import Fields, Layout
 from standoff_mj.params import key
 from standoff_mj.signals import VelocitySetpoint
 from standoff_mj.validate import positive_number
@@ -131,7 +132,7 @@ class GuidanceLaw:
     rate_hz = None  # runs with the flight controller's velocity loop (the Guidance contract)
 
     def __init__(self, params: GuidanceParams) -> None:
-        self._st = np.zeros(S_SIZE)
+        self._st = ST.zeros()
         self.params = params
         self._update = compiled().guidance_update
         self.reset()
@@ -145,14 +146,9 @@ class GuidanceLaw:
     @params.setter
     def params(self, params: GuidanceParams) -> None:
         self._params = params
-        p = np.zeros(P_SIZE)
-        p[P_RADIUS], p[P_HEIGHT], p[P_KAPPA] = params.radius, params.height, params.kappa
-        p[P_DIRECTION], p[P_DIMENSION] = params.direction, params.dimension
-        p[P_ALTITUDE], p[P_ALT_GAIN] = params.altitude, params.altitude_gain
-        p[P_CLIMB_MAX], p[P_FF_DT] = params.climb_rate_max, params.feedforward_dt
-        p[P_MARGIN] = params.target_speed_margin
-        p[P_ANALYTIC] = 1.0 if params.feedforward == "analytic" else 0.0
-        self._prm = p
+        self._prm = PRM.pack(
+            params=params, feedforward_analytic=1.0 if params.feedforward == "analytic" else 0.0
+        )
 
     def reset(self) -> None:
         """Forget the last yaw (used while the UAV is right above the target) and the wind
@@ -204,12 +200,32 @@ class GuidanceLaw:
         return VelocitySetpoint((cx, cy, cz), (ax, ay, az), yaw, yaw_rate)
 
 
-# Parameters (``prm``) and state (``st``) of :func:`guidance_update`.
+# Parameters (``prm``) and state (``st``) of :func:`guidance_update`, laid out from the
+# parameters' fields (standoff_mj.kernel_layout).
+PRM = Layout(
+    "guidance parameters",
+    Fields(
+        "params",
+        GuidanceParams,
+        derived={"feedforward": "feedforward_analytic"},  # 1: analytic, 0: difference
+        host={
+            "speed": "v0 is state (st), set per vehicle by a fleet's phase coordinator",
+            "wind": "the block's choice to fly the wind estimate (Python, update)",
+            "wind_time_constant": "the rollout's low-pass of that estimate",
+        },
+    ),
+)
 (
     P_RADIUS, P_HEIGHT, P_KAPPA, P_DIRECTION, P_DIMENSION, P_ALTITUDE, P_ALT_GAIN, P_CLIMB_MAX,
-    P_FF_DT, P_MARGIN, P_ANALYTIC, P_SIZE,
-) = range(12)  # fmt: skip
-S_YAW, S_SPEED, S_SIZE = 0, 1, 2
+    P_FF_DT, P_MARGIN, P_ANALYTIC,
+) = PRM.offsets(
+    "radius", "height", "kappa", "direction", "dimension", "altitude", "altitude_gain",
+    "climb_rate_max", "feedforward_dt", "target_speed_margin", "feedforward_analytic",
+)  # fmt: skip
+P_SIZE = PRM.size
+ST = Layout("guidance state", "yaw", "speed")  # the last yaw [rad], v0 [m/s]
+S_YAW, S_SPEED = ST.offsets("yaw", "speed")
+S_SIZE = ST.size
 
 
 def guidance_update(

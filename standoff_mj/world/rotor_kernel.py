@@ -10,13 +10,10 @@ tests/test_rotors.py checks that both give the same bits. Compiled, one call cos
 (about 0.8 us of it numba's dispatch of 11 array arguments) instead of ~9.5 us of
 interpreted float arithmetic, 250 times per simulated second (BENCHMARKS.md).
 
-Layout of the two vectors the model owns:
-
-``k`` (constants, float64): see the ``K_*`` indices; ``up``/``down`` are the spin-up and
-spin-down filters' (tau [s], e1^n, mean factor) of ``RotorSpeedModel``.
-``st`` (state, float64): ``S_LI`` the last interval's induced inflow ratio (0: none yet),
-``S_F`` the thrust ratio at the mean speed, ``S_W:S_W+4`` the interval's mean rotor speeds
-[rad/s], ``S_VR`` 1.0 while in the vortex-ring regime, ``S_VR_TIME`` [s] time spent in it.
+The two vectors the model owns are :data:`K` (constants) and :data:`ST` (state), laid out
+by :class:`standoff_mj.kernel_layout.Layout` from :class:`~standoff_mj.world.rotor_constants.
+RotorConstants` and :class:`~standoff_mj.world.power.PowerConstants`: a field added to
+either and not read here (or declared host) stops the model's construction.
 """
 
 from __future__ import annotations
@@ -27,8 +24,10 @@ import numpy as np
 
 from standoff_mj.control.throttle import battery_scale, throttle_for_thrust
 from standoff_mj.jit import kernel_set
+from standoff_mj.kernel_layout import Fields, Layout
 from standoff_mj.world.blade_element import inflow
 from standoff_mj.world.power import (
+    PowerConstants,
     cell_ocv,
     motor_current,
     motor_net_torque,
@@ -37,35 +36,87 @@ from standoff_mj.world.power import (
     motor_voltage_for_speed,
     px4_soc,
 )
+from standoff_mj.world.rotor_constants import RotorConstants
 
-__all__ = ["compiled", "interval_update"]
+__all__ = ["K", "ST", "compiled", "interval_update"]
 
-(
-    K_KT, K_KD, K_LO, K_HI, K_RADIUS, K_ST, K_HS, K_CT0, K_VAX_MIN, K_JR, K_JR_H, K_PLATE,
-    K_VH, K_H, K_INFLOW, K_UP_TAU, K_UP_EN, K_UP_MF, K_DN_TAU, K_DN_EN, K_DN_MF,
-    # The power train (K_ESC > 0: rotors.thrust_map = "esc", world/power.py).
-    K_ESC, K_DT, K_N, K_MKT, K_MR, K_MI0, K_MIMAX, K_KQ, K_TREF, K_FAC, K_NS, K_QAS, K_R0,
-    K_R1, K_RC_E, K_IAUX, K_VEMPTY, K_VCHG, K_RFC, K_FILT, K_OCV,
-) = range(42)  # fmt: skip
 N_OCV = 21  # points of the cell's open-circuit voltage, states of charge 0, 0.05, ..., 1
-K_SIZE = K_OCV + N_OCV
-S_LI, S_F, S_W, S_VR, S_VR_TIME = 0, 1, 2, 6, 7
-# Power-train state: throttles, motor currents [A] (interval means), the pack's terminal
-# voltage [V], RC voltage [V], state of charge, current [A], the flight controller's
-# filtered voltage [V] and current [A], its state-of-charge estimate and thrust scale.
-S_U, S_I, S_VB, S_V1, S_SOC, S_IB, S_VF, S_IF, S_SOCE, S_SCALE = (
-    8,
-    12,
-    16,
-    17,
-    18,
-    19,
-    20,
-    21,
-    22,
-    23,
+
+# The constants k, from RotorConstants (``up``/``down``: the spin-up and spin-down filters'
+# tau [s], e1^n, mean factor, RotorSpeedModel's) and, with rotors.thrust_map = "esc", the
+# power train's PowerConstants (world/power.py; zeros otherwise, ``esc`` = 0).
+K = Layout(
+    "rotor constants",
+    Fields(
+        "rotor",
+        RotorConstants,
+        derived={"tau_up": ("up", 3), "tau_down": ("down", 3), "blade_lift": "st"},
+        host={
+            "km": "the kernel takes the yaw torque per speed^2, kq = km kT (a power slot)",
+            "spin": "the rot array",
+            "positions_b": "the rot array",
+            "density": "in v_h and ct0, computed on the host",
+        },  # fmt: skip
+        # st, hs: sigma a theta / 2 and sigma a / 4 of the thrust ratio; ct0 the static C_T
+        # [-]; jr_h = J_r / h [kg m^2/s]; vh [m/s] hover's induced velocity, vax_min = -vh/2.
+        extra=("hs", "ct0", "jr_h", "vh", "vax_min"),
+    ),
+    "h",  # the command interval [s]
+    "inflow",  # 1.0: rotors.thrust_map = "inflow"
+    Fields(
+        "power",
+        PowerConstants,
+        optional=True,
+        derived={
+            "kv": "torque_constant",
+            "capacity_ah": "charge_as",
+            "c1": "rc_decay",
+            "filter_s": "filter_alpha",
+            "ocv": ("ocv", N_OCV),
+        },  # fmt: skip
+        # esc: 1.0 (the power train flies); dt [s], substeps: the physics step and the
+        # steps per interval; kq = km kT [N m/(rad/s)^2]; thrust_ref [N], thrust_factor:
+        # the flight controller's thrust curve (fit_thrust_curve).
+        extra=("esc", "dt", "substeps", "kq", "thrust_ref", "thrust_factor"),
+    ),
 )
-S_SIZE = 24
+K_KT, K_KD, K_LO, K_HI, K_RADIUS, K_JR, K_PLATE = K.offsets(
+    "thrust_coefficient", "drag_coefficient", "speed_idle", "speed_max", "radius", "inertia",
+    "plate_drag",
+)  # fmt: skip
+K_UP, K_DN, K_ST, K_HS, K_CT0, K_JR_H, K_VH, K_VAX_MIN, K_H, K_INFLOW = K.offsets(
+    "up", "down", "st", "hs", "ct0", "jr_h", "vh", "vax_min", "h", "inflow"
+)
+K_MKT, K_MR, K_MI0, K_MIMAX, K_NS, K_QAS, K_R0, K_R1, K_RC_E, K_IAUX = K.offsets(
+    "torque_constant", "resistance", "noload_current", "current_limit", "cells",
+    "charge_as", "r0", "r1", "rc_decay", "aux_current",
+)  # fmt: skip
+K_VEMPTY, K_VCHG, K_RFC, K_FILT, K_OCV = K.offsets(
+    "v_empty", "v_charged", "r_internal", "filter_alpha", "ocv"
+)
+K_ESC, K_DT, K_N, K_KQ, K_TREF, K_FAC = K.offsets(
+    "esc", "dt", "substeps", "kq", "thrust_ref", "thrust_factor"
+)
+K_UP_TAU, K_UP_EN, K_UP_MF = K_UP, K_UP + 1, K_UP + 2
+K_DN_TAU, K_DN_EN, K_DN_MF = K_DN, K_DN + 1, K_DN + 2
+K_SIZE = K.size
+
+# The state st: the last interval's induced inflow ratio (0: none yet), the thrust ratio
+# at the mean speed, the interval's mean rotor speeds [rad/s], 1.0 while in the vortex-ring
+# regime, the time spent in it [s]; the power train's throttles, motor currents [A]
+# (interval means; u then i, contiguous), the pack's terminal voltage [V], RC voltage [V],
+# state of charge, current [A], the flight controller's filtered voltage [V] and current
+# [A], its state-of-charge estimate and thrust scale.
+ST = Layout(
+    "rotor state",
+    "li", "f", ("w", 4), "vr", "vr_time", ("u", 4), ("i", 4), "vb", "v1", "soc", "ib",
+    "vf", "if", "soce", "scale",
+)  # fmt: skip
+S_LI, S_F, S_W, S_VR, S_VR_TIME, S_U, S_I = ST.offsets("li", "f", "w", "vr", "vr_time", "u", "i")
+S_VB, S_V1, S_SOC, S_IB, S_VF, S_IF, S_SOCE, S_SCALE = ST.offsets(
+    "vb", "v1", "soc", "ib", "vf", "if", "soce", "scale"
+)
+S_SIZE = ST.size
 
 
 def battery_update(ib: float, k: np.ndarray, st: np.ndarray) -> None:

@@ -41,15 +41,14 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from standoff_mj.control.throttle import battery_scale
 from standoff_mj.world import rotor_kernel as rk
 from standoff_mj.world.blade_element import thrust_ratio
-from standoff_mj.world.power import PowerConstants, fit_thrust_curve, mjcf_numeric, px4_soc
+from standoff_mj.world.power import PowerConstants, fit_thrust_curve, px4_soc
+from standoff_mj.world.rotor_constants import RotorConstants, has_rotor_speed_model
 
 __all__ = [
     "RotorConstants",
@@ -58,17 +57,6 @@ __all__ = [
     "thrust_ratio",
 ]
 
-_NUMERICS = (
-    "rotor_thrust_coefficient",
-    "rotor_time_constants",
-    "rotor_drag_coefficient",
-    "rotor_blade_lift",
-    "rotor_inertia",
-    "rotor_radius",
-    "body_plate_drag",
-)
-
-
 THRUST_MAPS = ("inflow", "static", "esc")
 
 # The power train's log columns (thrust_map = "esc"): throttle [0-1] and mean motor current
@@ -76,135 +64,6 @@ THRUST_MAPS = ("inflow", "static", "esc")
 # its true state of charge and the flight controller's estimate [0-1].
 _POWER_COLUMNS = {"throttle": (4,), "motor_current": (4,), "battery_voltage": (),
                   "battery_current": (), "battery_soc": (), "battery_soc_est": ()}  # fmt: skip
-
-
-def has_rotor_speed_model(model: mujoco.MjModel) -> bool:
-    """True if the model declares the rotor-speed constants (``quadrotor_rotors.xml``)."""
-    return mjcf_numeric(model, "rotor_thrust_coefficient") is not None
-
-
-@dataclass(frozen=True)
-class RotorConstants:
-    """Rotor constants of the model, SI units.
-
-    thrust_coefficient kT [N/(rad/s)^2] (static); tau_up, tau_down [s]; drag_coefficient kd
-    [N/(m/s)/(rad/s)] (in the rotor plane); blade_lift sigma*a [1/rad] (solidity times the
-    sections' lift-curve slope; with kT it fixes the blade pitch of the thrust ratio);
-    inertia J_r [kg m^2] (about the spin axis); radius [m]; speed_idle, speed_max [rad/s]
-    (the actuators' ctrlrange); km [m] (yaw torque per newton, |gear[5]|); spin: +1 for a
-    rotor whose reaction torque on the body is +z (CW seen from above), -1 for CCW;
-    positions_b: rotor sites relative to the centre of mass [m, body FLU]; plate_drag
-    [N/(m/s)^2]: the airframe's flat-plate drag normal to body z, -k |v_air| v_air_z z_b;
-    density [kg/m^3] (``option/density``).
-    """
-
-    thrust_coefficient: float
-    tau_up: float
-    tau_down: float
-    drag_coefficient: float
-    blade_lift: float
-    inertia: float
-    radius: float
-    speed_idle: float
-    speed_max: float
-    km: float
-    spin: tuple[float, ...]
-    positions_b: tuple[tuple[float, float, float], ...]
-    plate_drag: float
-    density: float = 1.225
-
-    @classmethod
-    def from_model(cls, model: mujoco.MjModel, actuator_ids, body_id: int) -> RotorConstants:
-        """Read the constants; raises ``ValueError`` naming what is missing or inconsistent."""
-        vals = {}
-        for name in _NUMERICS:
-            v = mjcf_numeric(model, name)
-            if v is None:
-                raise ValueError(f"model has no <numeric name={name!r}> (rotor-speed model)")
-            vals[name] = v
-        ids = list(actuator_ids)
-        lo = model.actuator_ctrlrange[ids, 0]
-        hi = model.actuator_ctrlrange[ids, 1]
-        if not (np.allclose(lo, lo[0]) and np.allclose(hi, hi[0])) or not 0 <= lo[0] < hi[0]:
-            raise ValueError(f"rotor ctrlrange must be one [idle, max] speed >= 0, got {lo}..{hi}")
-        for a in ids:
-            if int(model.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_FILTEREXACT):
-                raise ValueError(f"rotor actuator {a} must have dyntype filterexact")
-            s = model.actuator_trnid[a, 0]
-            if not np.allclose(model.site_quat[s], (1.0, 0.0, 0.0, 0.0)):
-                raise ValueError(f"rotor actuator {a}'s site must be aligned with the body")
-        km = np.abs(model.actuator_gear[ids, 5])
-        if not np.allclose(km, km[0]):
-            raise ValueError(f"rotors must share one km, got {km}")
-        com = model.body_ipos[body_id]
-        pos = tuple(
-            tuple(float(x) for x in model.site_pos[model.actuator_trnid[a, 0]] - com) for a in ids
-        )
-        tc = vals["rotor_time_constants"]
-        if tc.size != 2 or np.any(tc <= 0):
-            raise ValueError(f"rotor_time_constants must be two values > 0 [s], got {tc}")
-        for name in ("rotor_thrust_coefficient", "rotor_blade_lift", "rotor_radius"):
-            if not vals[name][0] > 0:
-                raise ValueError(f"{name} must be > 0, got {vals[name][0]}")
-        return cls(
-            thrust_coefficient=float(vals["rotor_thrust_coefficient"][0]),
-            tau_up=float(tc[0]),
-            tau_down=float(tc[1]),
-            drag_coefficient=float(vals["rotor_drag_coefficient"][0]),
-            blade_lift=float(vals["rotor_blade_lift"][0]),
-            inertia=float(vals["rotor_inertia"][0]),
-            radius=float(vals["rotor_radius"][0]),
-            speed_idle=float(lo[0]),
-            speed_max=float(hi[0]),
-            km=float(km[0]),
-            spin=tuple(float(np.sign(model.actuator_gear[a, 5])) for a in ids),
-            positions_b=pos,
-            plate_drag=float(vals["body_plate_drag"][0]),
-            density=float(model.opt.density),
-        )
-
-    @property
-    def thrust_max(self) -> float:
-        """Static thrust at the maximum speed [N per rotor]."""
-        return self.thrust_coefficient * self.speed_max**2
-
-    @property
-    def static_ct(self) -> float:
-        """Static thrust coefficient ``kT / (rho pi R^4)`` [-] (helicopter convention)."""
-        return self.thrust_coefficient / (self.density * math.pi * self.radius**4)
-
-    @property
-    def blade_pitch(self) -> float:
-        """Blade pitch at 0.75 R [rad] that gives ``kT`` in hover with ``blade_lift``:
-        C_T = (sigma a / 2) (theta / 3 - lambda_h / 2), lambda_h = sqrt(C_T / 2)."""
-        ct0 = self.static_ct
-        return 3.0 * (ct0 / (0.5 * self.blade_lift) + 0.5 * math.sqrt(0.5 * ct0))
-
-    def thrust(self, speed: float, v_axial: float, v_inplane: float = 0.0) -> float:
-        """Thrust of one rotor [N] at ``speed`` [rad/s] with the airspeed ``v_axial`` along
-        its axis (positive climbing) and ``v_inplane`` in its plane [m/s] (the exact
-        :func:`thrust_ratio`, no expansion)."""
-        tip = speed * self.radius
-        f = thrust_ratio(
-            0.5 * self.blade_lift, self.blade_pitch, self.static_ct,
-            abs(v_inplane) / tip, v_axial / tip,
-        )[0]  # fmt: skip
-        return self.thrust_coefficient * speed * speed * f
-
-    def rotor_drag_hover(self, mass: float, gravity: float = 9.81) -> float:
-        """Linear drag of all rotors at hover speed, ``sum_i kd omega_h`` [N/(m/s)] (PX4's
-        x500: 0.244)."""
-        n = len(self.spin)
-        return n * self.drag_coefficient * math.sqrt(mass * gravity / n / self.thrust_coefficient)
-
-    def speed_for_thrust(self, thrust: float) -> float:
-        """Static thrust-to-speed map [N -> rad/s] (still air), clipped to [idle, max]."""
-        w = math.sqrt(max(thrust, 0.0) / self.thrust_coefficient)
-        return min(self.speed_max, max(self.speed_idle, w))
-
-    def induced_velocity(self, thrust: float, density: float) -> float:
-        """Momentum-theory hover induced velocity v_h = sqrt(T / (2 rho A)) [m/s] of one rotor."""
-        return math.sqrt(max(thrust, 0.0) / (2.0 * density * math.pi * self.radius**2))
 
 
 class RotorSpeedModel:
@@ -293,47 +152,36 @@ class RotorSpeedModel:
         self._wind = m.opt.wind
         w_h = c.speed_for_thrust(sim.mass * sim.gravity / 4.0)
         self.v_h = c.induced_velocity(c.thrust_coefficient * w_h**2, float(m.opt.density))
-        # The kernel's constants (rotor_kernel's K_* layout) and state (S_*).
-        k = np.zeros(rk.K_SIZE)
-        k[rk.K_KT], k[rk.K_KD] = c.thrust_coefficient, c.drag_coefficient
-        k[rk.K_LO], k[rk.K_HI] = c.speed_idle, c.speed_max
-        k[rk.K_RADIUS] = c.radius
-        k[rk.K_ST], k[rk.K_HS] = 0.5 * c.blade_lift * c.blade_pitch, 0.25 * c.blade_lift
-        k[rk.K_CT0] = c.static_ct
-        k[rk.K_VAX_MIN] = -0.5 * self.v_h
-        k[rk.K_JR], k[rk.K_JR_H] = c.inertia, c.inertia / self.h
-        k[rk.K_PLATE], k[rk.K_VH], k[rk.K_H] = c.plate_drag, self.v_h, self.h
-        k[rk.K_INFLOW] = 1.0 if thrust_map == "inflow" else 0.0
-        k[rk.K_UP_TAU : rk.K_UP_MF + 1] = self._up
-        k[rk.K_DN_TAU : rk.K_DN_MF + 1] = self._down
+        # The kernel's constants (rotor_kernel.K, generated from RotorConstants and
+        # PowerConstants) and state (rotor_kernel.ST).
         self.thrust_ref, self.thrust_model_factor = 0.0, 0.0
+        esc: dict = {"power": None}
         if self.power is not None:
             pw = self.power
             t_ref, fac = fit_thrust_curve(pw, c.thrust_coefficient, c.km, c.speed_max)
             if thrust_model_factor is not None:
                 fac = float(thrust_model_factor)
             self.thrust_ref, self.thrust_model_factor = t_ref, fac
-            k[rk.K_INFLOW], k[rk.K_ESC] = 0.0, 1.0
-            k[rk.K_DT], k[rk.K_N] = dt, float(n)
-            k[rk.K_MKT], k[rk.K_MR] = pw.torque_constant, pw.resistance
-            k[rk.K_MI0], k[rk.K_MIMAX] = pw.noload_current, pw.current_limit
-            k[rk.K_KQ] = c.km * c.thrust_coefficient
-            k[rk.K_TREF], k[rk.K_FAC] = t_ref, fac
-            k[rk.K_NS], k[rk.K_QAS] = pw.cells, 3600.0 * pw.capacity_ah
-            k[rk.K_R0], k[rk.K_R1] = pw.r0, pw.r1
-            k[rk.K_RC_E] = math.exp(-self.h / (pw.r1 * pw.c1)) if pw.r1 > 0 else 0.0
-            k[rk.K_IAUX] = pw.aux_current
-            k[rk.K_VEMPTY], k[rk.K_VCHG] = pw.v_empty, pw.v_charged
-            k[rk.K_RFC] = pw.r_internal
-            k[rk.K_FILT] = 1.0 - math.exp(-self.h / pw.filter_s)
             if len(pw.ocv) != rk.N_OCV:
                 raise ValueError(f"battery_ocv must hold {rk.N_OCV} values, got {len(pw.ocv)}")
-            k[rk.K_OCV : rk.K_OCV + rk.N_OCV] = pw.ocv
+            esc = dict(
+                power=pw, torque_constant=pw.torque_constant, charge_as=3600.0 * pw.capacity_ah,
+                rc_decay=math.exp(-self.h / (pw.r1 * pw.c1)) if pw.r1 > 0 else 0.0,
+                filter_alpha=1.0 - math.exp(-self.h / pw.filter_s), ocv=pw.ocv, esc=1.0,
+                dt=dt, substeps=float(n), kq=c.km * c.thrust_coefficient, thrust_ref=t_ref,
+                thrust_factor=fac,
+            )  # fmt: skip
+        k = rk.K.pack(
+            rotor=c, up=self._up, down=self._down,
+            st=0.5 * c.blade_lift * c.blade_pitch, hs=0.25 * c.blade_lift, ct0=c.static_ct,
+            jr_h=c.inertia / self.h, vh=self.v_h, vax_min=-0.5 * self.v_h, h=self.h,
+            inflow=1.0 if thrust_map == "inflow" and self.power is None else 0.0, **esc,
+        )  # fmt: skip
         self._k = k
         self._rot = np.array(
             [(*r, s) for r, s in zip(c.positions_b, c.spin, strict=True)], dtype=float
         )
-        self._st = np.zeros(rk.S_SIZE)
+        self._st = rk.ST.zeros()
         # The kernel bound to its arrays once: a tick is one call, no attribute lookups.
         self._call = functools.partial(
             rk.compiled().interval_update, self._ctrl_v, self._act_v, self._xmat,
