@@ -12,18 +12,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-from standoff_mj.control.cascade import Cascade
-from standoff_mj.estimation.ekf import TargetEKF
 from standoff_mj.estimation.fusion import CentralFusion, CIFusion
 from standoff_mj.estimation.nav import navigator_from_scenario
 from standoff_mj.estimation.truth import TruthEstimator
-from standoff_mj.estimation.wind import WindObserver, WindObserverParams
 from standoff_mj.guidance.coordination import PhaseCoordinator
-from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.interfaces import (
     Coordinator,
     Estimator,
@@ -37,16 +33,13 @@ from standoff_mj.interfaces import (
     TargetMotion,
     WorldBlock,
 )
-from standoff_mj.sensing.build import build_sensor
-from standoff_mj.sensing.camera import CameraIntrinsics, camera_pose
-from standoff_mj.sensing.imu import Imu, sensor_slice
 from standoff_mj.sensing.magnetometer import Magnetometer
 from standoff_mj.sim.chain import VehicleChain
 from standoff_mj.sim.kinematic_run import run_kinematic
-from standoff_mj.sim.placement import vehicle_guidance
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.rollout import Rollout, TargetTruth
-from standoff_mj.world.fleet import fleet_simulations, vehicle_prefix
+from standoff_mj.sim.vehicle import VehicleStreams, build_vehicle, target_ekf
+from standoff_mj.world.fleet import fleet_simulations
 from standoff_mj.world.physics import Simulation
 from standoff_mj.world.rotors import RotorSpeedModel
 from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
@@ -84,27 +77,6 @@ def _per_vehicle(key: str, block, n: int) -> dict:
                 f"{key}= names vehicle {i!r}: the vehicles are 0 .. {n - 1} (vehicles.count = {n})"
             )
     return {i: b for i, b in block.items() if b is not None}
-
-
-def _rate_names(s, *, sensor, estimator, controller) -> dict[str, str]:
-    """The scenario keys of the rates of our blocks (those not passed), for rate errors."""
-    names: dict[str, str] = {}
-    if controller is None:
-        names.update(velocity="control.velocity_hz", inner="control.rate_hz")
-    truth_fed = estimator is None and s.estimation.source == "truth"
-    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
-    if sensor is None and not truth_fed and on_frames:
-        names["sensor"] = "camera.rate_hz"
-    return names
-
-
-def _ours(names: dict[str, str], *, guidance, estimator) -> set[str]:
-    """The blocks of one vehicle the composition root builds (loss handling wraps only
-    those): "guidance", "estimator", "sensor"."""
-    ours = {k for k, b in (("guidance", guidance), ("estimator", estimator)) if b is None}
-    if "sensor" in names:
-        ours.add("sensor")
-    return ours
 
 
 def build_rollout(
@@ -219,8 +191,8 @@ def build_rollout(
             fault_wraps(s.faults, fault_rng, n, s.failsafe, esc, s.coop.comm_rate_hz), wrap
         )
     # Each vehicle's own streams: camera, navigator, camera pose, wind observer's IMU.
-    streams = [_Streams(cam_rng, nav_rng, pose_rng, wind_obs_rng)] + [
-        _Streams(extra[i], nav_rngs[i - 1][0], nav_rngs[i - 1][1], obs_rngs[i - 1])
+    streams = [VehicleStreams(cam_rng, nav_rng, pose_rng, wind_obs_rng)] + [
+        VehicleStreams(extra[i], nav_rngs[i - 1][0], nav_rngs[i - 1][1], obs_rngs[i - 1])
         for i in range(1, n)
     ]
     navs = _per_vehicle("navigator", navigator, n)
@@ -242,7 +214,7 @@ def build_rollout(
     if n == 1 and (fusion is not None or coordinator is not None):
         raise ValueError("fusion= and coordinator= are a fleet's blocks: vehicles.count = 1")
     chains = [
-        _vehicle_chain(
+        build_vehicle(
             s,
             sims[i],
             i,
@@ -340,62 +312,6 @@ def _compose(inner: dict, outer: dict) -> dict:
     return out
 
 
-@dataclass(frozen=True)
-class _Streams:
-    """One vehicle's random streams (children of the seed, :func:`build_rollout`)."""
-
-    camera: np.random.Generator
-    nav: np.random.Generator
-    pose: np.random.Generator
-    wind_observer: np.random.Generator
-
-
-def _vehicle_chain(s, sim: Simulation, i: int, truth, cue, streams: _Streams, navigator,
-                   mine: dict, wrap: dict) -> VehicleChain:  # fmt: skip
-    """Vehicle ``i``'s chain: the blocks given for it (``mine``: kind -> block or None), ours
-    for the rest (its own guidance altitude, camera pose errors through its navigator, loss
-    handling around our blocks, a wind observer), on its own streams."""
-    names = _rate_names(s, sensor=mine["sensor"], estimator=mine["estimator"],
-                        controller=mine["controller"])  # fmt: skip
-    ours = _ours(names, guidance=mine["guidance"], estimator=mine["estimator"])
-    if "navigator" in wrap:
-        navigator = wrap["navigator"](i, navigator, sim)
-    pose = camera_pose(s.sensors, navigator, streams.pose)
-    sensor, estimator, guidance, controller = _vehicle_blocks(
-        s, sim, i, truth.target, cue, streams.camera, vehicle_guidance(s, i), **mine, pose=pose
-    )
-    if s.initiation.enabled or s.search.enabled:  # its own loss handling, around its blocks
-        from standoff_mj.sim.loss import wrap_loss_handling
-
-        guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
-                                                         ours=ours)  # fmt: skip
-    blocks = {"sensor": sensor, "estimator": estimator, "guidance": guidance,
-              "controller": controller}  # fmt: skip
-    for kind, fn in wrap.items():
-        if kind in blocks:
-            blocks[kind] = fn(i, blocks[kind], sim)
-    sensor, estimator, guidance, controller = (blocks[k] for k in blocks)
-    # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
-    # observe): no observer then, whatever control.velocity.wind_estimate says.
-    vc = sim.vehicle_constants()
-    observe = s.control.velocity.wind_estimate == "observer" and (
-        vc.drag_coefficient > 0.0 or vc.rotor_drag > 0.0
-    )
-    if s.guidance.wind == "observer" and not observe:
-        raise ValueError(
-            'guidance.wind = "observer" needs the vehicle\'s wind observer: '
-            'control.velocity.wind_estimate = "observer" (got '
-            f"{s.control.velocity.wind_estimate!r}) on a vehicle with a drag model"
-        )
-    wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
-    # The estimate's mean only where the wind term flies it (and the phase is taken on it).
-    wind_mean = s.guidance.wind_time_constant if s.guidance.wind == "observer" else 0.0
-    return VehicleChain(i, sim, truth, sensor=sensor, estimator=estimator, guidance=guidance,
-                        controller=controller, navigator=navigator, names=names,
-                        wind_observer=wo[0], specific_force=wo[1], rotor_drag=wo[2],
-                        wind_mean_time_constant=wind_mean)  # fmt: skip
-
-
 def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None):
     """Our fusion of ``coop.fusion`` (None: none, or one vehicle). Any estimator's estimates
     fuse (CI), any camera's detections (central); a truth-fed run has neither (refused by
@@ -405,7 +321,7 @@ def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None)
     if len(chains) == 1 or c.fusion == "none" or truth_fed:
         return None
     if c.fusion == "central":
-        central = _ekf(s, chains[0].sim, cue)
+        central = target_ekf(s, chains[0].sim, cue)
         if s.initiation.enabled:  # the central tracker confirms tracks as each vehicle's
             from standoff_mj.estimation.initiation import GatedInitiation
 
@@ -414,103 +330,6 @@ def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None)
     srcs = [ch.estimator.estimate for ch in chains]
     return CIFusion(srcs, s.guidance.dimension, s.ekf.accel_intensity, c.latency_s,
                     c.loss_probability, rng)  # fmt: skip
-
-
-class _ImuSpecificForce:
-    """``()`` -> the specific force of the next sample of ``imu`` [m/s^2, body FLU]."""
-
-    def __init__(self, imu: Imu) -> None:
-        self.imu = imu
-
-    def __call__(self) -> tuple[float, float, float]:
-        return self.imu.read()[1]
-
-
-class _RotorDrag:
-    """``()`` -> the rotors' linear drag ``kd * sum(omega_i)`` [N/(m/s)] at their current
-    speeds: the rotor-speed model's state (each rotor actuator's activation [rad/s], found
-    by the vehicle's actuator names), what ESC RPM telemetry gives a PX4 vehicle."""
-
-    def __init__(self, sim: Simulation) -> None:
-        m = sim.model
-        adr = [int(m.actuator_actadr[a]) for a in sim.actuator_ids]
-        if adr != list(range(adr[0], adr[0] + len(adr))):
-            raise ValueError(f"rotor activations must be consecutive, got addresses {adr}")
-        self._act = sim.data.act[adr[0] : adr[0] + len(adr)]
-        self._kd = sim.rotors.drag_coefficient
-
-    def __call__(self) -> float:
-        return self._kd * sum(self._act.tolist())
-
-
-def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | None, i: int = 0):
-    """Vehicle ``i``'s wind observer (``control.velocity.wind_estimate = "observer"``) at the
-    velocity loop's rate, its accelerometer and its rotor-drag reader.
-
-    Accelerometer: the navigator's bias-corrected specific force if it has one; else, with
-    accelerometer errors (``sensors.profile = "realistic"``), an
-    :class:`~standoff_mj.sensing.imu.Imu` of its own (noisy, biased, stream ``rng``) on the
-    vehicle's ``imu`` site, sampled at that rate; else MuJoCo's ``imu_accel`` of the vehicle.
-    Rotor drag: with a rotor-speed model, ``kd`` times the sum of the rotors' current speeds
-    (:class:`_RotorDrag`); with the force-lag model ``None`` (no rotor speeds: the observer
-    keeps the MJCF's drag constant, ``VehicleConstants.rotor_drag`` = 0)."""
-    v = s.control.velocity
-    obs = WindObserver(WindObserverParams(v.wind_time_constant, s.control.velocity_hz),
-                       sim.vehicle_constants())  # fmt: skip
-    rotor_drag = _RotorDrag(sim) if sim.rotors is not None else None
-    if navigator is not None and hasattr(type(navigator), "specific_force_b"):
-        return obs, lambda: navigator.specific_force_b, rotor_drag
-    pre = vehicle_prefix(i)
-    if not s.sensors.accel.ideal:
-        imu = Imu(sim.model, sim.data, s.sensors.gyro, s.sensors.accel, s.control.velocity_hz,
-                  rng, prefix=pre)  # fmt: skip
-        return obs, _ImuSpecificForce(imu), rotor_drag
-    try:
-        view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
-    except ValueError as e:
-        raise ValueError(
-            f'control.velocity.wind_estimate = "observer" needs an accelerometer: {e} '
-            '(set control.velocity.wind_estimate = "truth")'
-        ) from None
-    return obs, lambda: tuple(view.tolist()), rotor_drag
-
-
-def _ekf(s, sim: Simulation, cue) -> TargetEKF:
-    # The size model needs the same bounding radius the camera uses (the model's).
-    return TargetEKF(
-        s.ekf_params(),
-        CameraIntrinsics.from_model(sim.model),
-        sim.target_center_offset[2],
-        cue,
-        target_radius_m=sim.target_radius,
-    )
-
-
-def _vehicle_blocks(s, sim, i, target, cue, cam_rng, gparams, *, sensor=None, estimator=None,
-                    guidance=None, controller=None, pose=None):  # fmt: skip
-    """Our blocks for vehicle ``i`` (those not passed): sensor, estimator, guidance,
-    controller."""
-    if controller is None:
-        controller = Cascade.for_simulation(s.control, sim)
-    if guidance is None:
-        guidance = GuidanceLaw(gparams)
-    truth_fed = estimator is None and s.estimation.source == "truth"
-    on_frames = estimator is None or getattr(estimator, "rate_hz", None) is None
-    if sensor is None and not truth_fed and on_frames:
-        # Every car but the target is a look-alike the camera may report; cars occlude too,
-        # so a world with any gets rays (the default scene without traffic: none, as before).
-        cars = scenario_look_alikes(s) or None
-        blind = s.world.scene != "default" or cars is not None
-        sensor = build_sensor(s.camera, sim, cam_rng, occlusion=blind, pose=pose,
-                              look_alikes=cars)  # fmt: skip
-    if estimator is None:
-        if truth_fed:
-            g_rate = getattr(guidance, "rate_hz", None)
-            rate = g_rate if g_rate is not None else controller.velocity_rate_hz
-            estimator = TruthEstimator(target, rate)
-        else:
-            estimator = _ekf(s, sim, cue)
-    return sensor, estimator, guidance, controller
 
 
 def run(scenario, progress: Callable[[float], None] | None = None) -> Result:

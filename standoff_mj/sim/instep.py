@@ -38,13 +38,17 @@ import mujoco
 import numpy as np
 
 from standoff_mj.control import inner_kernel
+from standoff_mj.interrupts import native_section
+from standoff_mj.kernel_layout import Layout
 
-__all__ = ["InStepPhysics", "available"]
+__all__ = ["InStepPhysics", "available", "split_tasks"]
 
 MAX_SLOTS = 16
 # A registry row: mjData address while a span runs (else 0), the addresses of the quat (4),
 # rate (3), prm, st and thrust-out (4) float64 arrays, the period [steps], the step counter.
-R_DATA, R_QUAT, R_RATE, R_PRM, R_ST, R_OUT, R_PERIOD, R_COUNT, R_SIZE = range(9)
+ROW = Layout("in-step registry row", "data", "quat", "rate", "prm", "st", "out", "period", "count")
+R_DATA, R_QUAT, R_RATE, R_PRM, R_ST, R_OUT, R_PERIOD, R_COUNT = ROW.offsets(*ROW.slots)
+R_SIZE = ROW.size
 
 _REG = np.zeros((MAX_SLOTS, R_SIZE), dtype=np.int64)
 _free = list(range(MAX_SLOTS))
@@ -168,7 +172,8 @@ class InStepPhysics:
             if len(_free) < len(bindings):
                 raise RuntimeError(f"InStepPhysics: all {MAX_SLOTS} registry rows in use")
             if _callback is None:
-                _callback = _build_callback()
+                with native_section():  # numba: a signal is delivered after it
+                    _callback = _build_callback()
             self._slots = [_free.pop() for _ in bindings]
             _open += 1
         self.model, self.data, self.period = model, data, period
@@ -214,3 +219,23 @@ class InStepPhysics:
             mujoco.mj_step(m, d, k)
             _REG[self._slots, R_COUNT] += k
             n -= k
+
+
+def split_tasks(sim, chains, has_world: bool, period: int, tasks: list) -> tuple[list, object]:
+    """``(tasks, physics)``: the inner loops moved into ``mj_step`` where they may be, as an
+    :class:`InStepPhysics` and the other tasks; else ``(tasks, None)``.
+
+    They may where every vehicle (``chains``) flies our compiled inner loop on thrust
+    actuators (a :class:`~standoff_mj.control.inner_kernel.BoundTick` with ``kt = 0``), no
+    world block runs (``has_world``: a rotor-speed model is one anyway), the inner
+    ``period`` [steps] divides every other task's, and the model leaves ``mjcb_control``
+    free (:func:`available`)."""
+    fasts = [c._inner_fast for c in chains]
+    if has_world or not all(isinstance(f, inner_kernel.BoundTick) and f.kt == 0.0 for f in fasts):
+        return tasks, None
+    inner = {"inner" if c.index == 0 else f"inner[{c.index}]" for c in chains}
+    rest = [t for t in tasks if t.name not in inner]
+    if any(t.period % period for t in rest) or not available(sim.model, len(fasts)):
+        return tasks, None
+    physics = InStepPhysics(sim.model, sim.data, [f.arrays for f in fasts], period, fasts)
+    return rest, physics
