@@ -22,13 +22,36 @@ def test_vehicle_log_follows_the_chosen_vehicle(fleet_log):
     assert fv.vehicle_log(log, 0) is log
     v2 = fv.vehicle_log(log, 2)
     assert np.array_equal(v2.uav_pos, log.fleet_pos[:, 2]) and v2.meta["vehicle"] == 2
-    # Level, facing its velocity: the quaternion's yaw is the velocity heading.
+    # Its own attitude, rates, commands and gimbal (the fleet-native columns), bit for bit.
+    for name, col in (("uav_quat", "fleet_quat"), ("uav_rate", "fleet_rate"),
+                      ("rotor_cmd", "fleet_rotor_cmd"), ("gimbal", "fleet_gimbal")):  # fmt: skip
+        assert np.array_equal(v2.arrays[name], log.arrays[col][:, 2]), name
+    # Vehicle 0's stacked row is its own column: the same attitude the chase view flies.
+    assert np.array_equal(log.fleet_quat[:, 0], log.uav_quat)
+    assert not np.array_equal(v2.uav_quat, log.uav_quat)
+    # Its own detections (fleet_detections' rows of vehicle 2), no camera pose logged.
+    rows = log.fleet_detections[:, 0] == 2
+    assert rows.sum() > 10 and np.array_equal(v2.detections, log.fleet_detections[rows, 1:])
+    assert np.array_equal(v2.det_ground, log.fleet_det_ground[rows])
+    assert v2.det_cam_pos.shape == (rows.sum(), 3) and np.isnan(v2.det_cam_pos).all()
+    with pytest.raises(ValueError, match=r"vehicle must be an int in \[0, 3\), got 3"):
+        fv.vehicle_log(log, 3)
+
+
+def test_vehicle_log_of_an_older_fleet_log_faces_its_velocity(fleet_log):
+    """A log from before fleet_quat / fleet_gimbal / fleet_detections: level, facing its
+    velocity, NaN gimbal (the onboard view looks at the target), no detections."""
+    from standoff_mj.sim.log import Log
+
+    old = {k: v for k, v in fleet_log.arrays.items() if k not in (
+        "fleet_quat", "fleet_rate", "fleet_gimbal", "fleet_rotor_cmd", "fleet_detections",
+        "fleet_det_ground")}  # fmt: skip
+    log = Log(old, dict(fleet_log.meta))
+    v2 = fv.vehicle_log(log, 2)
     yaw = 2.0 * np.arctan2(v2.uav_quat[:, 3], v2.uav_quat[:, 0])
     heading = np.arctan2(log.fleet_vel[:, 2, 1], log.fleet_vel[:, 2, 0])
     assert np.allclose(np.angle(np.exp(1j * (yaw - heading))), 0.0, atol=1e-12)
     assert np.isnan(v2.gimbal).all() and len(v2.detections) == 0
-    with pytest.raises(ValueError, match=r"vehicle must be an int in \[0, 3\), got 3"):
-        fv.vehicle_log(log, 3)
 
 
 @pytest.mark.slow

@@ -93,6 +93,9 @@ def fleet_source(chains: Sequence[VehicleChain]) -> LogSource:
             log_columns["fleet_wind_est"] = (n, 3)  # [m/s, world ENU] per vehicle
         if navs:
             log_columns["fleet_nav_pos"] = (n, 3)  # [m, world ENU] per vehicle
+        if n > 1:  # what a view of vehicle k needs (viz.render.fleet.vehicle_log)
+            log_columns["fleet_quat"] = (n, 4)  # attitude, wxyz, body FLU -> world ENU
+            log_columns["fleet_rate"] = (n, 3)  # [rad/s, body FLU]
         nan = (math.nan,) * n
 
         def log_row(self, t: float) -> tuple:
@@ -100,16 +103,22 @@ def fleet_source(chains: Sequence[VehicleChain]) -> LogSource:
             vel: tuple = ()
             spd: tuple = ()
             est: tuple = ()
+            att: tuple = ()
+            rate: tuple = ()
             for c in chains:
                 st = c.tick_state()
                 pos += st.position_w
                 vel += st.velocity_w
                 spd += (getattr(c.guidance, "speed", math.nan),)
                 est += extrapolate(c.est, t)
+                att += st.quat_wb
+                rate += st.rate_b
             for w in winds:
                 est += w.estimate
             for nav in navs:
                 est += nav(t)
+            if n > 1:
+                est += att + rate
             return pos + vel + self.nan + spd + est
 
     return _Fleet()
