@@ -26,8 +26,8 @@ import standoff_mj
 from standoff_mj.app.estimate import estimate_errors
 
 SETTINGS = {
-    "before": ["control.velocity.drag_airspeed=false", 'control.velocity.wind_estimate="truth"'],
-    "after": ["control.velocity.drag_airspeed=true", 'control.velocity.wind_estimate="observer"'],
+    "before": ["control.velocity.drag_airspeed=false", 'wind_observer.source="truth"'],
+    "after": ["control.velocity.drag_airspeed=true", 'wind_observer.source="observer"'],
 }
 
 

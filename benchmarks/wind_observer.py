@@ -32,9 +32,9 @@ PRESETS = ["circle-target", "crosswind", "paper-2d-moving", "paper-2d-static", "
            "paper-2d-moving-real", "paper-2d-static-real"]  # fmt: skip
 SETTINGS = {
     "off": ["control.velocity.drag_airspeed=false"],
-    "truth": ["control.velocity.drag_airspeed=true", 'control.velocity.wind_estimate="truth"'],
+    "truth": ["control.velocity.drag_airspeed=true", 'wind_observer.source="truth"'],
     "observer": ["control.velocity.drag_airspeed=true",
-                 'control.velocity.wind_estimate="observer"'],
+                 'wind_observer.source="observer"'],
 }  # fmt: skip
 TAUS = (0.2, 2.0)
 
@@ -83,7 +83,7 @@ def main(argv: list[str]) -> None:
         for p in ("crosswind", "paper-2d-moving-turbulent"):
             cells = []
             for tau in TAUS:
-                ov = SETTINGS["observer"] + [f"control.velocity.wind_time_constant={tau}"]
+                ov = SETTINGS["observer"] + [f"wind_observer.time_constant={tau}"]
                 row = _row(p, ov)
                 print(json.dumps({"preset": p, "tau": tau, **row}), flush=True)
                 cells.append(_cell(row))

@@ -111,7 +111,7 @@ def test_rollout_gives_the_wind_to_the_controller():
     from standoff_mj.sim.rollout import build_rollout
 
     ov = ["duration=0.5", "control.velocity.drag_airspeed=true",
-          'control.velocity.wind_estimate="truth"']  # fmt: skip
+          'wind_observer.source="truth"']  # fmt: skip
     ro = build_rollout(standoff_mj.load_scenario("crosswind", ov))
     ro.start()
     assert ro.controller.velocity.wind_estimate_w == tuple(ro.scenario.wind.velocity)

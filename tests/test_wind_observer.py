@@ -52,7 +52,7 @@ def _rollout(v, wind, extra=()):
     # transient after the wind step is the one the bounds assume. With drag_airspeed = true
     # (the default since) test_time_constant_against_a_wind_step measured 1.18e-3 m/s
     # against its 1e-3 (its transient term assumes the loop without the estimate).
-    ov = ["duration=60", 'estimation.source="truth"', 'control.velocity.wind_estimate="observer"',
+    ov = ["duration=60", 'estimation.source="truth"', 'wind_observer.source="observer"',
           "control.velocity.drag_airspeed=false",
           f"wind.velocity={list(map(float, wind))}", *extra]  # fmt: skip
     ro = build_rollout(standoff_mj.load_scenario("paper-2d-static", ov), guidance=_Hold(v))
@@ -260,7 +260,7 @@ def test_speed_model_rotor_drag_at_the_rotor_speeds():
 
 
 def test_navigator_feeds_its_bias_corrected_specific_force():
-    ov = ["duration=1", 'control.velocity.wind_estimate="observer"']
+    ov = ["duration=1", 'wind_observer.source="observer"']
     ro = build_rollout(standoff_mj.load_scenario("paper-2d-moving-real", ov))
     ro.start()
     ro.advance(500)
@@ -282,7 +282,7 @@ def test_crosswind_closed_loop_on_the_observer():
     on = ["control.velocity.drag_airspeed=true"]
     runs = {}
     for est in ("truth", "observer"):
-        s = standoff_mj.load_scenario("crosswind", [*on, f'control.velocity.wind_estimate="{est}"'])
+        s = standoff_mj.load_scenario("crosswind", [*on, f'wind_observer.source="{est}"'])
         runs[est] = (s, standoff_mj.run(s))
     s, ro = runs["observer"]
     _, rt = runs["truth"]
@@ -299,14 +299,44 @@ def test_crosswind_closed_loop_on_the_observer():
 
 @pytest.mark.parametrize(
     "override, needle",
-    [('control.velocity.wind_estimate="bogus"', "'bogus'"),
-     ("control.velocity.wind_time_constant=-1.0", "-1.0"),
-     ("control.velocity.wind_time_constant=0.0", "wind_time_constant")],
+    [('wind_observer.source="bogus"', "wind_observer.source must be one of"),
+     ("wind_observer.time_constant=-1.0", "wind_observer.time_constant must be > 0, got -1.0"),
+     ("wind_observer.time_constant=0.0", "wind_observer.time_constant must be > 0, got 0.0")],
 )  # fmt: skip
 def test_bad_wind_estimate_keys(override, needle):
-    with pytest.raises(ScenarioError, match="wind_") as e:
+    with pytest.raises(ScenarioError) as e:
         standoff_mj.load_scenario("crosswind", [override])
     assert needle in str(e.value)
+
+
+def test_the_wind_keys_moved_to_their_section_and_the_old_ones_still_load(tmp_path):
+    """The wind observer's keys wire a block the velocity loop never reads: they are
+    [wind_observer] now. The old control.velocity ones load (file and override) with a
+    warning naming the new key; both set to different values is an error naming both."""
+    from standoff_mj.config import scenario as sc
+
+    new = standoff_mj.load_scenario(
+        "crosswind", ['wind_observer.source="truth"', "wind_observer.time_constant=2.0"]
+    )
+    assert (new.wind_observer.source, new.wind_observer.time_constant) == ("truth", 2.0)
+    assert not hasattr(new.control.velocity, "wind_estimate")  # not the controller's
+    with pytest.warns(sc.ScenarioWarning, match="control.velocity.wind_estimate is now "
+                      "wind_observer.source"):  # fmt: skip
+        old = standoff_mj.load_scenario(
+            "crosswind",
+            ['control.velocity.wind_estimate="truth"', "control.velocity.wind_time_constant=2.0"],
+        )
+    assert old == new
+    path = tmp_path / "old.toml"
+    path.write_text('[control.velocity]\nwind_estimate = "truth"\nwind_time_constant = 2.0\n')
+    with pytest.warns(sc.ScenarioWarning, match="wind_observer.time_constant"):
+        f = sc.load(path)
+    assert f.wind_observer == new.wind_observer
+    assert "wind_observer" in sc.to_toml(f) and "wind_estimate" not in sc.to_toml(f)
+    with pytest.raises(ScenarioError, match=r"control.velocity.wind_estimate: 'truth' and "
+                       r"wind_observer.source = 'observer' both set"):  # fmt: skip
+        sc.from_dict(sc.Scenario, {"control": {"velocity": {"wind_estimate": "truth"}},
+                                   "wind_observer": {"source": "observer"}})  # fmt: skip
 
 
 def test_bad_wind_estimate_exits_2(tmp_path, capsys):
@@ -314,7 +344,7 @@ def test_bad_wind_estimate_exits_2(tmp_path, capsys):
 
     out = tmp_path / "out"
     code = cli.main(["run", "crosswind", "--out", str(out),
-                     "--set", 'control.velocity.wind_estimate="ekf"'])  # fmt: skip
+                     "--set", 'wind_observer.source="ekf"'])  # fmt: skip
     assert code == 2
     assert "'ekf'" in capsys.readouterr().err
     assert not out.exists()
@@ -328,7 +358,7 @@ def test_fleet_every_vehicle_has_its_own_observer():
     # bound of test_crosswind_closed_loop_on_the_observer: Stokes term, 1 ms sensor age).
     wind = (3.0, -4.0, 0.0)
     ov = ["vehicles.count=2", "duration=60", 'estimation.source="truth"',
-          "control.velocity.drag_airspeed=true", 'control.velocity.wind_estimate="observer"',
+          "control.velocity.drag_airspeed=true", 'wind_observer.source="observer"',
           f"wind.velocity={list(wind)}"]  # fmt: skip
     ro = build_rollout(standoff_mj.load_scenario("coop-2d-moving", ov))
     c0, c1 = ro.chains
@@ -362,7 +392,7 @@ def test_fleet_observers_with_realistic_imus_are_seeded_per_vehicle():
         "duration=2",
         'estimation.source="truth"',
         'sensors.profile="realistic"',
-        'control.velocity.wind_estimate="observer"',
+        'wind_observer.source="observer"',
     ]
     runs = [standoff_mj.run(standoff_mj.load_scenario("coop-2d-moving", ov)) for _ in range(2)]
     ro = build_rollout(standoff_mj.load_scenario("coop-2d-moving", ov))

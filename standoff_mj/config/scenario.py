@@ -33,6 +33,7 @@ from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
 from standoff_mj.estimation.initiation_params import InitiationParams
 from standoff_mj.estimation.nav_params import NavParams
+from standoff_mj.estimation.wind_observer_params import WindObserverSpec
 from standoff_mj.faults.spec import FailsafeSpec, FaultSpec
 from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
@@ -380,6 +381,7 @@ class Scenario:
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
     navigation: NavigationSpec = field(default_factory=NavigationSpec)
     wind: WindSpec = field(default_factory=WindSpec)
+    wind_observer: WindObserverSpec = field(default_factory=WindObserverSpec)
     world: WorldSpec = field(default_factory=WorldSpec)
     rotors: RotorsSpec = field(default_factory=RotorsSpec)
     kinematic: KinematicSpec = field(default_factory=KinematicSpec)
@@ -645,8 +647,58 @@ def _coerce(path: str, typ, value):
     return value
 
 
+# Keys that moved to the section of the block they wire: old path -> new path. A file or an
+# override with the old one still loads, with a ScenarioWarning naming the new one.
+MOVED_KEYS = {
+    "control.velocity.wind_estimate": "wind_observer.source",
+    "control.velocity.wind_time_constant": "wind_observer.time_constant",
+}
+
+
+def _moved(old: str, new: str) -> None:
+    warnings.warn(f"{old} is now {new} (the old key still loads)", ScenarioWarning,
+                  stacklevel=4)  # fmt: skip
+
+
+def _move_keys(data: dict) -> dict:
+    """``data`` (a scenario's nested dict) with :data:`MOVED_KEYS`' old keys at their new
+    paths; an old and a new key both set to different values is an error naming both."""
+    out = data
+    for old, new in MOVED_KEYS.items():
+        *po, ko = old.split(".")
+        node = data
+        for part in po:
+            node = node.get(part) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or ko not in node:
+            continue
+        if out is data:  # copy the tables on the way, never the caller's
+            out = _copy_tables(data)
+        src = out
+        for part in po:
+            src = src[part]
+        value = src.pop(ko)
+        *pn, kn = new.split(".")
+        dst = out
+        for part in pn:
+            sub = dst.setdefault(part, {})
+            if not isinstance(sub, dict):
+                _fail(part, f"must be a table, got {type(sub).__name__} {sub!r}")
+            dst = sub
+        if kn in dst and dst[kn] != value:
+            _fail(old, f"{value!r} and {new} = {dst[kn]!r} both set (the key moved to {new})")
+        dst[kn] = value
+        _moved(old, new)
+    return out
+
+
+def _copy_tables(d):
+    return {k: _copy_tables(v) for k, v in d.items()} if isinstance(d, dict) else d
+
+
 def from_dict(cls, data: dict, path: str = ""):
     """Build the dataclass ``cls`` from a nested dict, rejecting unknown keys."""
+    if cls is Scenario:
+        data = _move_keys(data)
     if cls is TargetSpec:
         return TargetSpec.from_flat(data, _coerce, _fail, path)
     if cls is SensorsSpec:
@@ -852,6 +904,9 @@ def apply_overrides(
             raise ScenarioError(f"{label} {item!r}: expected key.path=value")
         key, raw = item.split("=", 1)
         key = key.strip()
+        if key in MOVED_KEYS:
+            _moved(key, MOVED_KEYS[key])
+            key = MOVED_KEYS[key]
         if not key or any(not part for part in key.split(".")):
             raise ScenarioError(f"{label} {item!r}: malformed key path {key!r}")
         try:

@@ -35,11 +35,8 @@ class VelocityGains:
         in 2-D and 3-D; inf: none (default, as before).
     drag_airspeed: drag feed-forward on airspeed (velocity minus the wind estimate given to
         :meth:`VelocityController.set_wind_estimate`; default) or, ``False``, on ground
-        velocity (the default until issue 13).
-    wind_estimate: where the rollout's wind estimate comes from: ``"observer"`` (default:
-        each vehicle's accelerometer drag, :class:`standoff_mj.estimation.wind.WindObserver`)
-        or ``"truth"`` (the wind at the vehicle, an ideal estimate).
-    wind_time_constant: the observer's low-pass time constant [s].
+        velocity (the default until issue 13). Where that estimate comes from is the
+        scenario's ``[wind_observer]`` (:mod:`standoff_mj.estimation.wind_observer_params`).
     """
 
     kp_xy: float = field(default=1.6, metadata=key("1/s", "horizontal velocity P gain"))
@@ -57,16 +54,6 @@ class VelocityGains:
     drag_airspeed: bool = field(
         default=True, metadata=key("", "drag feed-forward on airspeed (wind estimate)")
     )
-    wind_estimate: str = field(
-        default="observer",
-        metadata=key(
-            "",
-            "wind for drag_airspeed: 'observer' (accelerometer drag) or 'truth' (at the vehicle)",
-        ),
-    )
-    wind_time_constant: float = field(
-        default=0.5, metadata=key("s", "low-pass time constant of the wind observer")
-    )
 
     def __post_init__(self) -> None:
         for name in ("kp_xy", "kp_z", "integrator_limit"):
@@ -75,12 +62,6 @@ class VelocityGains:
             non_negative("VelocityGains", name, getattr(self, name))
         in_range("VelocityGains", "tilt_max", self.tilt_max, 0.0, math.radians(80.0))
         in_range("VelocityGains", "thrust_min_fraction", self.thrust_min_fraction, 0.0, 0.5)
-        if self.wind_estimate not in ("truth", "observer"):
-            raise ValueError(
-                "VelocityGains.wind_estimate must be 'truth' or 'observer', "
-                f"got {self.wind_estimate!r}"
-            )
-        positive("VelocityGains", "wind_time_constant", self.wind_time_constant)
         if not self.descent_rate_max > 0:  # inf allowed: no limit
             raise ValueError(
                 f"VelocityGains.descent_rate_max must be > 0, got {self.descent_rate_max!r}"
@@ -113,10 +94,6 @@ PRM = Layout(
         "gains",
         VelocityGains,
         derived={"tilt_max": "tan_tilt_max", "thrust_min_fraction": "thrust_min"},
-        host={
-            "wind_estimate": "the rollout's choice of the wind estimate's source",
-            "wind_time_constant": "the wind observer's low-pass, not the controller's",
-        },
     ),
     "drag_per_mass",  # [1/m] drag coefficient / mass
     "rotor_drag_per_mass",  # [1/s] the rotors' linear drag / mass

@@ -77,7 +77,7 @@ def fleet_source(chains: Sequence[VehicleChain]) -> LogSource:
     """Every vehicle's state, speed and own estimate (``fleet_*``; fleet_phase after the run)."""
     n = len(chains)
     observers = [c.wind_observer for c in chains if c.wind_observer is not None]
-    # Every vehicle's wind observer (control.velocity.wind_estimate = "observer"), or none.
+    # Every vehicle's wind observer (wind_observer.source = "observer"), or none.
     winds = observers if len(observers) == n else []
     navs = [c.navigator for c in chains if c.navigator is not None]
     # Every vehicle's navigator, or none. Navigators that log their own nav_pos give

@@ -89,16 +89,16 @@ def build_vehicle(s, sim: Simulation, i: int, truth, cue, streams: VehicleStream
             blocks[kind] = fn(i, blocks[kind], sim)
     sensor, estimator, guidance, controller = (blocks[k] for k in blocks)
     # A vehicle without a drag model has no drag feed-forward to correct (and no drag to
-    # observe): no observer then, whatever control.velocity.wind_estimate says.
+    # observe): no observer then, whatever wind_observer.source says.
     vc = sim.vehicle_constants()
-    observe = s.control.velocity.wind_estimate == "observer" and (
+    observe = s.wind_observer.source == "observer" and (
         vc.drag_coefficient > 0.0 or vc.rotor_drag > 0.0
     )
     if s.guidance.wind == "observer" and not observe:
         raise ValueError(
             'guidance.wind = "observer" needs the vehicle\'s wind observer: '
-            'control.velocity.wind_estimate = "observer" (got '
-            f"{s.control.velocity.wind_estimate!r}) on a vehicle with a drag model"
+            'wind_observer.source = "observer" (got '
+            f"{s.wind_observer.source!r}) on a vehicle with a drag model"
         )
     wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
     # The estimate's mean only where the wind term flies it (and the phase is taken on it).
@@ -137,7 +137,7 @@ class _RotorDrag:
 
 
 def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | None, i: int = 0):
-    """Vehicle ``i``'s wind observer (``control.velocity.wind_estimate = "observer"``) at the
+    """Vehicle ``i``'s wind observer (``wind_observer.source = "observer"``) at the
     velocity loop's rate, its accelerometer and its rotor-drag reader.
 
     Accelerometer: the navigator's bias-corrected specific force if it has one; else, with
@@ -147,8 +147,7 @@ def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | Non
     Rotor drag: with a rotor-speed model, ``kd`` times the sum of the rotors' current speeds
     (:class:`_RotorDrag`); with the force-lag model ``None`` (no rotor speeds: the observer
     keeps the MJCF's drag constant, ``VehicleConstants.rotor_drag`` = 0)."""
-    v = s.control.velocity
-    obs = WindObserver(WindObserverParams(v.wind_time_constant, s.control.velocity_hz),
+    obs = WindObserver(WindObserverParams(s.wind_observer.time_constant, s.control.velocity_hz),
                        sim.vehicle_constants())  # fmt: skip
     rotor_drag = _RotorDrag(sim) if sim.rotors is not None else None
     if navigator is not None and hasattr(type(navigator), "specific_force_b"):
@@ -162,8 +161,8 @@ def _wind_observer(s, sim: Simulation, navigator, rng: np.random.Generator | Non
         view = sim.data.sensordata[sensor_slice(sim.model, pre + "imu_accel")]
     except ValueError as e:
         raise ValueError(
-            f'control.velocity.wind_estimate = "observer" needs an accelerometer: {e} '
-            '(set control.velocity.wind_estimate = "truth")'
+            f'wind_observer.source = "observer" needs an accelerometer: {e} '
+            '(set wind_observer.source = "truth")'
         ) from None
     return obs, lambda: tuple(view.tolist()), rotor_drag
 

@@ -76,7 +76,7 @@ def world_block_tasks(
 ) -> list[Task]:
     """``world<i>`` tasks, one per world block at ``periods["world<i>"]`` [steps], ticking
     ``wb.update(data.time)`` (``data``: the run's ``MjData``). Controllers without a wind
-    observer (``control.velocity.wind_estimate = "truth"``) get the wind field's wind at
+    observer (``wind_observer.source = "truth"``) get the wind field's wind at
     the vehicle as their wind estimate after each of its updates (an ideal estimate, used
     with ``drag_airspeed``)."""
     wind_ests = [e for c in chains if c.wind_observer is None and (e := getattr(
