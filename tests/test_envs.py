@@ -530,3 +530,63 @@ def test_observed_estimate_is_the_estimators_and_truth_stays_in_info(task, idx):
     truth = info["target_truth_position_w"]
     assert not np.array_equal(obs["target_position_w"], truth)  # an estimate, not the truth
     assert np.linalg.norm(obs["target_position_w"] - truth) < 10.0  # ... of this target
+
+
+# ----------------------------------------------------------------------------- worlds, fleets
+def test_each_episode_flies_its_scenarios_world():
+    """The rotor-speed model, the street and a fleet are the scenario's world: the env used
+    to fly every episode on the default one (the rotor model silently dropped, the street
+    and the fleet a KeyError). One Simulation per distinct world, reused."""
+    from standoff_mj.world.rotors import RotorSpeedModel
+    from standoff_mj.world.scenes import scenario_world
+
+    env = StandoffTrackingEnv(("paper-2d-moving", "paper-2d-moving-turbulent", "occluded-street"))
+    seen = {}
+    for seed in range(12):
+        env.reset(seed=seed)
+        s = env.scenario
+        sim = env.physics.sim
+        assert sim.model.nbody == scenario_world(s).nbody, s.name
+        assert (sim.rotors is not None) == (s.rotors.model == "speed"), s.name
+        if s.rotors.model == "speed":
+            assert any(isinstance(w, RotorSpeedModel) for w in env.rollout.world)
+        assert seen.setdefault(s.name, sim) is sim  # built once, reused
+    assert len(seen) == 3
+
+
+def test_the_policy_flies_the_chosen_vehicle_of_a_fleet():
+    """vehicle = 2 of coop-2d-moving: the observation is vehicle 2's, the action flies it
+    (a hover command stops it) while vehicles 0 and 1 fly our coordinated law; the
+    coordinator's speed for it is offered on its block."""
+    env = StandoffTrackingEnv(("coop-2d-moving",), vehicle=2, normalize_actions=False,
+                              scenario_seed=0)  # fmt: skip
+    obs, info = env.reset(seed=0)
+    ro = env.rollout
+    assert np.array_equal(obs["own_position_w"], ro.chains[2].tick_state().position_w)
+    assert np.array_equal(info["fleet_position_w"][2], obs["own_position_w"])
+    assert info["vehicle"] == 2
+    for _ in range(100):  # 4 s of "hold still" (velocity 0, yaw rate 0)
+        obs, _, term, trunc, info = env.step(np.zeros(4))
+        assert not (term or trunc)
+    speeds = [float(np.linalg.norm(c.tick_state().velocity_w[:2])) for c in ro.chains]
+    # From 20 m/s at up to g tan(45 deg) ~ 9.8 m/s^2 the loop stops in ~2 s; the velocity
+    # loop's 1.6/s settles the rest well inside 4 s. The others orbit at ~20 m/s.
+    assert speeds[2] < 0.5 and min(speeds[:2]) > 15.0, speeds
+    assert np.array_equal(obs["own_position_w"], info["fleet_position_w"][2])
+    assert math.isfinite(ro.chains[2].guidance.speed)  # the coordinator's, not flown
+
+
+def test_a_vehicle_the_episode_does_not_have_is_named():
+    with pytest.raises(ValueError, match=r"TaskConfig.vehicle must be an int >= 0, got -1"):
+        StandoffTrackingEnv(("coop-2d-moving",), vehicle=-1)
+    env = StandoffTrackingEnv(("paper-2d-moving",), vehicle=1)
+    with pytest.raises(ValueError, match=r"TaskConfig.vehicle = 1 but scenario "
+                       r"'paper-2d-moving' has vehicles.count = 1"):  # fmt: skip
+        env.reset(seed=0)
+
+
+def test_build_rollout_refuses_a_sim_without_the_scenarios_vehicle():
+    with pytest.raises(ValueError, match=r"rotors.model = 'speed'"):
+        build_rollout(sc.load("paper-2d-moving-turbulent"), sim=Simulation())
+    with pytest.raises(ValueError, match=r"fewer vehicles than vehicles.count = 3"):
+        build_rollout(sc.load("coop-2d-moving"), sim=Simulation())

@@ -82,6 +82,7 @@ def load(
     velocity_limits: VelocityLimits | None = None,
     track_loss_limit_s: float = 10.0,
     velocity_feedforward: bool = False,
+    vehicle: int = 0,
     episodes: EpisodeDistribution | None = None,
     **episode_overrides,
 ):
@@ -90,7 +91,8 @@ def load(
     draws). One ``step`` = one control step of ``control_dt`` [s] (``n_sub_steps`` physics
     steps, stepped by our scheduler). The time limit is each scenario's duration (dm_env:
     a LAST step with discount 1.0); crash, divergence or track loss end with discount 0.0.
-    ``episodes`` or ``episode_overrides`` (EpisodeDistribution fields) change the draw."""
+    ``episodes`` or ``episode_overrides`` (EpisodeDistribution fields) change the draw.
+    ``vehicle``: the one the policy flies in a fleet scenario (``TaskConfig.vehicle``)."""
     from dm_control.rl import control
 
     from standoff_mj.envs.task import StandoffPhysics, StandoffTask, TaskConfig, control_steps
@@ -107,6 +109,7 @@ def load(
         velocity_limits=velocity_limits if velocity_limits is not None else VelocityLimits(),
         track_loss_limit_s=track_loss_limit_s,
         velocity_feedforward=velocity_feedforward,
+        vehicle=vehicle,
     )
     physics = StandoffPhysics()
     task = StandoffTask(config, random=random)

@@ -46,6 +46,7 @@ mode the middle (0) is half the maximum thrust, not hover.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -208,10 +209,13 @@ class ActionGuidance:
     ENU]; ``update`` (called by the loop at the velocity-loop rate, period ``dt`` [s])
     advances the yaw setpoint by ``yaw_rate dt`` and returns
     ``VelocitySetpoint(velocity_w, accel_ff_w, yaw, yaw_rate)``. ``yaw0`` [rad]: the yaw
-    setpoint after :meth:`reset` (the vehicle's start heading).
+    setpoint after :meth:`reset` (the vehicle's start heading). ``speed`` [m/s]: what a
+    fleet's phase coordinator asks this vehicle to fly (set by it, NaN outside a fleet);
+    the policy may read it, the block never flies it.
     """
 
     rate_hz = None  # with the velocity loop: one task, as our GuidanceLaw
+    speed = math.nan
 
     def __init__(self, dt: float, yaw0: float) -> None:
         positive("ActionGuidance", "dt", dt)

@@ -39,7 +39,8 @@ class StandoffTrackingEnv(gym.Env):
     target_speed, time_limit_s: the :class:`EpisodeDistribution` (or pass ``episodes``);
     action_mode: ``velocity`` or ``attitude``; control_dt [s]; reward: a
     :class:`RewardWeights` or a dict of its fields; velocity_limits: a
-    :class:`VelocityLimits` or a dict; track_loss_limit_s [s]; velocity_feedforward (see
+    :class:`VelocityLimits` or a dict; track_loss_limit_s [s]; velocity_feedforward and
+    vehicle (the one the policy flies in a fleet scenario; see
     :class:`~standoff_mj.envs.task.TaskConfig`); normalize_actions: True (default) for
     the [-1, 1] float32 action space, False for the SI one (module docstring);
     render_mode: None or ``"rgb_array"``; render_width, render_height [px].
@@ -58,6 +59,7 @@ class StandoffTrackingEnv(gym.Env):
         velocity_limits: VelocityLimits | dict | None = None,
         track_loss_limit_s: float = 10.0,
         velocity_feedforward: bool = False,
+        vehicle: int = 0,
         normalize_actions: bool = True,
         render_mode: str | None = None,
         render_width: int = 960,
@@ -82,6 +84,7 @@ class StandoffTrackingEnv(gym.Env):
             velocity_limits=velocity_limits if velocity_limits is not None else VelocityLimits(),
             track_loss_limit_s=track_loss_limit_s,
             velocity_feedforward=velocity_feedforward,
+            vehicle=vehicle,
         )
         self.physics = StandoffPhysics()
         self.task = StandoffTask(self.config, random=None)  # episodes draw from np_random

@@ -44,7 +44,9 @@ from standoff_mj.envs.reward import RewardWeights, reward, reward_terms
 from standoff_mj.signals import TrackStatus
 from standoff_mj.sim.rollout import Rollout, build_rollout
 from standoff_mj.validate import positive
+from standoff_mj.world.fleet import fleet_simulations
 from standoff_mj.world.physics import Simulation
+from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
 
 __all__ = ["TaskConfig", "StandoffPhysics", "StandoffTask", "control_steps"]
 
@@ -58,7 +60,9 @@ class TaskConfig:
     of the loop the action enters (velocity loop, or rate loop in ``attitude``).
     episodes: the episode distribution. reward: the weights. velocity_limits: bounds of
     the ``velocity`` action. track_loss_limit_s: end the episode when the track has been
-    searching or lost for longer than this [s].
+    searching or lost for longer than this [s]. vehicle: the vehicle of a fleet scenario
+    (``vehicles.count > 1``) the policy flies (its observation, reward and end); the others
+    fly our blocks, coordinated as in a run; an index >= the episode's count is an error.
     """
 
     action_mode: str = "velocity"
@@ -68,6 +72,7 @@ class TaskConfig:
     velocity_limits: VelocityLimits = field(default_factory=VelocityLimits)
     track_loss_limit_s: float = 10.0
     velocity_feedforward: bool = False
+    vehicle: int = 0
 
     def __post_init__(self) -> None:
         if self.action_mode not in ACTION_MODES:
@@ -76,6 +81,9 @@ class TaskConfig:
             raise ValueError("velocity_feedforward = True needs action_mode = 'velocity'")
         positive("TaskConfig", "control_dt", self.control_dt)
         positive("TaskConfig", "track_loss_limit_s", self.track_loss_limit_s)
+        v = self.vehicle
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ValueError(f"TaskConfig.vehicle must be an int >= 0, got {v!r}")
 
 
 def control_steps(control_dt: float, physics_dt: float) -> int:
@@ -93,15 +101,25 @@ def control_steps(control_dt: float, physics_dt: float) -> int:
 class StandoffPhysics(control.Physics):
     """The episode's rollout as dm_control ``Physics`` (module docstring).
 
-    ``model``, ``data``: the MuJoCo model and data of the reused scene; ``rollout``: the
-    episode's rollout (None before the first). ``detection``: the newest detection
-    delivered in the last step, ``(u [px], v [px], size [px], accepted 0/1)``, or None;
-    ``detection_is_outlier``: its truth flag (for ``info`` only).
+    ``model``, ``data``: the MuJoCo model and data of the episode's world; ``rollout``: the
+    episode's rollout (None before the first). ``detection``: the newest detection of the
+    policy's vehicle delivered in the last step, ``(u [px], v [px], size [px], accepted
+    0/1)``, or None; ``detection_is_outlier``: its truth flag (for ``info`` only).
+
+    Without ``sim``, each episode flies its scenario's world (:meth:`use_world`: scene,
+    rotor model, vehicle count, traffic), built once per distinct world and reused; a
+    ``sim`` given is flown by every episode (``build_rollout`` refuses a scenario whose
+    rotor model or vehicle count it does not have).
     """
 
     def __init__(self, sim: Simulation | None = None) -> None:
+        self._worlds: dict | None = None if sim is not None else {}
         self.sim = sim if sim is not None else Simulation()
+        self._world_key = _world_key(None) if sim is None else None
+        if self._worlds is not None:
+            self._worlds[self._world_key] = self.sim
         self._rollout: Rollout | None = None
+        self._vehicle = 0
         self._period = 1  # the action loop's period [steps]; control steps must be multiples
         self.detection: tuple[float, float, float, float] | None = None
         self.detection_is_outlier = False
@@ -114,10 +132,26 @@ class StandoffPhysics(control.Physics):
         """The episode's rollout (None before the first episode)."""
         return self._rollout
 
-    def begin(self, rollout: Rollout, loop_period: int) -> None:
-        """Start ``rollout`` (t = 0); ``loop_period`` [steps]: the loop the action enters."""
+    def use_world(self, scenario) -> Simulation:
+        """The Simulation of ``scenario``'s world, made this physics' ``sim`` (built the
+        first time that world is asked for; a ``sim`` given at construction stays)."""
+        if self._worlds is None:
+            return self.sim
+        key = _world_key(scenario)
+        sim = self._worlds.get(key)
+        if sim is None:
+            sim = self._worlds[key] = Simulation(
+                scenario_world(scenario), movers=scenario_look_alikes(scenario)
+            )
+        self.sim, self._world_key = sim, key
+        return sim
+
+    def begin(self, rollout: Rollout, loop_period: int, vehicle: int = 0) -> None:
+        """Start ``rollout`` (t = 0); ``loop_period`` [steps]: the loop the action enters;
+        ``vehicle``: the chain whose detections :attr:`detection` reports."""
         rollout.start()
         self._rollout = rollout
+        self._vehicle = int(vehicle)
         self._period = int(loop_period)
         self.detection = None
         self.detection_is_outlier = False
@@ -133,10 +167,11 @@ class StandoffPhysics(control.Physics):
                 f"a control step must be a whole multiple of the action loop's period "
                 f"({self._period} physics steps), got n_sub_steps = {n_sub_steps!r}"
             )
-        before = ro.latest_detection
+        chain = ro.chains[self._vehicle]
+        before = chain.latest_det
         ro.advance(n)
         self.detection, self.detection_is_outlier = None, False
-        latest = ro.latest_detection
+        latest = chain.latest_det
         if latest is not None and latest is not before:
             det, accepted = latest
             self.detection = (det.u_px, det.v_px, det.size_px, 1.0 if accepted else 0.0)
@@ -156,6 +191,16 @@ class StandoffPhysics(control.Physics):
 
     def after_reset(self) -> None:
         """Nothing: ``Rollout.start`` has reset the world."""
+
+
+def _world_key(scenario) -> tuple:
+    """What makes two scenarios' MuJoCo worlds the same (None: the default world, the
+    one ``Simulation()`` loads)."""
+    if scenario is None:
+        return ("default", "force_lag", 1, "()", True)
+    s = scenario
+    return (s.world.scene, s.rotors.model, s.vehicles.count, repr(s.traffic),
+            s.world.scene_cars)  # fmt: skip
 
 
 def _generator(random) -> np.random.Generator:
@@ -193,11 +238,11 @@ class StandoffTask(control.Task):
                              c.velocity_feedforward)  # fmt: skip
 
     def bounds(self, physics: StandoffPhysics) -> ActionBounds:
-        """The action bounds (from the first scenario of the distribution and the MJCF)."""
+        """The action bounds (from the first scenario of the distribution and its MJCF)."""
         if self._bounds is None:
             c = self.config
             first = c.episodes.resolved(c.episodes.scenarios[0], ())
-            self._bounds = self._bounds_for(first, physics.sim)
+            self._bounds = self._bounds_for(first, physics.use_world(first))
         return self._bounds
 
     def action_spec(self, physics: StandoffPhysics):
@@ -222,8 +267,14 @@ class StandoffTask(control.Task):
         """Build and start the rollout of ``scenario`` (its blocks, ours but for the
         action's block), checking the control step against its loop rates."""
         c = self.config
-        sim = physics.sim
         b = self.bounds(physics)
+        sim = physics.use_world(scenario)
+        k, n_vehicles = c.vehicle, scenario.vehicles.count
+        if k >= n_vehicles:
+            raise ValueError(
+                f"TaskConfig.vehicle = {k} but scenario {scenario.name!r} has "
+                f"vehicles.count = {n_vehicles} (vehicles 0 .. {n_vehicles - 1})"
+            )
         nb = self._bounds_for(scenario, sim)
         if not (np.array_equal(nb.low, b.low) and np.array_equal(nb.high, b.high)):
             raise ValueError(
@@ -240,12 +291,13 @@ class StandoffTask(control.Task):
         vel_dt = 1.0 / scenario.control.velocity_hz
         guidance = ActionGuidance(vel_dt, scenario.uav.yaw)
         if c.action_mode == "velocity":
-            ro = build_rollout(scenario, guidance=guidance, sim=sim)
+            ro = build_rollout(scenario, guidance={k: guidance}, sim=sim)
             period, loop = ro.periods["guidance"], "velocity loop (control.velocity_hz)"
             self._block = guidance
         else:
-            ctrl = ActionRateController(Cascade.for_simulation(scenario.control, sim))
-            ro = build_rollout(scenario, guidance=guidance, controller=ctrl, sim=sim)
+            own = fleet_simulations(n_vehicles, first=sim)[k]  # vehicle k's actuators
+            ctrl = ActionRateController(Cascade.for_simulation(scenario.control, own))
+            ro = build_rollout(scenario, guidance={k: guidance}, controller={k: ctrl}, sim=sim)
             period, loop = ro.periods["inner"], "rate loop (control.rate_hz)"
             self._block = ctrl
         if n % period:
@@ -262,8 +314,8 @@ class StandoffTask(control.Task):
         self._discount: float | None = None
         self._reward = 0.0
         self._t_held = 0.0  # last time the track was held (tracking, coasting, truth)
-        physics.begin(ro, period)
-        self._frame = ro.frame()
+        physics.begin(ro, period, k)
+        self._frame = ro.frame(k)
         self.terms = reward_terms(self._frame, scenario.guidance, self._hover_rotor)
 
     def before_step(self, action, physics: StandoffPhysics) -> None:
@@ -281,7 +333,7 @@ class StandoffTask(control.Task):
     def after_step(self, physics: StandoffPhysics) -> None:
         """Reward terms, episode end and, at the end, the rollout's result."""
         ro = physics.rollout
-        f = self._frame = ro.frame()
+        f = self._frame = ro.frame(self.config.vehicle)
         self.terms = t = reward_terms(f, self.scenario.guidance, self._hover_rotor)
         status = TrackStatus(f.estimate.status)
         if status not in (TrackStatus.SEARCHING, TrackStatus.LOST):
@@ -345,7 +397,13 @@ class StandoffTask(control.Task):
             "detection_is_outlier": physics.detection_is_outlier,
             "scenario": self.scenario.name,
             "scenario_seed": self.scenario.seed,
+            "vehicle": self.config.vehicle,
         }
+        ro = physics.rollout
+        if ro is not None and len(ro.chains) > 1:  # every vehicle's true position [m, ENU]
+            out["fleet_position_w"] = np.array(
+                [c.tick_state().position_w for c in ro.chains], dtype=np.float64
+            )
         if self.result is not None:
             out["end_reason"] = self.end_reason
             out["status"] = self.result.status

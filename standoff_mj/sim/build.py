@@ -39,7 +39,7 @@ from standoff_mj.sim.kinematic_run import run_kinematic
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.rollout import Rollout, TargetTruth
 from standoff_mj.sim.vehicle import VehicleStreams, build_vehicle, target_ekf
-from standoff_mj.world.fleet import fleet_simulations
+from standoff_mj.world.fleet import fleet_simulations, vehicle_names
 from standoff_mj.world.physics import Simulation
 from standoff_mj.world.rotors import RotorSpeedModel
 from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
@@ -167,6 +167,8 @@ def build_rollout(
     if sim is None:
         # The scene, its shipped look-alikes and the scenario's [[traffic]], moved together.
         sim = Simulation(scenario_world(s), movers=scenario_look_alikes(s))
+    else:
+        _check_world(s, sim)
     # Vehicles 1.. share the world (model and data) of vehicle 0's Simulation.
     sims = fleet_simulations(n, first=sim)
     sim = sims[0]
@@ -298,6 +300,27 @@ def build_rollout(
 # wrap kinds beyond the chain's blocks: a vehicle's navigator and world blocks, the whole
 # world's blocks, the fleet's coordinator, the built fleet.
 _FLEET_WRAPS = ("navigator", "world", "scene", "coordinator", "fleet")
+
+
+def _check_world(s, sim: Simulation) -> None:
+    """``ValueError`` if a given ``sim`` lacks what the scenario flies: its rotor model
+    (``rotors.model``) or its vehicles (``vehicles.count``); a run would otherwise fly
+    another vehicle than the scenario's, silently."""
+    speed = sim.rotors is not None
+    if speed != (s.rotors.model == "speed"):
+        raise ValueError(
+            f"sim= has the {'speed' if speed else 'force_lag'} rotor model but the scenario "
+            f"flies rotors.model = {s.rotors.model!r}: build the Simulation from "
+            "world.scenes.scenario_world(scenario) (or pass no sim)"
+        )
+    n = s.vehicles.count
+    try:
+        sim.model.body(vehicle_names(n - 1).body)
+    except KeyError:
+        raise ValueError(
+            f"sim= holds fewer vehicles than vehicles.count = {n}: build the Simulation from "
+            "world.scenes.scenario_world(scenario) (or pass no sim)"
+        ) from None
 
 
 def _compose(inner: dict, outer: dict) -> dict:
