@@ -554,7 +554,8 @@ def test_pose_state_jacobian_matches_finite_differences_and_geometry(dim):
     x[nt + 6 :] = -m
     hm = h(x)
     R_true = np.reshape(det.R_wc, (3, 3)) @ _rotvec(m)
-    p = [x[i] - x[dim + i] * age for i in range(dim)] + ([] if dim == 3 else [ekf._plane_z])
+    plane_z = ekf.cue_position_w[2] + ekf.target_center_height_m  # the 2-D centre plane
+    p = [x[i] - x[dim + i] * age for i in range(dim)] + ([] if dim == 3 else [plane_z])
     u, v, _ = INTR.project(tuple(p), det.cam_pos_w, tuple(R_true.ravel().tolist()))
     # Second-order error: f |m|^2 ~ 2300 px * 2e-5 = 0.05 px; first order would be ~10 px.
     assert abs(hm[0] - u) < 0.05 and abs(hm[1] - v) < 0.05

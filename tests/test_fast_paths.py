@@ -5,7 +5,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from standoff_mj.control.mixer import Mixer
 from standoff_mj.estimation.ekf import _EKF
-from standoff_mj.world.physics import Simulation
+from standoff_mj.world.physics import Simulation, free_joint_of
 
 
 def _spd(rng, n):
@@ -115,7 +115,8 @@ def test_unrolled_mixer_equals_the_loop():
 def test_attitude_views_are_what_attitude_reads():
     sim = Simulation()
     sim.reset((1.0, 2.0, 30.0), 0.7, (1.0, 0.0, 0.0))
-    sim.data.qvel[sim._vadr + 3 : sim._vadr + 6] = (0.1, -0.2, 0.3)
+    v = int(sim.model.jnt_dofadr[free_joint_of(sim.model, sim.body_id)])  # its free joint
+    sim.data.qvel[v + 3 : v + 6] = (0.1, -0.2, 0.3)  # body-frame rates
     qv, wv = sim.attitude_views()
     q, w = sim.attitude()
     assert tuple(qv.tolist()) == q and tuple(wv.tolist()) == w

@@ -234,7 +234,7 @@ def test_a_delayed_link_ages_its_messages_and_past_the_timeout_goes_silent():
             c.speeds(t, [(0.0, 0.0, 0.0), (t, 0.0, 0.0)], [None, None], [True, True])
         assert (c.silent[0] == 1) == silent  # vehicle 0's count of silent neighbours
         if not silent:  # what vehicle 0 last heard of vehicle 1: its position 0.2 s ago
-            assert c._heard[1][0] == pytest.approx(3.0 - 0.2, abs=1e-9)
-            assert c._heard[1][1][0] == pytest.approx(3.0 - 0.2, abs=1e-9)
+            assert c.heard[1][0] == pytest.approx(3.0 - 0.2, abs=1e-9)
+            assert c.heard[1][1][0] == pytest.approx(3.0 - 0.2, abs=1e-9)
     with pytest.raises(ValueError, match="latency_s applies to link_degraded"):
         FaultSpec("link_lost", latency_s=0.1)

@@ -80,13 +80,13 @@ def test_every_vehicle_flies_on_its_own_navigator():
     navs = [c.navigator for c in ro.chains]
     assert all(type(nav) is InsGnssNavigator for nav in navs) and len({*map(id, navs)}) == 3
     # Each on its own vehicle's sensors (vehicle i reads uav{i}/imu_*), its camera pose too.
-    assert len({nav.imu._a.start for nav in navs}) == 3
-    assert len({nav.gnss._p.start for nav in navs}) == 3
+    assert len({nav.imu.accel_slice.start for nav in navs}) == 3
+    assert len({nav.gnss.position_slice.start for nav in navs}) == 3
     assert all(c.sensor.pose.navigator is c.navigator for c in ro.chains)
     r = ro.run()
     assert ro.stopped is None, r.reason
     for c in ro.chains:  # the realistic profile's wind observers read their navigator's
-        assert c._specific_force() == c.navigator.specific_force_b
+        assert c.specific_force() == c.navigator.specific_force_b
     a = r.log.arrays
     for k, v in a.items():
         if v.dtype.kind == "f":
@@ -143,7 +143,7 @@ def test_every_vehicle_handles_its_own_loss():
     assert all(type(ch.estimator) is GatedInitiation for ch in c)
     assert [type(ch.sensor) for ch in c] == [ScanningSensor, ScanningSensor, _Blind]
     assert c[1].guidance.estimator is c[1].estimator and c[1].sensor.search is c[1].guidance
-    assert c[1].sensor.line_of_sight._exclude == sims[1].body_id  # rays from its own camera
+    assert c[1].sensor.line_of_sight.excluded_body == sims[1].body_id  # rays from its own camera
     ro.start()
     phases, status = [], []
     while ro.advance(int(round(1.0 / sims[0].dt))):  # one sample per second
@@ -161,7 +161,7 @@ def test_every_vehicle_handles_its_own_loss():
     # The coordinator still sets the searching vehicle's speed (SearchGuidance.speed, here
     # at the band's edge), on its search orbit too.
     g2 = c[2].guidance
-    assert g2.law.speed != s.guidance.speed and g2._orbit_law.speed == g2.law.speed
+    assert g2.law.speed != s.guidance.speed and g2.orbit_law.speed == g2.law.speed
 
 
 class _FixedSpeeds:

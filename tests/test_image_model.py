@@ -244,7 +244,6 @@ def test_body_rate_leaks_into_the_camera_rate_in_the_camera_frame():
         # +x: world up is the camera's +y, so 10 % of it is omega_c = (0, 0.2, 0).
         v = VehicleState(0.0, (0.0, 0.0, 50.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0),
                          (0.0, 0.0, 2.0))  # fmt: skip
-        cam._rate_w = (0.0, 0.0, 0.0)
         cam.capture(0.0, v, (100.0, 0.0, 50.0), (100.0, 0.0, 0.75))
         w = cam._camera_rate(1.0, rotation_pan_tilt(0.0, 0.0))
         assert cam._rate_w == pytest.approx((0.0, 0.0, 2.0))
@@ -280,7 +279,8 @@ def test_sunlit_roof_is_not_merged_into_the_car_on_a_street_view():
     glass = np.round(np.asarray(cam.detector.car.glass_rgb) * 255.0).astype(np.int16)
     d16 = img.astype(np.int16) - glass
     d16 *= d16
-    assert (d16.sum(axis=-1, dtype=np.int32) <= cam.detector._glass_d2).sum() > 1000
+    d2 = int((cam.detector.params.glass_tol * 255.0) ** 2)  # the detector's glass threshold
+    assert (d16.sum(axis=-1, dtype=np.int32) <= d2).sum() > 1000
     # 15 % and 6 px: the street's partial occlusion of the car (measured 7.5 %, 4.0 px).
     assert abs(det.size_px / s_true - 1.0) < 0.15, (det.size_px, s_true)
     assert math.hypot(det.u_px - u, det.v_px - v) < 6.0, (det, u, v)

@@ -105,14 +105,14 @@ def test_cascade_fast_path_equals_update_inner():
         f = a.update_inner(tuple(q.tolist()), tuple(w.tolist()))
         fast()
         assert f == tuple(out.tolist()) == b.rotor_thrusts
-        assert np.array_equal(a._st, b._st)
+        assert np.array_equal(a.kernel_state, b.kernel_state)
 
 
 def test_the_loop_takes_the_fast_path_only_where_it_may():
     s = sc.apply_overrides(sc.load("paper-2d-static"), ["duration=0.1"])
     ro = build_rollout(s)
     ro.start()
-    assert ro.chains[0]._inner_fast is not None  # our cascade, thrust actuators
+    assert ro.chains[0].inner_fast is not None  # our cascade, thrust actuators
 
     class Counted(Cascade):  # overrides update_inner: the binding would bypass it
         calls = 0
@@ -124,12 +124,12 @@ def test_the_loop_takes_the_fast_path_only_where_it_may():
     sim = Simulation()
     ro = build_rollout(s, controller=Counted.for_simulation(ControlParams(), sim), sim=sim)
     ro.run()
-    assert ro.chains[0]._inner_fast is None and Counted.calls == 25  # 0.1 s at 250 Hz
+    assert ro.chains[0].inner_fast is None and Counted.calls == 25  # 0.1 s at 250 Hz
     speed = build_rollout(sc.apply_overrides(s, ['rotors.model="speed"']))
     speed.start()
-    fast = speed.chains[0]._inner_fast  # speed commands through the thrust-to-speed map
+    fast = speed.chains[0].inner_fast  # speed commands through the thrust-to-speed map
     assert fast is not None and fast.kt == speed.sim.rotors.thrust_coefficient
-    assert speed._physics is None  # the rotor-speed model is a world block: ticks stay tasks
+    assert not speed.in_step  # the rotor-speed model is a world block: ticks stay tasks
 
 
 def test_wind_kernel_compiled_equals_interpreted():
@@ -166,8 +166,8 @@ def test_velocity_kernel_compiled_equals_interpreted():
             sp = v + rng.normal(0, 1.0 if i % 3 else 15.0, 3)  # near the setpoint, or far
             args = (*v, *_unit(rng), *sp, *rng.normal(0, 1.0, 3), float(rng.uniform(-4, 4)))
             a, b = st.copy(), st.copy()
-            ra = vk.velocity_command(*args, c._prm, a)
-            rb = jit.velocity_command(*args, c._prm, b)
+            ra = vk.velocity_command(*args, c.kernel_params, a)
+            rb = jit.velocity_command(*args, c.kernel_params, b)
             assert ra == rb and np.array_equal(a, b)
             hits["sat" if ra[5] else "free"] += 1
             hits["clamp"] += bool(np.any(np.abs(a[:3]) == 4.0))
@@ -192,7 +192,7 @@ def test_guidance_kernel_compiled_equals_interpreted():
                 vt = rng.normal(0, 10, 3)
                 st = np.array([rng.uniform(-3, 3), rng.uniform(15, 25)])
                 a, b = st.copy(), st.copy()
-                args = (*uav, *tgt, *vt, law._prm)
+                args = (*uav, *tgt, *vt, law.kernel_params)
                 assert gk.guidance_update(*args, a) == jit.guidance_update(*args, b)
                 assert np.array_equal(a, b)
 
@@ -374,13 +374,11 @@ def test_in_step_inner_loop_gives_the_task_paths_bits():
 
     import mujoco
 
-    from standoff_mj.sim.instep import InStepPhysics
-
     gc.collect()  # rollouts of earlier tests left unfinished hold the callback until collected
     s = sc.apply_overrides(sc.load("paper-2d-moving"), ["duration=20"])
     ro = build_rollout(s)
     ro.start()
-    assert isinstance(ro._physics, InStepPhysics)
+    assert ro.in_step  # the inner loops tick inside mj_step (instep.InStepPhysics)
     assert "inner" not in [t.name for t in ro._scheduler.tasks]
     ro.advance(ro.n_steps)
     fast = _arrays(ro.finish())
@@ -390,7 +388,7 @@ def test_in_step_inner_loop_gives_the_task_paths_bits():
     try:
         ro = build_rollout(s)
         ro.start()
-        assert ro._physics is None and "inner" in [t.name for t in ro._scheduler.tasks]
+        assert not ro.in_step and "inner" in [t.name for t in ro._scheduler.tasks]
         ro.advance(ro.n_steps)
         tasks = _arrays(ro.finish())
         assert mujoco.get_mjcb_control() is foreign  # left in place

@@ -90,7 +90,7 @@ def test_follow_step_is_the_navigator_transition():
     params = EKFParams(dim=2, **NAV_EKF)
     frames, ekf = simulate(4, 1.0, params, tamper=tamper)
     assert ekf.status == "tracking" and ekf.n_nav_chain_breaks == 0
-    x1, P1 = ekf._kf.x.copy(), ekf._kf.P.copy()
+    x1, P1 = ekf.state_vector(), ekf.covariance()
     det = replace(
         next(f.detection for f in reversed(frames) if f.detection is not None), t_capture=ekf.t
     )  # no prediction: only the follow step acts
@@ -103,8 +103,8 @@ def test_follow_step_is_the_navigator_transition():
     P_ref = T @ P1 @ T.T
     P_ref[b : b + N, b : b + N] += C2 - A @ C1 @ A.T
     # P entries up to 0.64 m^2; a dozen 30x30 products: 1e-12 relative.
-    np.testing.assert_allclose(ekf._kf.P, P_ref, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(ekf._kf.x, T @ x1, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ekf.covariance(), P_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ekf.state_vector(), T @ x1, rtol=1e-12, atol=1e-15)
     # A model that does not start where the block is (a detection in between was lost):
     # the per-axis fallback, counted.
     det2 = tamper(det)
@@ -138,12 +138,13 @@ def _true_error(nav, mujoco):
     true pose uses; the sensors' frame is one physics step older)."""
     from standoff_mj.estimation.nav import attitude_error
 
-    d = nav.gnss._data
+    d = nav.gnss.data
     m = d.model
     body = m.site_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "imu")]
     a = m.jnt_qposadr[m.body_jntadr[body]]  # the vehicle's free joint
     be = nav.baro.error
-    return np.r_[d.sensordata[nav.gnss._p] - nav.p, d.sensordata[nav.gnss._v] - nav.v,
+    return np.r_[d.sensordata[nav.gnss.position_slice] - nav.p,
+                 d.sensordata[nav.gnss.velocity_slice] - nav.v,
                  attitude_error(d.qpos[a + 3 : a + 7], np.array(nav.q)),
                  np.array(nav.imu.gyro_error.bias) - nav.bg,
                  np.array(nav.imu.accel_error.bias) - nav.ba, nav.mag.error.bias - nav.bm,
@@ -296,9 +297,9 @@ def test_initialise_takes_the_navigator_error_model_as_update_does():
     assert a.update(det)
     v0 = params.init_velocity_std**2
     assert b.initialise(det, np.zeros(2), np.eye(2) * v0)
-    assert a._kf.x.shape == (4 + N + 3, 1)
-    np.testing.assert_array_equal(a._kf.x, b._kf.x)
-    np.testing.assert_array_equal(a._kf.P, b._kf.P)
+    assert a.state_vector().shape == (4 + N + 3,)
+    np.testing.assert_array_equal(a.state_vector(), b.state_vector())
+    np.testing.assert_array_equal(a.covariance(), b.covariance())
 
 
 def test_every_blob_of_a_frame_carries_the_frames_pose_error_model():

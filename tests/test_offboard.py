@@ -458,9 +458,9 @@ def test_lockstep_takes_one_command_a_frame_in_arrival_order():
         sp = [mav.set_position_target_local_ned_encode(0, 1, 1, 1, IGN_POS | IGN_ACC | IGN_RATE,
               0, 0, 0, float(k), 0, 0, 0, 0, 0, 0.0, 0.0) for k in (1, 2)]  # fmt: skip
         ep._inbox.extend([hb, *sp])
-        assert ep._take(one_command=True) and len(ep._inbox) == 1
+        assert ep._take(one_command=True) and ep.pending == 1
         assert ep.vehicles[0].commander.setpoint.velocity_w == (0.0, 1.0, 0.0)  # NED x = north
-        assert ep._take(one_command=True) and not ep._inbox
+        assert ep._take(one_command=True) and ep.pending == 0
         assert ep.vehicles[0].commander.setpoint.velocity_w == (0.0, 2.0, 0.0)
         assert not ep._take(one_command=True)  # nothing left: the frame would wait
     finally:

@@ -70,9 +70,9 @@ def test_motor_step_response_follows_its_ode(rsim, thrust):
     w0 = float(rsim.data.act[0])
     rec: list[float] = []
     _fly(rsim, rm, (thrust,) * 4, 1, record=rec)
-    u, vb = float(rm._st[rk.S_U]), float(rm._st[rk.S_VB])
+    u, vb = float(rm.kernel_state[rk.S_U]), float(rm.kernel_state[rk.S_VB])
     _fly(rsim, rm, (thrust,) * 4, 49, record=rec)
-    pw, k = rm.power, rm._k
+    pw, k = rm.power, rm.kernel_constants
     args = (pw.torque_constant, pw.resistance, pw.noload_current, pw.current_limit, k[rk.K_KQ])
     ref = _rk4(lambda w: motor_net_torque(u * vb, w, *args) / k[rk.K_JR], w0, rsim.dt, len(rec))
     step = ref[-1] - w0
@@ -98,7 +98,7 @@ def test_small_step_time_constant_is_the_motors_analytic_one(rsim):
     w = np.array(rec)
     _fly(rsim, rm, (1.01 * th,) * 4, 500)
     w_ss = float(rsim.data.act[0])
-    pw, k = rm.power, rm._k
+    pw, k = rm.power, rm.kernel_constants
     kt = pw.torque_constant
     tau = k[rk.K_JR] / (kt * kt / pw.resistance + 2.0 * k[rk.K_KQ] * 0.5 * (w0 + w_ss))
     t = np.arange(1, len(w) + 1) * rsim.dt
@@ -119,7 +119,7 @@ def test_hover_energy_balance_and_current(rsim):
     rm = _esc(rsim)
     th = rsim.mass * rsim.gravity / 4.0
     _fly(rsim, rm, (th,) * 4, 2500)  # 10 s: the rotors and the RC pair's fast part settle
-    pw, k, st = rm.power, rm._k, rm._st
+    pw, k, st = rm.power, rm.kernel_constants, rm.kernel_state
     kt, kq, r = pw.torque_constant, k[rk.K_KQ], pw.resistance
     w = float(st[rk.S_W])  # the interval's mean speed: the current is taken there
     i = float(st[rk.S_I])
@@ -146,7 +146,7 @@ def test_battery_sag_is_its_equivalent_circuit(rsim):
     over 600 s at 25 A (exact RC update: 1e-9 relative)."""
     rm = _esc(rsim)
     pw = rm.power
-    k, st = rm._k, np.zeros(rk.S_SIZE)
+    k, st = rm.kernel_constants, np.zeros(rk.S_SIZE)
     st[rk.S_SOC] = 0.9
     ib, h = 25.0, rm.h
     n = int(600.0 / h)
@@ -172,7 +172,7 @@ def test_pack_runs_dry_then_delivers_nothing(rsim):
     _fly(rsim, rm, (th,) * 4, 1000)  # 0.001 of 5.2 A h lasts ~1.3 s at 14.5 A
     b = rm.battery
     assert b["soc"] == 0.0 and b["voltage"] == 0.0
-    np.testing.assert_array_equal(rm._st[rk.S_I : rk.S_I + 4], 0.0)
+    np.testing.assert_array_equal(rm.kernel_state[rk.S_I : rk.S_I + 4], 0.0)
 
 
 @pytest.mark.parametrize("fac", [0.0, 0.3, 0.884, 1.0])
@@ -210,7 +210,7 @@ def test_flight_controller_maps_thrust_as_px4_on_a_sagging_pack(rsim):
     rm = _esc(rsim, battery_soc=0.5)
     th = rsim.mass * rsim.gravity / 4.0
     _fly(rsim, rm, (th,) * 4, 500)
-    st, k = rm._st, rm._k
+    st, k = rm.kernel_state, rm.kernel_constants
     scale = float(st[rk.S_SCALE])
     vc = (st[rk.S_VF] + st[rk.S_IF] * rm.power.r_internal) / rm.power.cells
     assert scale == battery_scale(vc, rm.power.v_empty, rm.power.v_charged) and scale > 1.0
@@ -246,7 +246,7 @@ def test_compiled_esc_kernel_gives_the_interpreted_bits(rsim, rotor_kernel_twins
         wind = rng.uniform(-8, 8, 3) * (rng.random() < 0.5)
         act = rng.uniform(c.speed_idle, c.speed_max, 4)
         ctrl = rng.uniform(0, 1.1 * c.speed_max, 4)
-        st = rm._st.copy()
+        st = rm.kernel_state.copy()
         st[rk.S_SOC] = rng.uniform(0.0, 1.0) * (rng.random() > 0.05)
         st[rk.S_VB] = 0.0 if st[rk.S_SOC] == 0 else rng.uniform(12.0, 16.8)
         st[rk.S_SCALE] = rng.uniform(1.0, 1.3)

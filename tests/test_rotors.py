@@ -391,7 +391,7 @@ def test_rotor_kernel_and_blade_element_share_one_inflow_solve(rsim):
             st = np.zeros(rk.S_SIZE)
             st[rk.S_LI] = li0
             fn(np.full(4, 500.0), act.copy(), xmat, qvel, np.zeros(3), np.zeros(4),
-               np.zeros(4), np.zeros(6), rm._k, rm._rot, st)  # fmt: skip
+               np.zeros(4), np.zeros(6), rm.kernel_constants, rm.kernel_rotors, st)  # fmt: skip
             # The kernel's mu^2 is (bx^2 + by^2) / tip^2, not hypot(.)^2: a few ulps apart,
             # so the roots differ by up to 1.4e-17 (measured; li ~ 0.02-0.09). 1e-15 allows
             # that and rejects a solve stopped at a 1e-6 step (the kernel's own before #23:
@@ -415,7 +415,7 @@ def test_kernel_compiles_where_no_cache_can_be_written(monkeypatch):
 
         numba.njit(cache=True)(lambda x: x)(1.0)
     jit = rk.compiled.build().interval_update  # not the set's kept build (made with the cache)
-    assert not jit._cache_hits and jit._cache.__class__.__name__ == "NullCache"
+    assert not jit.stats.cache_hits and jit.stats.cache_path is None  # numba's NullCache
     k = np.zeros(rk.K_SIZE)
     k[rk.K_KT], k[rk.K_LO], k[rk.K_HI], k[rk.K_RADIUS] = 1e-5, 100.0, 900.0, 0.12
     k[rk.K_ST], k[rk.K_HS], k[rk.K_CT0], k[rk.K_VAX_MIN] = 0.05, 0.5, 0.01, -3.0

@@ -38,7 +38,7 @@ def _set_motion(sim, rate_b=(0.0, 0.0, 0.0), velocity_w=(0.0, 0.0, 0.0), wind_w=
     """Hold the vehicle level at 100 m with a body rate [rad/s] and a velocity [m/s]; the
     sensors are evaluated by mj_forward (no step: the state is exactly the one set)."""
     sim.reset((0.0, 0.0, 100.0), 0.0, velocity_w)
-    sim.data.qvel[sim._vadr + 3 : sim._vadr + 6] = rate_b  # free joint: body-frame rates
+    sim.attitude_views()[1][:] = rate_b  # a live view of the free joint's body-frame rates
     sim.model.opt.wind[:] = wind_w
     mujoco.mj_forward(sim.model, sim.data)
 
@@ -234,7 +234,7 @@ def test_the_power_train_feeds_its_motor_currents_to_the_magnetometer():
     assert isinstance(ro.chains[0].navigator.mag.current_source, ThrustCurrent)
     s = sc.apply_overrides(s, ['rotors.model="speed"', 'rotors.thrust_map="esc"'])
     ro = build_rollout(s)
-    rm = [b for b in ro._world if isinstance(b, RotorSpeedModel)][0]
+    rm = [b for b in ro.world if isinstance(b, RotorSpeedModel)][0]
     ro.start()
     ro.advance(100)  # 0.1 s of hover: the power train has drawn its currents
     src = ro.chains[0].navigator.mag.current_source

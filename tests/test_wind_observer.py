@@ -136,7 +136,7 @@ def test_steady_wind_recovered_from_the_drag_model(v):
     wind = (0.0, -6.0, 0.0)
     ro = _rollout(v, wind)
     ro.advance(30000)
-    obs = ro._c0.wind_observer
+    obs = ro.chains[0].wind_observer
     ref = obs.solve(ro.sim.state(), _physics_f(ro, wind))
     assert np.allclose(obs.raw, ref, atol=1e-5, rtol=0.0), (obs.raw, ref)
     # ... and the reference itself is the wind within the Stokes term's error.
@@ -161,7 +161,7 @@ def test_time_constant_against_a_wind_step():
     # (its acceleration x the sensor's 1 ms age: < 1e-2 m/s^2 x 1e-3 s), 1e-3 m/s.
     ro = _rollout((10.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     ro.advance(20000)
-    obs = ro._c0.wind_observer
+    obs = ro.chains[0].wind_observer
     tau = obs.params.time_constant_s
     w1 = np.array([0.0, -4.0])
     ro.sim.set_wind((0.0, -4.0, 0.0))
@@ -193,8 +193,8 @@ def test_realistic_accelerometer_bias_and_noise():
     wind = (0.0, -6.0, 0.0)
     ro = _rollout((10.0, 0.0, 0.0), wind, ['sensors.profile="realistic"'])
     ro.advance(30000)
-    obs = ro._c0.wind_observer
-    imu = ro._c0._specific_force.imu
+    obs = ro.chains[0].wind_observer
+    imu = ro.chains[0].specific_force.imu
     f = np.array(_physics_f(ro, wind))
     bias = imu.accel_error.bias
     st = ro.sim.state()
@@ -217,7 +217,7 @@ def test_vertical_wind_is_not_observed():
     wind = (0.0, -6.0, 2.0)
     ro = _rollout((0.0, 0.0, 0.0), wind)
     ro.advance(30000)
-    obs = ro._c0.wind_observer
+    obs = ro.chains[0].wind_observer
     ref = obs.solve(ro.sim.state(), _physics_f(ro, wind))
     assert obs.raw[2] == 0.0 and obs.estimate[2] == 0.0
     assert np.allclose(obs.raw, ref, atol=1e-5, rtol=0.0)
@@ -232,10 +232,10 @@ def test_speed_model_rotor_drag_at_the_rotor_speeds():
     wind = (0.0, -6.0, 0.0)
     ro = _rollout((20.0, 0.0, 0.0), wind, ['rotors.model="speed"'])
     ro.advance(30000)
-    c = ro._c0
+    c = ro.chains[0]
     obs, sim = c.wind_observer, ro.sim
     omega = sim.data.act[sim.model.actuator_actadr[list(sim.actuator_ids)]]
-    assert c._rotor_drag() == pytest.approx(sim.rotors.drag_coefficient * omega.sum(), rel=1e-12)
+    assert c.rotor_drag() == pytest.approx(sim.rotors.drag_coefficient * omega.sum(), rel=1e-12)
     st = sim.state()
     # Bound from the physics: what the observer's model leaves out. (1) The Stokes term: the
     # model's k = k_t + b / 20 is exact at |u| = 20 m/s only; here |u| = 20.9, so the drag
@@ -248,13 +248,13 @@ def test_speed_model_rotor_drag_at_the_rotor_speeds():
     U, s_ip = float(np.linalg.norm(u_b)), float(np.hypot(u_b[0], u_b[1]))
     b = 6.0 * math.pi * sim.model.opt.viscosity * R_SPHERE
     k = sim.drag_coefficient
-    stokes = b * (U / 20.0 - 1.0) * U / (k * (U + s_ip * s_ip / U) + c._rotor_drag())
+    stokes = b * (U / 20.0 - 1.0) * U / (k * (U + s_ip * s_ip / U) + c.rotor_drag())
     assert 1e-6 < stokes < 1e-4
     err = float(np.linalg.norm(np.array(obs.estimate[:2]) - wind[:2]))
     assert err < stokes + 1e-5, (err, stokes)
     # The same accelerometer read with the hover-speed constant (the previous model): the
     # wind comes out > 1 m/s off, so the check above can fail.
-    f_b = c._specific_force()
+    f_b = c.specific_force()
     old = float(np.linalg.norm(np.array(obs.solve(st, f_b, None)[:2]) - wind[:2]))
     assert old > 1.0, old
 
@@ -264,10 +264,10 @@ def test_navigator_feeds_its_bias_corrected_specific_force():
     ro = build_rollout(standoff_mj.load_scenario("paper-2d-moving-real", ov))
     ro.start()
     ro.advance(500)
-    c = ro._c0
+    c = ro.chains[0]
     nav = ro.navigator
     # The observer reads the navigator's latest sample minus its bias estimate.
-    assert c._specific_force() == nav.specific_force_b
+    assert c.specific_force() == nav.specific_force_b
     assert c.wind_observer.raw != (0.0, 0.0, 0.0)
 
 
@@ -371,7 +371,7 @@ def test_fleet_every_vehicle_has_its_own_observer():
 
     a1 = sim1.data.sensordata[sensor_slice(sim1.model, "uav1/imu_accel")]
     a0 = sim1.data.sensordata[sensor_slice(sim1.model, "imu_accel")]
-    assert c1._specific_force() == tuple(a1.tolist()) != tuple(a0.tolist())
+    assert c1.specific_force() == tuple(a1.tolist()) != tuple(a0.tolist())
     for c in ro.chains:
         w = np.array(c.wind_observer.estimate)
         assert np.linalg.norm(w[:2] - wind[:2]) < 0.02, (c.index, w)
@@ -396,8 +396,8 @@ def test_fleet_observers_with_realistic_imus_are_seeded_per_vehicle():
     ]
     runs = [standoff_mj.run(standoff_mj.load_scenario("coop-2d-moving", ov)) for _ in range(2)]
     ro = build_rollout(standoff_mj.load_scenario("coop-2d-moving", ov))
-    i0, i1 = (c._specific_force.imu for c in ro.chains)
-    assert i1._a != i0._a  # vehicle 1 reads uav1/imu_accel
+    i0, i1 = (c.specific_force.imu for c in ro.chains)
+    assert i1.accel_slice != i0.accel_slice  # vehicle 1 reads uav1/imu_accel
     assert not np.array_equal(i0.accel_error.bias, i1.accel_error.bias)
     w = [r.log.arrays["fleet_wind_est"] for r in runs]
     assert np.array_equal(w[0], w[1])

@@ -121,6 +121,13 @@ class Cascade:
     params = property(lambda self: self._params, doc="The gains and rates (read-only).")
 
     @property
+    def kernel_state(self) -> np.ndarray:
+        """The inner loops' state vector (:mod:`~standoff_mj.control.inner_kernel`'s ST
+        layout), shared by the rate loop, the mixer and the compiled tick; live: read it,
+        do not write it."""
+        return self._st
+
+    @property
     def velocity_rate_hz(self) -> float:
         """Velocity loop rate [Hz] (``control.velocity_hz``)."""
         return self.params.velocity_hz

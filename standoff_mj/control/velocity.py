@@ -232,6 +232,12 @@ class VelocityController:
     vehicle = property(lambda self: self._vehicle, doc="The vehicle constants (read-only).")
     dt = property(lambda self: self._dt, doc="The loop period [s] (read-only).")
 
+    @property
+    def kernel_params(self) -> np.ndarray:
+        """The compiled step's parameter vector (:data:`PRM` layout), live: read it, do not
+        write it."""
+        return self._prm
+
     def reset(self) -> None:
         """Zero the integrators."""
         self._st[:] = 0.0

@@ -89,6 +89,12 @@ class LinkCoordinator:
     def __getattr__(self, name: str):
         return getattr(self.__dict__["inner"], name)
 
+    @property
+    def heard(self) -> tuple[tuple[float, tuple] | None, ...]:
+        """Per vehicle, the last of its broadcasts heard: (sending time [s], position [m,
+        world ENU]); None before the first :meth:`speeds`."""
+        return tuple(self._heard)
+
     def speeds(self, t, positions_w, estimates, active) -> list[float]:
         """Each vehicle's speed [m/s] from its own view: its own position, the last heard of
         the others, silent neighbours out of the ring."""

@@ -150,6 +150,12 @@ class GuidanceLaw:
             params=params, feedforward_analytic=1.0 if params.feedforward == "analytic" else 0.0
         )
 
+    @property
+    def kernel_params(self) -> np.ndarray:
+        """The compiled update's parameter vector (:data:`PRM` layout, packed from
+        :attr:`params`), live: read it, do not write it."""
+        return self._prm
+
     def reset(self) -> None:
         """Forget the last yaw (used while the UAV is right above the target) and the wind
         estimate; the speed back to ``params.speed``."""

@@ -207,6 +207,12 @@ class SearchGuidance:
         return self._orbit_law.update(uav_pos_w, self._centre, (0.0, 0.0, 0.0))
 
     @property
+    def orbit_law(self) -> GuidanceLaw | None:
+        """The search orbit's law: a copy of ``law`` about the search centre at the expanded
+        radius (None until the first search phase since reset)."""
+        return self._orbit_law
+
+    @property
     def elapsed(self) -> float:
         """Time in the search phase [s] (0 outside it), on the estimate's clock."""
         if self._centre is None or not math.isfinite(self._t - self._t_entry):

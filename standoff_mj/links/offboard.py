@@ -608,6 +608,11 @@ class OffboardEndpoint:
         """The UDP port the endpoint receives on."""
         return self._sock.getsockname()[1]
 
+    @property
+    def pending(self) -> int:
+        """Messages received and not yet handled (in lockstep: those left for later frames)."""
+        return len(self._inbox)
+
     def wrap(self) -> dict:
         """``build_rollout``'s ``wrap``: each vehicle's guidance from its commander, its
         controller behind an :class:`ArmingSwitch`."""

@@ -111,6 +111,18 @@ class Gnss:
         self._queue: deque = deque()
         self._next_epoch = 0.0
 
+    data = property(lambda self: self._data, doc="The MuJoCo data it reads (read-only).")
+
+    @property
+    def position_slice(self) -> slice:
+        """Where the true position [m, world ENU] it measures is in ``data.sensordata``."""
+        return self._p
+
+    @property
+    def velocity_slice(self) -> slice:
+        """Where the true velocity [m/s, world ENU] it measures is in ``data.sensordata``."""
+        return self._v
+
     def reset(self) -> None:
         """Empty the delivery queue and restart the epochs at t = 0 (the bias stays)."""
         self._queue.clear()

@@ -73,6 +73,17 @@ class Imu:
             self._decay = tuple(math.exp(-dt / t) for t in tau)  # warm-up factor per sample
             self._warm = [1.0, 1.0]  # exp(-t / tau) of the next sample, gyro and accel
 
+    @property
+    def gyro_slice(self) -> slice:
+        """Where the gyro's true rate [rad/s, body FLU] is in ``data.sensordata``."""
+        return self._g
+
+    @property
+    def accel_slice(self) -> slice:
+        """Where the accelerometer's true specific force [m/s^2, body FLU] is in
+        ``data.sensordata``."""
+        return self._a
+
     def read(self) -> tuple[Vec3, Vec3]:
         """(angular rate [rad/s], specific force [m/s^2]), body FLU, with their errors."""
         sd = self._data.sensordata

@@ -41,6 +41,11 @@ class LineOfSight:
         self._gid = np.zeros(1, np.int32)
         self.n_rays = 0
 
+    @property
+    def excluded_body(self) -> int:
+        """Id of the body the rays ignore (``vehicle_body``: the camera's own vehicle)."""
+        return self._exclude
+
     def __call__(self, cam_pos_w: Vec3, target_w: Vec3) -> bool:
         p, v = self._pnt, self._vec
         p[:] = cam_pos_w

@@ -123,6 +123,24 @@ class VehicleChain:
         self.truth_readers = readers
         self._center_dz = sim.target_center_offset[2]
 
+    @property
+    def specific_force(self) -> Callable[[], tuple[float, float, float]] | None:
+        """The wind observer's accelerometer, ``() -> specific force [m/s^2, body FLU]``
+        (None without an observer)."""
+        return self._specific_force
+
+    @property
+    def rotor_drag(self) -> Callable[[], float] | None:
+        """``() -> the rotors' linear drag [N/(m/s)]`` at their current speeds (None: the
+        wind observer's constant)."""
+        return self._rotor_drag
+
+    @property
+    def inner_fast(self):
+        """The controller's compiled inner tick bound by :meth:`start` (its ``bind_inner``),
+        or None: the inner loop then runs as the Python task."""
+        return self._inner_fast
+
     # ------------------------------------------------------------------ state
     def start(self, yaw: float) -> None:
         """Reset the blocks (the world was reset and this vehicle placed by the rollout)."""

@@ -266,6 +266,24 @@ class RotorSpeedModel:
         self._call()
 
     @property
+    def kernel_constants(self) -> np.ndarray:
+        """The kernel's constant vector (:data:`~standoff_mj.world.rotor_kernel.K` layout),
+        live: read it, do not write it."""
+        return self._k
+
+    @property
+    def kernel_rotors(self) -> np.ndarray:
+        """The kernel's rotor table (4, 4): per rotor its position [m, body FLU, from the
+        centre of mass] and spin (``RotorConstants.spin``), live: read it, do not write it."""
+        return self._rot
+
+    @property
+    def kernel_state(self) -> np.ndarray:
+        """The kernel's state vector (:data:`~standoff_mj.world.rotor_kernel.ST` layout), live
+        (the next update writes it): read it, do not write it."""
+        return self._st
+
+    @property
     def speed(self) -> tuple[float, float, float, float]:
         """Mean rotor speeds of the current command interval [rad/s] (the act at reset)."""
         return tuple(self._st[rk.S_W : rk.S_W + 4].tolist())
