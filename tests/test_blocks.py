@@ -8,33 +8,36 @@ import numpy as np
 import pytest
 
 from standoff_mj import build_rollout, interfaces
-from standoff_mj.config import scenario as sc
 from standoff_mj.control.cascade import Cascade, ControlParams
 from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.sensing.camera import Camera, CameraIntrinsics
 from standoff_mj.signals import TargetEstimate, TargetState, TrackStatus
 from standoff_mj.world.physics import Simulation
 
-# paper-2d-static settles in ~49 s (point mass 47.6 s); 120 s leaves the 60 s window after it.
-STATIC = sc.apply_overrides(sc.load("paper-2d-static"), ["duration=120.0"])
-R = STATIC.guidance.radius
+
+@pytest.fixture(scope="module")
+def static(scenario):
+    """paper-2d-static for 120 s: it settles in ~49 s (point mass 47.6 s); 120 s leaves the
+    60 s window after it."""
+    return scenario("paper-2d-static", "duration=120.0")
 
 
 def _converged(res):
-    # The tests' bound for every preset: RMS standoff error <= 1 % of R over the final window.
+    # The tests' bound for every preset: RMS standoff error <= 1 % of R over the final window
+    # (R: the run's scenario's, paper-2d-static's here).
     assert res.status == "ok", res.reason
-    assert res.metrics.standoff_rms <= 0.01 * R
+    assert res.metrics.standoff_rms <= 0.01 * res.scenario.guidance.radius
 
 
-def test_our_blocks_meet_their_contracts():
-    ro = build_rollout(STATIC)
+def test_our_blocks_meet_their_contracts(static):
+    ro = build_rollout(static)
     assert isinstance(ro.target, interfaces.TargetMotion)
     assert isinstance(ro.sensor, interfaces.Sensor)
     assert isinstance(ro.estimator, interfaces.Estimator)
     assert isinstance(ro.guidance, interfaces.Guidance)
     assert isinstance(ro.controller, interfaces.FlightController)
     with pytest.raises(AttributeError):
-        ro.guidance = GuidanceLaw(STATIC.guidance)  # wiring is done: pass it to build_rollout
+        ro.guidance = GuidanceLaw(static.guidance)  # wiring is done: pass it to build_rollout
 
 
 class Counting:
@@ -55,12 +58,12 @@ class Counting:
         return attr
 
 
-def test_user_guidance_at_its_own_rate():
+def test_user_guidance_at_its_own_rate(static):
     class SlowGuidance:
         rate_hz = 10.0  # slower than the 50 Hz velocity loop: a task of its own
 
         def __init__(self):
-            self.law, self.calls = GuidanceLaw(STATIC.guidance), 0
+            self.law, self.calls = GuidanceLaw(static.guidance), 0
 
         def reset(self):
             self.law.reset()
@@ -70,13 +73,13 @@ def test_user_guidance_at_its_own_rate():
             return self.law.update(uav_pos_w, target_pos_w, target_vel_w)
 
     g = SlowGuidance()
-    ro = build_rollout(STATIC, guidance=g)
+    ro = build_rollout(static, guidance=g)
     assert ro.periods["guidance"] == 100 and ro.periods["velocity"] == 20
     _converged(ro.run())
     assert g.calls == 10 * 120  # t = 0, 0.1, ..., 119.9 s
 
 
-def test_user_estimator_with_its_own_rate_needs_no_sensor():
+def test_user_estimator_with_its_own_rate_needs_no_sensor(static):
     class NoisyTruth:
         """Truth with 0.5 m of white position noise, read at 10 Hz (no camera needed)."""
 
@@ -101,9 +104,9 @@ def test_user_estimator_with_its_own_rate_needs_no_sensor():
         def estimate(self):
             return self._e
 
-    target = STATIC.target.build()
+    target = static.target.build()
     est = NoisyTruth(target, np.random.default_rng(1))
-    ro = build_rollout(STATIC, estimator=est, target=target)
+    ro = build_rollout(static, estimator=est, target=target)
     assert ro.sensor is None and ro.periods["estimator"] == 100
     res = ro.run()
     _converged(res)
@@ -112,18 +115,18 @@ def test_user_estimator_with_its_own_rate_needs_no_sensor():
     assert np.isnan(res.log.gimbal).all()  # no sensor: its log column stays NaN
 
 
-def test_user_controller_loop_rates_come_from_the_controller_used():
+def test_user_controller_loop_rates_come_from_the_controller_used(static):
     sim = Simulation()
     params = dataclasses.replace(ControlParams(), velocity_hz=25.0, attitude_hz=125.0,
                                  rate_hz=500.0)  # fmt: skip
     ctrl = Counting(Cascade.for_simulation(params, sim), "update_inner")
-    ro = build_rollout(STATIC, controller=ctrl, sim=sim)
+    ro = build_rollout(static, controller=ctrl, sim=sim)
     assert ro.periods["velocity"] == 40 and ro.periods["inner"] == 2
     _converged(ro.run())
     assert ctrl.calls == 500 * 120
 
 
-def test_a_controller_without_thrust_crashes_as_expected():
+def test_a_controller_without_thrust_crashes_as_expected(static):
     class Off:
         velocity_rate_hz, inner_rate_hz = 50.0, 250.0
 
@@ -136,7 +139,7 @@ def test_a_controller_without_thrust_crashes_as_expected():
         def update_inner(self, quat_wb, rate_b):
             return (0.0, 0.0, 0.0, 0.0)
 
-    res = build_rollout(STATIC, controller=Off()).run()
+    res = build_rollout(static, controller=Off()).run()
     # A fall from 100 m with the body's quadratic drag (k = 0.025 N/(m/s)^2, terminal speed
     # v_t = sqrt(m g / k) = 28 m/s) takes t = v_t / g acosh(exp(g h / v_t^2)) = 5.48 s; +0.03 s
     # of motor lag, and the crash is seen at the next 25 Hz log sample (+0.04 s).
@@ -145,13 +148,13 @@ def test_a_controller_without_thrust_crashes_as_expected():
     assert np.isnan(res.log.rotor_cmd).all()  # Off is no LogSource: column left NaN
 
 
-def test_user_sensor_at_its_own_rate():
+def test_user_sensor_at_its_own_rate(static):
     sim = Simulation()
-    cam_params = dataclasses.replace(STATIC.camera, rate_hz=10.0)
+    cam_params = dataclasses.replace(static.camera, rate_hz=10.0)
     mount = tuple(float(v) for v in sim.model.cam_pos[sim.camera_id])
     cam = Camera(CameraIntrinsics.from_model(sim.model), cam_params, mount, sim.target_radius,
                  np.random.default_rng(3))  # fmt: skip
-    ro = build_rollout(STATIC, sensor=cam, sim=sim)
+    ro = build_rollout(static, sensor=cam, sim=sim)
     assert ro.periods["sensor"] == 100 and ro.periods["target"] == 100
     res = ro.run()
     _converged(res)
@@ -159,11 +162,11 @@ def test_user_sensor_at_its_own_rate():
     frames = det_t / 0.1  # every capture on the 10 Hz grid
     assert np.allclose(frames, np.round(frames), atol=1e-6)
     # 5 % misses (camera.miss_probability): 1201 frames, the count within 5 sigma of 95 %.
-    n, p = 10 * 120 + 1, 1 - STATIC.camera.miss_probability
+    n, p = 10 * 120 + 1, 1 - static.camera.miss_probability
     assert abs(len(det_t) - n * p) <= 5 * math.sqrt(n * p * (1 - p))
 
 
-def test_user_target_sets_cue_and_first_aim():
+def test_user_target_sets_cue_and_first_aim(static):
     class Weave:
         """A target weaving in y at 3 m/s: the cue and the gimbal's first aim come from it."""
 
@@ -173,7 +176,7 @@ def test_user_target_sets_cue_and_first_aim():
             return TargetState(t, (50.0, y, 0.0), (0.0, vy, 0.0), (0.0, 0.0, 0.0),
                                math.atan2(vy, 0.0))  # fmt: skip
 
-    ro = build_rollout(STATIC, target=Weave())
+    ro = build_rollout(static, target=Weave())
     # Cue error 10 m per horizontal axis (target.cue_error): within 5 sigma of the start.
     assert math.hypot(ro.cue[0] - 50.0, ro.cue[1]) < 5 * 10.0 * math.sqrt(2)
     res = ro.run()
@@ -190,8 +193,8 @@ def _same_log(a, b):
         assert a.arrays[k].tobytes() == b.arrays[k].tobytes(), k  # bit for bit, NaNs included
 
 
-def test_observers_see_frames_at_their_rate_and_change_nothing():
-    s = sc.apply_overrides(STATIC, ["duration=10.0"])
+def test_observers_see_frames_at_their_rate_and_change_nothing(scenario, short_run):
+    s = scenario("paper-2d-static", "duration=10.0")
 
     class Recorder:
         rate_hz = 20.0
@@ -204,32 +207,32 @@ def test_observers_see_frames_at_their_rate_and_change_nothing():
 
     rec = Recorder()
     with_obs = build_rollout(s, observers=[rec]).run()
-    _same_log(with_obs.log, build_rollout(s).run().log)
+    _same_log(with_obs.log, short_run("paper-2d-static", duration=10.0).log)
     assert len(rec.frames) == 20 * 10  # t = 0, 0.05, ..., 9.95 s
     f = rec.frames[-1]
     assert f.t == pytest.approx(9.95) and f.vehicle.t == f.t and f.target.t == f.t
     assert len(f.rotor_thrusts) == 4 and len(f.gimbal) == 2
 
 
-def test_stepwise_rollout_equals_one_run():
+def test_stepwise_rollout_equals_one_run(scenario, short_run):
     """start / advance in control steps / finish (what an environment does) is the same run."""
-    s = sc.apply_overrides(STATIC, ["duration=6.0"])
+    s = scenario("paper-2d-static", "duration=6.0")
     ro = build_rollout(s)
     ro.start()
     while ro.advance(37):  # a chunk that is no multiple of any task period
         pass
     assert ro.steps == 6000
-    _same_log(ro.finish().log, build_rollout(s).run().log)
+    _same_log(ro.finish().log, short_run("paper-2d-static", duration=6.0).log)
 
 
-def test_navigator_the_vehicle_flies_on():
+def test_navigator_the_vehicle_flies_on(static, scenario, short_run):
     """A navigator that reports the truth is the default run, bit for bit; one with a 20 m
     east bias: guidance and the cascade fly on the estimate, and the camera reports the
     estimated pose too (issue #12), so the bias is common to the vehicle and the target
     estimate: the target estimate sits 20 m east and the true orbit stays on the target."""
     import dataclasses as dc
 
-    s = sc.apply_overrides(STATIC, ["duration=6.0"])
+    s = scenario("paper-2d-static", "duration=6.0")
 
     class Nav:
         rate_hz = 250.0
@@ -255,10 +258,10 @@ def test_navigator_the_vehicle_flies_on():
     # The navigator's own estimate is logged (fleet_nav_pos): here the truth, bit for bit.
     assert a.fleet_nav_pos.tobytes() == a.fleet_pos.tobytes()
     a.arrays.pop("fleet_nav_pos")
-    _same_log(a, build_rollout(s).run().log)
+    _same_log(a, short_run("paper-2d-static", duration=6.0).log)
     assert nav.calls == 250 * 6
     sim = Simulation()
-    res = build_rollout(STATIC, sim=sim, navigator=Nav(sim, (20.0, 0.0, 0.0))).run()
+    res = build_rollout(static, sim=sim, navigator=Nav(sim, (20.0, 0.0, 0.0))).run()
     rel = res.log.uav_pos[:, :2] - res.log.target_pos[:, :2]
     late = res.log.t > 80.0
     # The camera's pose is 20 m east of the truth, so is the target estimate (to the EKF's
@@ -268,4 +271,5 @@ def test_navigator_the_vehicle_flies_on():
     est_off = res.log.target_est_pos[late, :2] - res.log.target_pos[late, :2]
     assert np.allclose(est_off.mean(axis=0), (20.0, 0.0), atol=1.0)
     d_target = np.hypot(rel[late, 0], rel[late, 1])
+    R = static.guidance.radius
     assert np.sqrt(np.mean((d_target - R) ** 2)) < 1.0

@@ -6,7 +6,6 @@ import tracemalloc
 
 import pytest
 
-from standoff_mj.config import scenario as sc
 from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.sim import budget, kinematic
 from standoff_mj.sim.rollout import build_rollout, run_kinematic
@@ -16,12 +15,12 @@ from standoff_mj.world.target import Stationary
 @pytest.mark.parametrize(
     "preset", ["paper-2d-static", "paper-2d-static-real", "coop-3d", "coop-street-real"]
 )
-def test_log_estimate_bounds_the_6dof_buffer(preset):
+def test_log_estimate_bounds_the_6dof_buffer(scenario, preset):
     """The estimate has at least the buffer's rows and columns (navigation, EKF covariance
     and fleet included), and at most BLOCK_COLUMNS more per copy of the block columns (one,
     or 1 + N in a fleet, whose blocks' columns are stacked per vehicle): not a blanket
     over-estimate."""
-    s = sc.apply_overrides(sc.load(preset), ["duration=2"])
+    s = scenario(preset, "duration=2")
     f = budget.footprint(s)
     buf = build_rollout(s).buf
     assert f.log_samples >= buf.rows.shape[0]
@@ -42,11 +41,10 @@ def _peak(s) -> int:
 
 
 @pytest.mark.parametrize("preset", ["paper-2d-static", "coop-2d-moving"])
-def test_kinematic_estimate_bounds_the_measured_growth(preset):
+def test_kinematic_estimate_bounds_the_measured_growth(scenario, preset):
     """Peak memory per step (the slope between two durations, so imports and caches cancel)
     stays under the estimate's: the constants in sim/budget.py are upper bounds."""
-    runs = [sc.apply_overrides(sc.load(preset), ['model="kinematic"', f"duration={d}"])
-            for d in (50, 250)]  # fmt: skip
+    runs = [scenario(preset, 'model="kinematic"', f"duration={d}") for d in (50, 250)]
     _peak(runs[0])  # warm: first-call caches are not per step
     p0, p1 = _peak(runs[0]), _peak(runs[1])
     f0, f1 = budget.footprint(runs[0]), budget.footprint(runs[1])

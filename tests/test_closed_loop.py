@@ -11,14 +11,6 @@ from standoff_mj.sim.metrics import metrics_of_log
 from standoff_mj.sim.rollout import build_rollout, run
 
 PRESETS = ("paper-2d-static", "paper-2d-moving", "paper-3d")
-_cache: dict = {}
-
-
-def preset_run(name, *overrides):
-    key = (name, overrides)
-    if key not in _cache:
-        _cache[key] = run(sc.apply_overrides(sc.load(name), list(overrides)))
-    return _cache[key]
 
 
 def point_mass_settling(s):
@@ -30,8 +22,8 @@ def point_mass_settling(s):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", PRESETS)
-def test_paper_preset_6dof_on_estimate(name):
-    r = preset_run(name)
+def test_paper_preset_6dof_on_estimate(short_run, name):
+    r = short_run(name, duration=None)
     s, m, log = r.scenario, r.metrics, r.log
     assert s.estimation.source == "ekf", "the default must fly on the estimate"
     assert r.status == "ok" and m.converged
@@ -48,9 +40,9 @@ def test_paper_preset_6dof_on_estimate(name):
 
 
 @pytest.mark.slow
-def test_ekf_beats_raw_detections_on_converged_orbit():
+def test_ekf_beats_raw_detections_on_converged_orbit(short_run):
     """Issue 4: estimate RMSE <= half the raw back-projected RMSE; velocity RMSE < 1 m/s."""
-    r = preset_run("paper-2d-moving")
+    r = short_run("paper-2d-moving", duration=None)
     log = r.log
     t0 = 200.0  # converged orbit (settling ~80 s) and filter well past its transient
     sel = log.t >= t0
@@ -67,30 +59,30 @@ def test_ekf_beats_raw_detections_on_converged_orbit():
 
 
 @pytest.mark.slow
-def test_clockwise_orbit_6dof():
-    r = preset_run("paper-2d-moving", "guidance.direction=-1")
+def test_clockwise_orbit_6dof(short_run):
+    r = short_run("paper-2d-moving", "guidance.direction=-1", duration=None)
     assert r.status == "ok"
     assert r.metrics.standoff_rms <= 0.01 * 300 and r.metrics.standoff_max <= 0.025 * 300
     assert r.metrics.orbit_rate < 0  # clockwise, seen from above
 
 
 @pytest.mark.slow
-def test_start_inside_the_circle_6dof():
+def test_start_inside_the_circle_6dof(short_run):
     # 20 m from the stationary target of paper-2d-static, hovering right next to it.
-    r = preset_run("paper-2d-static", "uav.position=[20.0, 0.0, 100.0]", "duration=150.0")
+    r = short_run("paper-2d-static", "uav.position=[20.0, 0.0, 100.0]", duration=150.0)
     assert r.status == "ok"
     assert r.metrics.standoff_rms <= 0.01 * 200 and r.metrics.standoff_max <= 0.025 * 200
 
 
 @pytest.mark.slow
-def test_s_turn_target_8ms():
-    r = preset_run("s-turn-8ms")
+def test_s_turn_target_8ms(short_run):
+    r = short_run("s-turn-8ms", duration=None)
     assert r.metrics.standoff_rms < 0.05 * r.scenario.guidance.radius
 
 
 @pytest.mark.slow
-def test_prediction_through_a_5s_detection_gap():
-    s = sc.apply_overrides(sc.load("paper-2d-moving"), ["duration=230.0"])
+def test_prediction_through_a_5s_detection_gap(scenario):
+    s = scenario("paper-2d-moving", "duration=230.0")
     gap = (200.0, 205.0)
 
     class Blinded:
@@ -131,9 +123,9 @@ def test_prediction_through_a_5s_detection_gap():
     assert np.all(status[after] == 1), "track recovers when detections return"
 
 
-def test_same_seed_same_log_bit_for_bit():
-    s = sc.apply_overrides(sc.load("paper-2d-moving"), ["duration=15.0", "seed=7"])
-    a, b = run(s).log, run(s).log
+def test_same_seed_same_log_bit_for_bit(scenario):
+    s = scenario("paper-2d-moving", "duration=15.0", "seed=7")
+    a, b = run(s).log, run(s).log  # two runs of their own: that they agree is the test
     assert a.arrays.keys() == b.arrays.keys()
     for k in a.arrays:
         assert np.array_equal(a.arrays[k], b.arrays[k], equal_nan=True), k
@@ -155,11 +147,10 @@ def test_rates_that_do_not_fit_the_physics_step_are_named(override, key):
         build_rollout(sc.apply_overrides(sc.load("paper-2d-moving"), [override]))
 
 
-def test_attitude_slower_than_rate_loop_still_flies():
+def test_attitude_slower_than_rate_loop_still_flies(scenario):
     """Separate attitude and rate tasks (velocity 25, attitude 125, rate 250 Hz) converge too."""
-    s = sc.apply_overrides(
-        sc.load("paper-2d-static"),
-        ["control.attitude_hz=125.0", "control.velocity_hz=25.0", "duration=120.0"],
+    s = scenario(
+        "paper-2d-static", "control.attitude_hz=125.0", "control.velocity_hz=25.0", "duration=120.0"
     )
     r = build_rollout(s)
     assert r.periods["velocity"] == 40 and r.periods["inner"] == 4
@@ -168,7 +159,7 @@ def test_attitude_slower_than_rate_loop_still_flies():
     assert res.status == "ok" and res.metrics.standoff_rms <= 0.01 * 200
 
 
-def test_user_guidance_law_replaces_ours():
+def test_user_guidance_law_replaces_ours(scenario):
     """The extension point the README shows: any object with reset() and
     update(uav_pos_w, target_pos_w, target_vel_w) -> VelocitySetpoint flies the vehicle."""
     from standoff_mj.signals import VelocitySetpoint
@@ -184,10 +175,10 @@ def test_user_guidance_law_replaces_ours():
             return VelocitySetpoint(tuple(max(-5.0, min(5.0, 0.5 * c)) for c in e))
 
     # Truth-fed: at 50 m the 12 deg camera sees +/-5 m, too narrow to track while hovering.
-    s = sc.apply_overrides(
-        sc.load("paper-2d-static"),
-        ["uav.position=[30.0, 0.0, 60.0]", 'estimation.source="truth"', "duration=40.0"],
-    )
+    s = scenario(
+        "paper-2d-static", "uav.position=[30.0, 0.0, 60.0]", 'estimation.source="truth"',
+        "duration=40.0",
+    )  # fmt: skip
     ro = build_rollout(s, guidance=HoverAbove())
     log = ro.run().log
     # First-order approach, gain 0.5 1/s from 31.6 m (5 m/s cap for the first ~6 s): under
@@ -195,8 +186,8 @@ def test_user_guidance_law_replaces_ours():
     assert np.linalg.norm(log.uav_pos[-1] - (log.target_pos[-1] + (0.0, 0.0, 50.0))) < 0.01
 
 
-def test_a_rollout_runs_once():
-    ro = build_rollout(sc.apply_overrides(sc.load("paper-2d-static"), ["duration=1.0"]))
+def test_a_rollout_runs_once(scenario):
+    ro = build_rollout(scenario("paper-2d-static", "duration=1.0"))
     ro.run()
     with pytest.raises(RuntimeError, match="runs once"):
         ro.run()

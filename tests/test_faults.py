@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # ------------------------------------------------------------------ the data
-def test_faults_round_trip_through_toml_and_overrides():
-    s = smj.load_scenario("fault-gnss-outage")
+def test_faults_round_trip_through_toml_and_overrides(scenario):
+    s = scenario("fault-gnss-outage")
     assert s.faults == (FaultSpec("gnss_outage", 0, 200.0, 30.0),)
     assert parse_toml(to_toml(s, comments=True)) == s
     moved = apply_overrides(s, ["faults.0.start=150.0", "faults.0.duration=inf"])
@@ -61,16 +61,15 @@ def test_a_bad_fault_is_exit_2_naming_it(override, named, tmp_path):
     assert not out.exists()
 
 
-def test_a_stuck_yaw_gyro_misleads_the_navigator():
+def test_a_stuck_yaw_gyro_misleads_the_navigator(short_run):
     # The yaw-rate axis keeps its value from t = 6 s while the vehicle turns at
     # v / R ~ 0.07 rad/s on its way: the navigator's yaw error grows past what its
     # magnetometer alone would allow in a healthy run (measured: healthy < 2 deg).
     from standoff_mj.estimation.nav import attitude_error
 
-    base = ["duration=20"]
-    ok = smj.run(smj.load_scenario("paper-2d-moving-real", base)).log
+    ok = short_run("paper-2d-moving-real", duration=20.0).log
     stuck = 'faults=[{kind="imu_stuck", start=6.0, axis=2}]'
-    bad = smj.run(smj.load_scenario("paper-2d-moving-real", [*base, stuck])).log
+    bad = short_run("paper-2d-moving-real", stuck, duration=20.0).log
     err_ok = np.degrees(np.abs(attitude_error(ok.arrays["uav_quat"], ok.arrays["nav_quat"])))
     err_bad = np.degrees(np.abs(attitude_error(bad.arrays["uav_quat"], bad.arrays["nav_quat"])))
     assert err_ok[:, 2].max() < 2.0
@@ -93,12 +92,12 @@ def test_a_stuck_yaw_gyro_misleads_the_navigator():
         ('{kind="imu_spike", start=6.0, duration=2.0, axis=2, magnitude=0.05}', 2.0),
     ],
 )
-def test_magnetometer_and_gyro_faults_are_seen_by_the_innovation_tests(fault, bound):
+def test_magnetometer_and_gyro_faults_are_seen_by_the_innovation_tests(short_run, fault, bound):
     # The magnetometer's windowed NIS (25 fusions, chi2(75) at 1e-6; nav_flags bit 2) and
     # the GNSS one (bit 1). Bounds: the window's first second, twice for the gyro's slower
     # heading drift. No flag before the fault on a consistent navigator.
-    s = smj.load_scenario("paper-2d-moving-real", ["duration=12", f"faults=[{fault}]"])
-    r = smj.run(s)
+    r = short_run("paper-2d-moving-real", f"faults=[{fault}]", duration=12.0)
+    s = r.scenario
     (sc,) = score_faults(r.log, s.faults, 300.0, 1, False)
     assert r.log.arrays["nav_flags"][r.log.t < 6.0].max() == 0
     assert sc.monitor == "nav_flags" and 0.0 < sc.time_to_detect_s < bound
@@ -124,12 +123,12 @@ def test_magnitudes_are_checked_against_the_kind():
         ("paper-2d-moving-real", '{kind="mag_disturbed", start=6.0, magnitude=2e-5}'),
     ],
 )
-def test_nothing_changes_before_the_fault_starts(base, fault):
+def test_nothing_changes_before_the_fault_starts(short_run, base, fault):
     # The wrappers and monitors are in place from t = 0; until the start every logged
     # sample equals the fault-free run's, bit for bit (the fault's own noise is a stream of
     # its own, spawned after every other). After it, the run differs.
-    plain = smj.run(smj.load_scenario(base, ["duration=10"])).log
-    hit = smj.run(smj.load_scenario(base, ["duration=10", f"faults=[{fault}]"])).log
+    plain = short_run(base, duration=10.0).log  # one fault-free run per base, shared
+    hit = short_run(base, f"faults=[{fault}]", duration=10.0).log
     before = plain.t < 6.0
     assert before.sum() > 100
     for k in ("uav_pos", "uav_vel", "uav_quat", "target_est_pos"):
@@ -138,17 +137,24 @@ def test_nothing_changes_before_the_fault_starts(base, fault):
 
 
 # ------------------------------------------------------------------ the presets
-def _run(name: str):
-    r = smj.run(smj.load_scenario(name))
-    s = r.scenario
-    crashed = str(getattr(r.status, "value", r.status)) in ("crashed", "diverged")
-    (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, crashed)
-    return r, sc
+@pytest.fixture(scope="module")
+def preset(short_run):
+    """``preset(name) -> (Result, FaultScore)``: the fault preset's whole run and its fault's
+    score."""
+
+    def run(name: str):
+        r = short_run(name, duration=None)
+        s = r.scenario
+        crashed = str(getattr(r.status, "value", r.status)) in ("crashed", "diverged")
+        (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, crashed)
+        return r, sc
+
+    return run
 
 
 @pytest.fixture(scope="module")
-def gnss_outage():
-    return _run("fault-gnss-outage")
+def gnss_outage(preset):
+    return preset("fault-gnss-outage")
 
 
 def test_gnss_outage_is_detected_covered_and_survived(gnss_outage):
@@ -181,8 +187,8 @@ def test_gnss_outage_is_detected_covered_and_survived(gnss_outage):
     assert flags[(t > 230.0 + 0.2 + 0.2 + 0.02)].max() == 0
 
 
-def test_gnss_lost_for_good_holds_then_lands_without_a_crash():
-    r, sc = _run("fault-gnss-lost")
+def test_gnss_lost_for_good_holds_then_lands_without_a_crash(preset):
+    r, sc = preset("fault-gnss-lost")
     log, t = r.log, r.log.t
     lost = sc.detected_at_s
     assert lost is not None and sc.time_to_detect_s <= 0.6 + 0.2 + 0.02 + 1e-6
@@ -202,8 +208,8 @@ def test_gnss_lost_for_good_holds_then_lands_without_a_crash():
     assert str(getattr(r.status, "value", r.status)) != "crashed"
 
 
-def test_gnss_spoof_is_caught_by_the_ins_consistency_test():
-    r, sc = _run("fault-gnss-spoof")
+def test_gnss_spoof_is_caught_by_the_ins_consistency_test(preset):
+    r, sc = preset("fault-gnss-spoof")
     log, t = r.log, r.log.t
     flags = log.arrays["nav_flags"].astype(int)
     # 0.5 m/s of spoofed drift comes with a 0.5 m/s velocity step: the windowed NIS
@@ -222,10 +228,10 @@ def test_gnss_spoof_is_caught_by_the_ins_consistency_test():
     assert sc.survived and log.arrays["uav_pos"][-1, 2] < 0.3
 
 
-def test_a_slow_spoof_goes_unseen_and_the_docs_say_so():
+def test_a_slow_spoof_goes_unseen_and_the_docs_say_so(short_run):
     # Below the detection floor (docs/faults.md: 0.1 and 0.2 m/s not seen in 100 s, 0.3
     # m/s in 0.72 s): the navigator follows 0.1 m/s unaware, with no false flag.
-    r = smj.run(smj.load_scenario("fault-gnss-spoof", ["duration=240", "faults.0.magnitude=0.1"]))
+    r = short_run("fault-gnss-spoof", "faults.0.magnitude=0.1", duration=240.0)
     s = r.scenario
     (sc,) = score_faults(r.log, s.faults, s.guidance.radius, 1, False)
     assert sc.detected_at_s is None and sc.failsafe_hold_at_s is None
@@ -233,8 +239,8 @@ def test_a_slow_spoof_goes_unseen_and_the_docs_say_so():
     assert 0.5 * 0.1 * 40.0 < err < 2.0 * 0.1 * 40.0  # it follows the 4 m drift
 
 
-def test_motor_degraded_is_absorbed():
-    r, sc = _run("fault-motor-degraded")
+def test_motor_degraded_is_absorbed(preset):
+    r, sc = preset("fault-motor-degraded")
     # Rotor 0 at 60 % for good: the velocity loop's integrators take up the lost thrust and
     # torque; the orbit stays within 5 % R throughout (measured 2.2 m worst) and the run
     # flies to its end. The allocation residual sees it within 1 s (its 0.5 s low-pass
@@ -247,8 +253,8 @@ def test_motor_degraded_is_absorbed():
     assert r.log.arrays["motor_fault"][r.log.t < 200.0].max() == 0.0
 
 
-def test_motor_failed_is_recorded_as_the_crash_it_is():
-    r, sc = _run("fault-motor-failed")
+def test_motor_failed_is_recorded_as_the_crash_it_is(preset):
+    r, sc = preset("fault-motor-failed")
     # A quadrotor on three rotors cannot hold its attitude (no failsafe yet): from 100 m it
     # falls and hits the ground within ~10 s (free fall from 100 m: 4.5 s; measured 7.5 s).
     assert str(getattr(r.status, "value", r.status)) == "crashed"
@@ -269,19 +275,18 @@ def test_motor_failed_is_recorded_as_the_crash_it_is():
     assert np.all(r.log.arrays["rotor_cmd"][r.log.t > t_cut + 0.05] == 0.0)
 
 
-def test_motor_failure_action_none_keeps_the_motors_and_a_degraded_one_is_never_cut():
-    s = smj.load_scenario("fault-motor-failed", ['failsafe.motor_failure_action="none"'])
-    r = smj.run(s)
+def test_motor_failure_action_none_keeps_the_motors_and_a_degraded_one_is_never_cut(short_run):
+    r = short_run("fault-motor-failed", 'failsafe.motor_failure_action="none"', duration=None)
     assert "terminate" not in r.log.meta.get("failsafe_events", "")
     assert str(getattr(r.status, "value", r.status)) == "crashed"
     # 60 % on rotor 0 is a 40 % loss: flagged, never terminated (fault-motor-degraded).
-    r = smj.run(smj.load_scenario("fault-motor-degraded", ["duration=230"]))
+    r = short_run("fault-motor-degraded", duration=230.0)
     assert r.log.arrays["motor_fault"][-1] == 1.0
     assert "terminate" not in r.log.meta.get("failsafe_events", "")
 
 
-def test_camera_blackout_coasts_and_reacquires():
-    r, sc = _run("fault-camera-blackout")
+def test_camera_blackout_coasts_and_reacquires(preset):
+    r, sc = preset("fault-camera-blackout")
     t, st = r.log.t, r.log.arrays["track_status"]
     # The filter notices at its first missed frame: coasting within 0.5 s (the track's
     # coasting rule) of the blackout's start.
@@ -293,8 +298,8 @@ def test_camera_blackout_coasts_and_reacquires():
     assert np.all(st[(t > 221.0) & (t < 230.0)] == 1)
 
 
-def test_camera_frozen_is_seen_in_two_frames_and_kept_out():
-    r, sc = _run("fault-camera-frozen")
+def test_camera_frozen_is_seen_in_two_frames_and_kept_out(preset):
+    r, sc = preset("fault-camera-frozen")
     # The second identical box says "frozen": the first frame after the start (within one
     # camera period) is the one that freezes, the next repeats it; plus a 20 ms log step.
     cam_hz = r.scenario.camera.rate_hz

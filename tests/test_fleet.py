@@ -123,8 +123,8 @@ def test_covariance_intersection_is_consistent_and_picks_the_better_estimate():
     assert w2 > 0.99 and np.trace(p2) <= 0.02 + 1e-9
 
 
-def test_every_fleet_key_is_documented():
-    s = standoff_mj.load_scenario("coop-2d-moving")
+def test_every_fleet_key_is_documented(scenario):
+    s = scenario("coop-2d-moving")
     for sec in ("vehicles", "coop"):
         for f in type(getattr(s, sec)).__dataclass_fields__:
             assert f"{sec}.{f}" in keys.KEYS
@@ -159,7 +159,7 @@ def test_a_fleet_loads_what_one_vehicle_flies():
         assert s.vehicles.count == 3
 
 
-def test_a_fused_fleet_searches_on_the_fused_estimate():
+def test_a_fused_fleet_searches_on_the_fused_estimate(scenario):
     """With fusion every vehicle flies the shared estimate, so its search decides on that
     one (a vehicle whose own camera is blind while another sees the car keeps tracking);
     its gimbal still looks again at its own initiation's candidate."""
@@ -167,10 +167,10 @@ def test_a_fused_fleet_searches_on_the_fused_estimate():
     from standoff_mj.sim.loss import SharedEstimate
 
     for fusion in ("ci", "central"):
-        s = standoff_mj.load_scenario(
-            "coop-2d-moving",
-            ["search.enabled=true", "initiation.enabled=true", f'coop.fusion="{fusion}"'],
-        )
+        s = scenario(
+            "coop-2d-moving", "search.enabled=true", "initiation.enabled=true",
+            f'coop.fusion="{fusion}"',
+        )  # fmt: skip
         ro = build_rollout(s)
         for c in ro.chains:
             g = c.guidance
@@ -186,18 +186,17 @@ def test_a_fleet_may_fly_on_navigators():
     assert s.vehicles.count == 3 and s.navigation.source == "estimate"
 
 
-def test_one_vehicle_logs_fleet_columns_equal_to_its_own():
-    s = standoff_mj.load_scenario("paper-2d-static", ["duration=4"])
-    log = standoff_mj.run(s).log
+def test_one_vehicle_logs_fleet_columns_equal_to_its_own(short_run):
+    r = short_run("paper-2d-static", duration=4.0)
+    s, log = r.scenario, r.log
     assert log.fleet_pos.shape == (len(log), 1, 3) and log.fleet_phase.shape == (len(log), 1)
     assert np.array_equal(log.fleet_pos[:, 0], log.uav_pos)
     assert np.array_equal(log.fleet_vel[:, 0], log.uav_vel)
     assert np.all(log.fleet_speed == s.guidance.speed)
 
 
-def test_short_fleet_run_logs_every_vehicle_and_saves(tmp_path):
-    s = standoff_mj.load_scenario("coop-2d-moving", ["duration=6", 'coop.fusion="central"'])
-    r = standoff_mj.run(s)
+def test_short_fleet_run_logs_every_vehicle_and_saves(short_run, tmp_path):
+    r = short_run("coop-2d-moving", 'coop.fusion="central"', duration=6.0)
     log = r.log
     assert log.fleet_pos.shape == (len(log), 3, 3)
     # Vehicle 0's columns are the fleet's first; the others fly 10 m and 20 m higher.
@@ -209,13 +208,13 @@ def test_short_fleet_run_logs_every_vehicle_and_saves(tmp_path):
     assert np.array_equal(back.fleet_phase, log.fleet_phase, equal_nan=True)
 
 
-def test_fleet_plots_only_for_fleets(tmp_path):
+def test_fleet_plots_only_for_fleets(short_run, tmp_path):
     from standoff_mj.viz.plots import figure_fleet_phase, plot_run
 
-    one = standoff_mj.run(standoff_mj.load_scenario("paper-2d-static", ["duration=4"])).log
+    one = short_run("paper-2d-static", duration=4.0).log  # the test above's run
     assert figure_fleet_phase(one) is None
-    s = standoff_mj.load_scenario("coop-2d-moving", ['model="kinematic"', "duration=60"])
-    paths = plot_run(standoff_mj.run(s).log, tmp_path, "coop")
+    coop = short_run("coop-2d-moving", 'model="kinematic"', duration=60.0)
+    paths = plot_run(coop.log, tmp_path, "coop")
     assert {"fleet_phase", "fleet_relative"} <= set(paths) and all(
         p.is_file() for p in paths.values()
     )

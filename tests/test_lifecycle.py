@@ -216,7 +216,7 @@ def test_overrides_from_python_are_not_called_set(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
+def cli_run_20s(tmp_path_factory):
     """A 20 s run's output folder, its stdout and its exit code."""
     out = tmp_path_factory.mktemp("short") / "run"
     p = subprocess.run(
@@ -226,16 +226,16 @@ def short_run(tmp_path_factory):
     return out, p.stdout, p.returncode
 
 
-def test_a_20_s_run_gives_no_rmse_of_one_sample(short_run):
-    _, stdout, rc = short_run
+def test_a_20_s_run_gives_no_rmse_of_one_sample(cli_run_20s):
+    _, stdout, rc = cli_run_20s
     assert rc in (0, 1), stdout
     line = next(x for x in stdout.splitlines() if x.strip().startswith("estimate"))
     # The horizontal RMSE counts from t >= 20 s: a 20 s run has one sample there.
     assert " 1 samples" not in line and "RMSE - (it counts from t >= 20 s" in line, line
 
 
-def test_replay_of_a_log_without_a_column_is_bad_input(short_run, tmp_path, capsys):
-    out, _, _ = short_run
+def test_replay_of_a_log_without_a_column_is_bad_input(cli_run_20s, tmp_path, capsys):
+    out, _, _ = cli_run_20s
     with np.load(out / "log.npz") as z:
         arrays = {k: z[k] for k in z.files if k != "uav_quat"}
     bad = tmp_path / "bad"

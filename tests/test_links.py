@@ -15,7 +15,7 @@ import pytest
 from flightgear_python.fdm_v24 import fdm_struct
 from pymavlink.dialects.v20 import common as mavlink2
 
-from standoff_mj import build_rollout, frames, load_scenario
+from standoff_mj import build_rollout, frames
 from standoff_mj.app import cli
 from standoff_mj.links import (
     DEFAULT_ORIGIN,
@@ -184,8 +184,8 @@ def test_fdm_packet_decodes_with_flightgear_python_v24():
     assert all(s == "running" for s in d.eng_state)
 
 
-def test_mavlink_packets_decode_with_pymavlink_and_carry_the_ids():
-    s = load_scenario(PRESET, ["duration=1"])
+def test_mavlink_packets_decode_with_pymavlink_and_carry_the_ids(scenario):
+    s = scenario(PRESET, "duration=1")
     rec = _Recorder()
     enc = MavlinkEncoder(ORIGIN, RotorDisplay(12.5), sysid=42, compid=191)
     build_rollout(s, observers=[LinkObserver(25.0, [Link(enc, rec)])]).run()
@@ -205,11 +205,11 @@ def test_mavlink_packets_decode_with_pymavlink_and_carry_the_ids():
         MavlinkEncoder(ORIGIN, sysid=256)
 
 
-def test_mavlink_heading_is_the_attitude_yaw_not_the_course():
+def test_mavlink_heading_is_the_attitude_yaw_not_the_course(scenario):
     """GLOBAL_POSITION_INT.hdg and VFR_HUD.heading are the heading (yaw) per the common
     message set, on a run whose course is undefined (hovering start) or differs from the
     yaw (paper-2d-moving crabs towards its orbit: up to 25 deg in the first 3 s)."""
-    s = load_scenario("paper-2d-moving", ["duration=3"])
+    s = scenario("paper-2d-moving", "duration=3")
     rec = _Recorder()
     build_rollout(s, observers=[LinkObserver(25.0, [Link(MavlinkEncoder(ORIGIN), rec)])]).run()
     msgs = _mav_decode(rec.packets)
@@ -322,9 +322,9 @@ def test_live_mavlink_stream_agrees_with_the_log(live):
     assert {m.callsign for m in adsb} == {"TARGET"}
 
 
-def test_streaming_never_changes_the_run():
-    s = load_scenario(PRESET, ["duration=3", "seed=4"])
-    bare = build_rollout(s).run().log
+def test_streaming_never_changes_the_run(short_run):
+    r = short_run(PRESET, "seed=4", duration=3.0)
+    s, bare = r.scenario, r.log
     rot = RotorDisplay.from_model()
     with _receivers(2) as (ports, _):
         links = [

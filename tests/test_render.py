@@ -12,7 +12,6 @@ import sys
 import numpy as np
 import pytest
 
-from standoff_mj.config import scenario
 from standoff_mj.config.scenario import UavSpec
 from standoff_mj.sensing.camera import CameraIntrinsics
 from standoff_mj.sim import rollout
@@ -20,9 +19,8 @@ from standoff_mj.sim.log import Log
 from standoff_mj.viz import render
 
 
-def _orbit_scenario(duration: float = 20.0):
-    """paper-2d-static, started on the circle at speed: a converged orbit from t = 0."""
-    s = scenario.load("paper-2d-static")
+def _orbit_scenario(s, duration: float = 20.0):
+    """``s`` (paper-2d-static), started on the circle at speed: a converged orbit from t = 0."""
     r = s.guidance.radius
     return dataclasses.replace(
         s,
@@ -32,9 +30,9 @@ def _orbit_scenario(duration: float = 20.0):
 
 
 @pytest.fixture(scope="module")
-def orbit():
+def orbit(scenario):
     """A short real 6-DOF run on the standoff circle, with detections."""
-    res = rollout.run(_orbit_scenario())
+    res = rollout.run(_orbit_scenario(scenario("paper-2d-static")))
     assert res.log.meta["model"] == "6dof"
     assert len(res.log.detections) > 100
     return res
@@ -133,9 +131,9 @@ def test_overview_camera_matches_picture(orbit, lr):
 
 
 @pytest.mark.slow
-def test_onboard_view_never_shows_the_vehicle():
+def test_onboard_view_never_shows_the_vehicle(short_run):
     """Tilting on the approach swings arms into the gimbal's view; the near plane clips them."""
-    res = rollout.run(dataclasses.replace(scenario.load("paper-2d-moving"), duration=40.0))
+    res = short_run("paper-2d-moving", duration=40.0)
     with render.LogRenderer(res.log, quality="fast") as r:
         own = np.flatnonzero(r.model.geom_bodyid == r.model.body(render.VEHICLE_BODY).id)
         geom = int(render.import_mujoco().mjtObj.mjOBJ_GEOM)
@@ -145,8 +143,8 @@ def test_onboard_view_never_shows_the_vehicle():
 
 
 @pytest.mark.slow
-def test_overview_frames_a_far_3d_approach():
-    res = rollout.run(dataclasses.replace(scenario.load("paper-3d"), duration=30.0))
+def test_overview_frames_a_far_3d_approach(short_run):
+    res = short_run("paper-3d", duration=30.0)
     with render.LogRenderer(res.log, quality="fast") as r:
         _in_frame(r, res.log, "overview", 320, 360, range(0, len(res.log), 10))
 
@@ -260,9 +258,9 @@ def test_frame_indices():
     np.testing.assert_allclose(np.diff(t[idx]), 0.4, atol=1e-9)
 
 
-def test_kinematic_log_renders(lr):
+def test_kinematic_log_renders(short_run, lr):
     """A kinematic log (no gimbal, no detections) renders: the gimbal aims at the estimate."""
-    res = rollout.run_kinematic(dataclasses.replace(scenario.load("paper-2d-moving"), duration=5))
+    res = short_run("paper-2d-moving", 'model="kinematic"', duration=5.0)
     with render.LogRenderer(res.log, quality="fast") as r:
         assert r.render_composite(50, 240, 90).std() > 5
 

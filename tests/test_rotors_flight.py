@@ -18,9 +18,9 @@ def _longest_saturation_s(log, w_max, log_hz):
 
 
 @pytest.fixture(scope="module")
-def turbulent():
-    s = standoff_mj.load_scenario("paper-2d-moving-turbulent")
-    ro = build_rollout(s)
+def turbulent(scenario):
+    s = scenario("paper-2d-moving-turbulent")
+    ro = build_rollout(s)  # the tests read the rollout's rotors
     return s, ro, ro.run()
 
 
@@ -60,10 +60,9 @@ SPEED_PRESETS = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(SPEED_PRESETS))
-def test_presets_converge_with_the_speed_model(name):
-    s = standoff_mj.load_scenario(name, ['rotors.model="speed"', *SPEED_PRESETS[name]])
-    ro = build_rollout(s)
-    r = ro.run()
+def test_presets_converge_with_the_speed_model(short_run, name):
+    r = short_run(name, 'rotors.model="speed"', *SPEED_PRESETS[name], duration=None)
+    s = r.scenario
     assert r.status == "ok"
     assert r.metrics.standoff_rms <= 0.01 * s.guidance.radius
     if name == "paper-3d":
@@ -73,9 +72,11 @@ def test_presets_converge_with_the_speed_model(name):
 
 
 @pytest.mark.slow
-def test_speed_model_run_is_seeded():
-    ov = ['rotors.model="speed"', 'wind.turbulence="light"', "duration=20"]
-    a = standoff_mj.run(standoff_mj.load_scenario("paper-2d-moving", ov))
-    b = standoff_mj.run(standoff_mj.load_scenario("paper-2d-moving", ov))
+def test_speed_model_run_is_seeded(scenario):
+    s = scenario(
+        "paper-2d-moving", 'rotors.model="speed"', 'wind.turbulence="light"', "duration=20"
+    )
+    a = standoff_mj.run(s)  # two runs of their own: that they agree is the test
+    b = standoff_mj.run(s)
     for k in a.log.arrays:
         assert np.array_equal(a.log.arrays[k], b.log.arrays[k], equal_nan=True), k

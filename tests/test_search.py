@@ -222,8 +222,8 @@ def _stats(log):
     return int(d[:, 5].sum()), int((d[:, 4] * d[:, 5]).sum())
 
 
-def test_occluded_street_gated_initiation_keeps_the_look_alikes_out():
-    r = standoff_mj.run(standoff_mj.load_scenario("occluded-street", []))
+def test_occluded_street_gated_initiation_keeps_the_look_alikes_out(short_run):
+    r = short_run("occluded-street", duration=None)
     log = r.log
     assert r.status == "ok", r.reason
     assert r.metrics.standoff_rms <= 0.01 * 200.0  # the presets' bound: 1 % R
@@ -231,15 +231,13 @@ def test_occluded_street_gated_initiation_keeps_the_look_alikes_out():
     assert seen > 50 and taken == 0  # look-alikes detected, none accepted
     assert log.init_rejected[-1] > 0 and log.init_confirmed[-1] >= 1  # gate statistics
     # Without the gated initiation the first look-alike in view starts a false track.
-    bare = standoff_mj.run(
-        standoff_mj.load_scenario("occluded-street", ["initiation.enabled=false"])
-    )
+    bare = short_run("occluded-street", "initiation.enabled=false", duration=None)
     assert _stats(bare.log)[1] > 0 and bare.status != "ok"
 
 
-def test_lost_and_found_reacquires_within_60_s_and_converges_again():
-    s = standoff_mj.load_scenario("lost-and-found", [])
-    r = standoff_mj.run(s)
+def test_lost_and_found_reacquires_within_60_s_and_converges_again(short_run):
+    r = short_run("lost-and-found", duration=None)
+    s = r.scenario
     log = r.log
     assert r.status == "ok", r.reason
     assert r.metrics.standoff_rms <= 0.01 * 200.0
@@ -260,8 +258,8 @@ def test_lost_and_found_reacquires_within_60_s_and_converges_again():
     assert np.median(err) < 5.0
 
 
-def test_search_keys_round_trip_and_bad_values_name_the_key():
-    s = standoff_mj.load_scenario("lost-and-found", [])
+def test_search_keys_round_trip_and_bad_values_name_the_key(scenario):
+    s = scenario("lost-and-found")
     assert sc.parse_toml(sc.to_toml(s)) == s
     with pytest.raises(sc.ScenarioError, match="search.max_radius_m"):
         standoff_mj.load_scenario("lost-and-found", ["search.max_radius_m=100.0"])

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-import standoff_mj
 from standoff_mj.app import cli
 from standoff_mj.config import scenario as sc
 from standoff_mj.estimation.ekf import chi2_ppf
@@ -129,9 +128,9 @@ def test_navigator_static_is_consistent_and_fails_with_wrong_noise():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper-2d-static-real", "paper-2d-moving-real"])
-def test_realistic_closed_loop_2d(name):
-    s = standoff_mj.load_scenario(name)
-    r = standoff_mj.run(s)
+def test_realistic_closed_loop_2d(short_run, name):
+    r = short_run(name, duration=None)
+    s = r.scenario
     assert r.status == "ok"
     R = s.guidance.radius
     assert r.metrics.standoff_rms <= 0.02 * R  # issue #12: <= 2 % R over the final 60 s
@@ -149,22 +148,22 @@ def test_realistic_closed_loop_2d(name):
 
 
 @pytest.mark.slow
-def test_realistic_closed_loop_3d():
-    s = standoff_mj.load_scenario("paper-3d-real")
-    r = standoff_mj.run(s)
+def test_realistic_closed_loop_3d(short_run):
+    r = short_run("paper-3d-real", duration=None)
+    s = r.scenario
     # Issue #12: converged, standoff RMS <= 2 % R and height RMS <= 4 m over the final 60 s.
     assert r.status == "ok"
     assert r.metrics.standoff_rms <= 0.02 * s.guidance.radius
     assert r.metrics.height_rms <= 4.0
 
 
-def test_realistic_presets_round_trip_and_ideal_default():
+def test_realistic_presets_round_trip_and_ideal_default(scenario):
     for name in ("paper-2d-static-real", "paper-2d-moving-real", "paper-3d-real"):
-        s = sc.load(name)
+        s = scenario(name)
         assert s.sensors.profile == "realistic" and s.navigation.source == "estimate"
         assert sc.parse_toml(sc.to_toml(s)) == s
-    assert sc.load("paper-3d").sensors.profile == "ideal"
-    s = sc.apply_overrides(sc.load("paper-3d"), ['sensors.profile="realistic"'])
+    assert scenario("paper-3d").sensors.profile == "ideal"
+    s = sc.apply_overrides(scenario("paper-3d"), ['sensors.profile="realistic"'])
     assert s.sensors == REALISTIC
     s = sc.apply_overrides(s, ["sensors.gyro.noise_density=1e-4"])
     assert s.sensors.gyro.noise_density == 1e-4 and s.sensors.accel == REALISTIC.accel

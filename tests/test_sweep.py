@@ -13,7 +13,6 @@ import pytest
 
 from standoff_mj.app import cli, guarded
 from standoff_mj.app import sweep as sw
-from standoff_mj.config import scenario as sc
 from standoff_mj.sim.rollout import Result
 
 # 2 grid values x 4 seeds of 5 s 6-DOF runs on the EKF (~0.1 s each).
@@ -21,9 +20,15 @@ BASE = ["paper-2d-moving", "--set", "duration=5"]
 GRID = ["--grid", "target.speed=5,10", "--seeds", "0:4"]
 
 
-def _spec(grid=("target.speed=5,10",), seeds="0:4", duration=5):
-    base = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
-    return sw.make_spec(base, list(grid), seeds)
+@pytest.fixture
+def sweep_spec(scenario):
+    """``sweep_spec(grid=("target.speed=5,10",), seeds="0:4", duration=5) -> SweepSpec``: a
+    sweep of paper-2d-moving's ``duration``-second runs."""
+
+    def make(grid=("target.speed=5,10",), seeds="0:4", duration=5):
+        return sw.make_spec(scenario("paper-2d-moving", f"duration={duration}"), list(grid), seeds)
+
+    return make
 
 
 def _rows(path):
@@ -49,8 +54,8 @@ def test_parse_seeds_and_grid():
             sw.parse_grid(bad)
 
 
-def test_make_spec_checks_keys():
-    base = sc.load("paper-2d-moving")
+def test_make_spec_checks_keys(scenario):
+    base = scenario("paper-2d-moving")
     with pytest.raises(sw.SweepError, match="guidance.bogus"):
         sw.make_spec(base, ["guidance.bogus=1,2"], "0:2")
     with pytest.raises(sw.SweepError, match="section"):
@@ -87,7 +92,7 @@ def test_sweep_bad_input_exits_2(tmp_path, capsys, extra, needle):
     assert not out.exists()
 
 
-def test_rows_do_not_depend_on_workers_and_resume_after_truncation(tmp_path, capsys):
+def test_rows_do_not_depend_on_workers_and_resume_after_truncation(sweep_spec, tmp_path, capsys):
     one, two = tmp_path / "one", tmp_path / "two"
     t0 = time.perf_counter()
     # 5 s runs never converge: every row is not_converged, so the sweep exits 1.
@@ -110,19 +115,19 @@ def test_rows_do_not_depend_on_workers_and_resume_after_truncation(tmp_path, cap
     # A sweep killed part-way: 3 complete rows and one cut off mid-line.
     lines = (one / sw.RESULTS_FILE).read_text().splitlines(keepends=True)
     (one / sw.RESULTS_FILE).write_text("".join(lines[:4]) + lines[4][:25])
-    report = sw.run_sweep(_spec(), one, workers=1)
+    report = sw.run_sweep(sweep_spec(), one, workers=1)
     assert (report.n_skipped, report.n_run) == (3, 5)
     resumed = _rows(one / sw.RESULTS_FILE)
     assert resumed[:3] == rows1[:3]  # untouched, wall time included: not rerun
     assert _without_wall_time(resumed) == _without_wall_time(rows1)
     # Nothing left to do: a rerun runs nothing.
-    again = sw.run_sweep(_spec(), one, workers=2)
+    again = sw.run_sweep(sweep_spec(), one, workers=2)
     assert (again.n_skipped, again.n_run) == (8, 0)
 
 
-def test_resume_refuses_a_different_definition(tmp_path, capsys):
+def test_resume_refuses_a_different_definition(sweep_spec, tmp_path, capsys):
     out = tmp_path / "sw"
-    sw.run_sweep(_spec(seeds="0:1", grid=("target.speed=5,10",)), out, workers=1)
+    sw.run_sweep(sweep_spec(seeds="0:1", grid=("target.speed=5,10",)), out, workers=1)
     # A value dropped (adding one grows the sweep instead: #24.2).
     argv = ["sweep", *BASE, "--grid", "target.speed=5", "--seeds", "0:1", "--out", str(out)]
     assert cli.main(argv) == 2
@@ -130,10 +135,10 @@ def test_resume_refuses_a_different_definition(tmp_path, capsys):
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "x.txt").write_text("x")
     with pytest.raises(sw.SweepError, match="not empty"):
-        sw.run_sweep(_spec(), tmp_path / "junk", workers=1)
+        sw.run_sweep(sweep_spec(), tmp_path / "junk", workers=1)
 
 
-def test_failing_runs_become_rows(tmp_path, monkeypatch):
+def test_failing_runs_become_rows(sweep_spec, tmp_path, monkeypatch):
     real = guarded.run_guarded
 
     def flaky(s, progress=None, catch_interrupt=False):
@@ -145,7 +150,7 @@ def test_failing_runs_become_rows(tmp_path, monkeypatch):
         return r
 
     monkeypatch.setattr(guarded, "run_guarded", flaky)
-    spec = _spec(grid=("target.speed=5,10",), seeds="0:3")
+    spec = sweep_spec(grid=("target.speed=5,10",), seeds="0:3")
     report = sw.run_sweep(spec, tmp_path, workers=1)
     by = {(r["target.speed"], r["seed"]): r for r in report.rows}
     assert len(by) == 6
@@ -163,7 +168,7 @@ def test_failing_runs_become_rows(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_killed_sweep_resumes_only_the_missing_runs(tmp_path):
+def test_killed_sweep_resumes_only_the_missing_runs(sweep_spec, tmp_path):
     out = tmp_path / "sw"
     # Longer runs (~0.5 s each) so the kill lands part-way.
     cmd = [sys.executable, "-m", "standoff_mj.app.cli", "sweep", "paper-2d-moving"]
@@ -181,7 +186,7 @@ def test_killed_sweep_resumes_only_the_missing_runs(tmp_path):
     done_before = _rows(results)
     assert 2 <= len(done_before) < 8
     assert (out / sw.LOCK_FILE).exists()  # a stale lock from the killed process
-    report = sw.run_sweep(_spec(duration=60), out, workers=2)
+    report = sw.run_sweep(sweep_spec(duration=60), out, workers=2)
     assert report.n_skipped == len(done_before) and report.n_run == 8 - len(done_before)
     final = _rows(results)
     assert [r["task_id"] for r in final] == [str(i) for i in range(8)]
@@ -190,14 +195,14 @@ def test_killed_sweep_resumes_only_the_missing_runs(tmp_path):
 
 
 @pytest.mark.slow
-def test_ray_backend_gives_the_same_rows(tmp_path):
+def test_ray_backend_gives_the_same_rows(sweep_spec, tmp_path):
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'standoff_mj[ray]')")
-    local = sw.run_sweep(_spec(), tmp_path / "local", workers=1)
+    local = sw.run_sweep(sweep_spec(), tmp_path / "local", workers=1)
     t0 = time.perf_counter()
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     started = time.perf_counter() - t0
     try:
-        report = sw.run_sweep(_spec(), tmp_path / "ray", workers=2, backend="ray")
+        report = sw.run_sweep(sweep_spec(), tmp_path / "ray", workers=2, backend="ray")
     finally:
         ray.shutdown()
     print(f"ray start {started:.1f} s, 8 runs {time.perf_counter() - t0 - started:.1f} s")
@@ -297,12 +302,12 @@ def test_sweep_refuses_an_unwritable_out(tmp_path, capsys):
     assert not any(p.name.startswith(".") for p in tmp_path.iterdir())
 
 
-def test_sweep_plot_axes_have_units(tmp_path):
+def test_sweep_plot_axes_have_units(sweep_spec, tmp_path):
     """#11.10"""
     from standoff_mj.app.sweep.summary import figure_metric
     from standoff_mj.app.sweep.units import axis_label, key_unit, metric_unit
 
-    spec = _spec(seeds="0:2")
+    spec = sweep_spec(seeds="0:2")
     report = sw.run_sweep(spec, tmp_path / "sw", workers=1)
     ax = figure_metric(spec, report.rows, "standoff_rms", "target.speed").axes[0]
     assert ax.get_xlabel() == "target.speed [m/s]" and ax.get_ylabel() == "standoff_rms [m]"
@@ -340,7 +345,9 @@ def test_stage_package_ships_the_models_inside(tmp_path):
     assert out[1] == str(stage / "standoff_mj" / "models") and out[2] == "4"
 
 
-def test_ray_task_lost_with_its_node_gets_no_row_and_is_run_on_resume(tmp_path, monkeypatch):
+def test_ray_task_lost_with_its_node_gets_no_row_and_is_run_on_resume(
+    sweep_spec, tmp_path, monkeypatch
+):
     """A Ray task whose worker or node died past the retries is lost, not recorded as
     failed: no row, the sweep exits 3, and rerunning it runs just that task."""
     import types
@@ -367,7 +374,7 @@ def test_ray_task_lost_with_its_node_gets_no_row_and_is_run_on_resume(tmp_path, 
     fake.wait = lambda pending, num_returns: (pending[:1], pending[1:])
     fake.get = get
     monkeypatch.setitem(sys.modules, "ray", fake)
-    spec = _spec(seeds="0:3", grid=("target.speed=5",))
+    spec = sweep_spec(seeds="0:3", grid=("target.speed=5",))
     report = sw.run_sweep(spec, tmp_path / "sw", backend="ray")
     assert retries and retries[0] >= 1  # Ray itself reruns a task whose node died
     assert (report.n_run, report.n_lost) == (2, 1) and report.exit_code == 3
@@ -381,10 +388,10 @@ def test_ray_task_lost_with_its_node_gets_no_row_and_is_run_on_resume(tmp_path, 
     assert _without_wall_time(again.rows) == _without_wall_time(local.rows)
 
 
-def test_grid_accepts_keys_a_scenario_may_leave_unset():
+def test_grid_accepts_keys_a_scenario_may_leave_unset(scenario):
     """The same rule as --set (config.scenario.may_be_unset): a key the resolved scenario
     leaves out (rotors.tau_up, ekf.dim, a target profile's field) can still be swept."""
-    base = sc.apply_overrides(sc.load("paper-2d-static"), ['rotors.model="speed"'])
+    base = scenario("paper-2d-static", 'rotors.model="speed"')
     spec = sw.make_spec(base, ["rotors.tau_up=0.01,0.02", "target.position=[0.0, 5.0, 0.0]"], "0")
     assert len(spec.points()) == 2
     with pytest.raises(sw.SweepError, match="rotors.bogus"):
@@ -516,7 +523,7 @@ def test_sweep_grows_by_seeds_and_grid_values_running_only_the_new_tasks(
         assert _files(out) == before
 
 
-def test_results_are_in_task_order_however_the_sweep_stops(tmp_path, monkeypatch):
+def test_results_are_in_task_order_however_the_sweep_stops(sweep_spec, tmp_path, monkeypatch):
     """#24.4: rows finished out of order (a pool, Ray) are written in task order even when
     the sweep is interrupted, not left in completion order."""
     from standoff_mj.app.sweep.task import run_task
@@ -527,7 +534,7 @@ def test_results_are_in_task_order_however_the_sweep_stops(tmp_path, monkeypatch
         raise KeyboardInterrupt
 
     monkeypatch.setattr(sw, "run_local", backwards_then_ctrl_c)
-    spec = _spec(seeds="0:2")
+    spec = sweep_spec(seeds="0:2")
     with pytest.raises(KeyboardInterrupt):
         sw.run_sweep(spec, tmp_path, workers=2)
     assert [r["task_id"] for r in _rows(tmp_path / sw.RESULTS_FILE)] == ["1", "2", "3"]

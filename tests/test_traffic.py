@@ -29,9 +29,16 @@ from standoff_mj.world.traffic import CarSpec, target_shape
 BLUE = (0.1, 0.3, 0.9)
 
 
-def _scenario(toml: str, preset: str = "occluded-street", **over) -> sc.Scenario:
-    s = sc.parse_toml(sc.to_toml(sc.load(preset)).replace("traffic = []\n", "") + toml)
-    return sc.apply_overrides(s, [f"{k}={v}" for k, v in over.items()])
+@pytest.fixture
+def with_traffic(scenario):
+    """``with_traffic(toml, preset="occluded-street", **over) -> Scenario``: the preset with
+    ``toml``'s ``[[traffic]]`` tables for its ``traffic = []``, then ``key=value`` overrides."""
+
+    def make(toml: str, preset: str = "occluded-street", **over) -> sc.Scenario:
+        s = sc.parse_toml(sc.to_toml(scenario(preset)).replace("traffic = []\n", "") + toml)
+        return sc.apply_overrides(s, [f"{k}={v}" for k, v in over.items()])
+
+    return make
 
 
 BAD = [
@@ -71,8 +78,8 @@ def test_bad_traffic_exits_2_naming_the_key(tmp_path, capsys):
         sc.apply_overrides(sc.load("paper-2d-moving"), ['model="kinematic"', "traffic=[{}]"])
 
 
-def test_traffic_round_trips_through_toml_and_set():
-    s = _scenario(
+def test_traffic_round_trips_through_toml_and_set(with_traffic):
+    s = with_traffic(
         '\n[[traffic]]\nmotion = "stop_and_go"\nposition = [0.0, 3.0, 0.0]\n'
         "velocity = [4.0, 0.0, 0.0]\nlane = -6.0\npaint = [0.1, 0.3, 0.9]\n"
     )
@@ -142,12 +149,12 @@ def test_a_parked_car_of_a_given_colour_is_rendered_at_its_projected_pixel_in_th
     assert abs((colorsys.rgb_to_hsv(*px0)[0] - h0 + 0.5) % 1.0 - 0.5) * 360.0 > 60.0
 
 
-def test_a_moving_car_is_where_its_motion_says_in_a_built_run():
+def test_a_moving_car_is_where_its_motion_says_in_a_built_run(with_traffic):
     from standoff_mj.sim.build import build_rollout
 
     # stop_and_go along the target's start and heading, one lane to the right (lane -6:
     # the oncoming lane, y = -3), cruise 4 m/s, 1 m/s^2 ramps, 30 s cycles.
-    s = _scenario(
+    s = with_traffic(
         '\n[[traffic]]\nmotion = "stop_and_go"\nposition = [0.0, 3.0, 0.0]\n'
         "velocity = [4.0, 0.0, 0.0]\nlane = -6.0\n",
         duration=6.0,
@@ -170,8 +177,8 @@ def test_a_moving_car_is_where_its_motion_says_in_a_built_run():
                                             "traffic0"}  # fmt: skip
 
 
-def test_without_traffic_the_world_is_the_shipped_file():
-    s = sc.load("occluded-street")
+def test_without_traffic_the_world_is_the_shipped_file(scenario):
+    s = scenario("occluded-street")
     m, m0 = scenario_world(s), mujoco.MjModel.from_xml_path(str(models_dir() / "street.xml"))
     for name in ("body_pos", "body_quat", "geom_size", "geom_rgba", "mat_rgba", "key_mpos"):
         assert np.array_equal(getattr(m, name), getattr(m0, name)), name
@@ -180,25 +187,20 @@ def test_without_traffic_the_world_is_the_shipped_file():
 
     assert "traffic" not in run_meta(s, log_hz=25.0, physics_dt=0.001, model="6dof")
     # scene_cars = false: the shipped look-alikes are gone from the world and the scoring.
-    s2 = sc.apply_overrides(s, ["world.scene_cars=false"])
+    s2 = scenario("occluded-street", "world.scene_cars=false")
     m2 = scenario_world(s2)
     body = mujoco.mjtObj.mjOBJ_BODY
     assert all(mujoco.mj_name2id(m2, body, n) < 0 for n in distractors("street"))
     assert scenario_look_alikes(s2) == {}
 
 
-def test_a_car_never_in_view_changes_no_log_array():
+def test_a_car_never_in_view_changes_no_log_array(short_run):
     """The short bit-identity check: a world that gains a car 3 km away (built through
     MjSpec, one more mocap body, ray-tested every frame by the model detector) flies the
     same run bit for bit as the shipped one."""
-    import standoff_mj
-
-    base = standoff_mj.run(sc.apply_overrides(sc.load("lost-and-found"), ["duration=3.0"]))
-    far = standoff_mj.run(
-        sc.apply_overrides(
-            sc.load("lost-and-found"),
-            ["duration=3.0", "traffic=[{position = [-3000.0, -3000.0, 0.0]}]"],
-        )
+    base = short_run("lost-and-found", duration=3.0)
+    far = short_run(
+        "lost-and-found", "traffic=[{position = [-3000.0, -3000.0, 0.0]}]", duration=3.0
     )
     a, b = base.log.__dict__["arrays"], far.log.__dict__["arrays"]
     assert a.keys() == b.keys()
@@ -227,11 +229,13 @@ VARIANTS = {
 
 
 @pytest.mark.parametrize("name", VARIANTS)
-def test_audit_variants_build_fly_rendered_and_are_scored(name):
+def test_audit_variants_build_fly_rendered_and_are_scored(with_traffic, name):
     import standoff_mj
 
     preset, toml, n = VARIANTS[name]
-    s = sc.apply_overrides(_scenario(toml, preset), ["duration=2.0", 'camera.detector="rendered"'])
+    s = sc.apply_overrides(
+        with_traffic(toml, preset), ["duration=2.0", 'camera.detector="rendered"']
+    )
     assert len(s.traffic) == n
     r = standoff_mj.run(s)
     assert r.status != "error" and np.isfinite(r.log.uav_pos).all()

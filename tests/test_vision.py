@@ -142,8 +142,8 @@ def test_street_distractors_move_with_the_target():
     np.testing.assert_allclose(sim.data.mocap_pos[mid], (820.0, -3.0, 0.0))
 
 
-def test_scenario_keys_round_trip_and_bad_values_name_the_key():
-    s = sc.load("paper-2d-moving")
+def test_scenario_keys_round_trip_and_bad_values_name_the_key(scenario):
+    s = scenario("paper-2d-moving")
     s2 = sc.apply_overrides(s, ['camera.detector="rendered"', "camera.render_width=640",
                                 'world.scene="street"'])  # fmt: skip
     assert sc.parse_toml(sc.to_toml(s2)) == s2
@@ -184,11 +184,10 @@ def test_rendered_detector_without_gl_exits_2_with_the_backend_message(tmp_path)
     assert not out.exists()
 
 
-def test_occluded_street_model_detector_converges_through_the_occlusions():
-    import standoff_mj
+def test_occluded_street_model_detector_converges_through_the_occlusions(short_run):
     from standoff_mj.app.outputs import estimate_errors
 
-    r = standoff_mj.run(standoff_mj.load_scenario("occluded-street", []))
+    r = short_run("occluded-street", duration=None)  # test_search.py asks for it too
     log = r.log
     assert r.status == "ok", r.reason
     assert r.metrics.standoff_rms <= 0.01 * 200.0  # the presets' bound: 1 % R
@@ -198,17 +197,13 @@ def test_occluded_street_model_detector_converges_through_the_occlusions():
     assert estimate_errors(log).position_rmse < 10.0
 
 
-def test_videos_of_a_street_run_render_the_street_with_its_look_alikes_moving():
+def test_videos_of_a_street_run_render_the_street_with_its_look_alikes_moving(short_run):
     """The log names its scene (meta "scene"); LogRenderer loads it (not models/scene.xml)
     and moves the look-alikes on their profiles at each sample's time."""
-    import dataclasses
-
-    import standoff_mj
     from standoff_mj.viz import render
     from standoff_mj.world.scenes import distractors, load_scene
 
-    s = standoff_mj.load_scenario("occluded-street", [])
-    r = standoff_mj.run(dataclasses.replace(s, duration=4.0))
+    r = short_run("occluded-street", duration=4.0)
     assert r.log.meta["scene"] == "street"
     street = load_scene("street")
     with render.LogRenderer(r.log, quality="fast") as lr:
@@ -221,8 +216,7 @@ def test_videos_of_a_street_run_render_the_street_with_its_look_alikes_moving():
             # Set from the same profile at the same time: equal to float precision.
             np.testing.assert_allclose(lr.data.mocap_pos[mid], want, atol=1e-9)
     # A default-scene log still renders the default scene.
-    d = standoff_mj.run(dataclasses.replace(standoff_mj.load_scenario("paper-2d-static", []),
-                                            duration=1.0))  # fmt: skip
+    d = short_run("paper-2d-static", duration=1.0)
     with render.LogRenderer(d.log, quality="fast") as lr:
         assert lr.model.ngeom == load_scene("default").ngeom < street.ngeom
 

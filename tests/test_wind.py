@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import scipy.signal
 
-import standoff_mj
 from standoff_mj.config import scenario as sc
 from standoff_mj.world.wind import (
     DrydenGenerator,
@@ -90,39 +89,39 @@ def test_log_shear():
         ('rotors.model="jet"', "rotors.model"),
     ],
 )
-def test_bad_wind_and_rotor_keys_name_the_key(item, key):
-    base = sc.load("paper-2d-moving")
+def test_bad_wind_and_rotor_keys_name_the_key(scenario, item, key):
+    base = scenario("paper-2d-moving")
     if item.startswith("rotors.tau"):
-        base = sc.apply_overrides(base, ['rotors.model="speed"'])
+        base = scenario("paper-2d-moving", 'rotors.model="speed"')
     with pytest.raises(sc.ScenarioError, match=key.replace(".", r"\.")):
         sc.apply_overrides(base, [item])
 
 
-def test_new_keys_round_trip():
-    s = sc.load("paper-2d-moving-turbulent")
+def test_new_keys_round_trip(scenario):
+    s = scenario("paper-2d-moving-turbulent")
     assert sc.parse_toml(sc.to_toml(s)) == s
     s2 = sc.apply_overrides(s, ["rotors.tau_up=0.02"])
     assert sc.parse_toml(sc.to_toml(s2)) == s2 and s2.rotors.tau_up == 0.02
 
 
-def test_rollout_gives_the_wind_to_the_controller():
+def test_rollout_gives_the_wind_to_the_controller(scenario):
     # Issue 13: the airspeed drag feed-forward gets the wind at the vehicle (steady: at the
     # start; varying: each WindField update) without the caller wiring it.
     from standoff_mj.sim.rollout import build_rollout
 
     ov = ["duration=0.5", "control.velocity.drag_airspeed=true",
           'wind_observer.source="truth"']  # fmt: skip
-    ro = build_rollout(standoff_mj.load_scenario("crosswind", ov))
+    ro = build_rollout(scenario("crosswind", *ov))
     ro.start()
     assert ro.controller.velocity.wind_estimate_w == tuple(ro.scenario.wind.velocity)
-    ro = build_rollout(standoff_mj.load_scenario("paper-2d-moving-turbulent", ov))
+    ro = build_rollout(scenario("paper-2d-moving-turbulent", *ov))
     ro.start()
     ro.advance(100)
     wind = next(wb for wb in ro.world if isinstance(wb, WindField))
     assert ro.controller.velocity.wind_estimate_w == wind.wind_w != (0.0, 0.0, 0.0)
 
 
-def test_wind_section_is_the_blocks_params():
+def test_wind_section_is_the_blocks_params(scenario):
     # One field list: the scenario's [wind] section is a WindParams, and the WindField block
     # gets that section itself (no copy whose fields could drift from the keys).
     import dataclasses
@@ -133,8 +132,8 @@ def test_wind_section_is_the_blocks_params():
     assert [f.name for f in dataclasses.fields(sc.WindSpec)] == [
         f.name for f in dataclasses.fields(WindParams)
     ]
-    s = standoff_mj.load_scenario(
-        "paper-2d-moving", ["duration=0.5", "wind.gust_amplitude=[0, 3, 0]", "wind.gust_start=0.1"]
+    s = scenario(
+        "paper-2d-moving", "duration=0.5", "wind.gust_amplitude=[0, 3, 0]", "wind.gust_start=0.1"
     )
     wind = next(wb for wb in build_rollout(s).world if isinstance(wb, WindField))
     assert wind.params is s.wind and isinstance(s.wind, WindParams)
