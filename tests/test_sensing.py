@@ -281,3 +281,68 @@ def test_bad_sizes_and_camera_args():
     with pytest.raises(ValueError, match="rng"):
         Camera(INTR, CameraParams(), MOUNT, R_B, 42)
     assert CameraParams(rate_hz=20.0, latency_s=0.15).latency_frames == 3  # whole multiple
+
+
+# --------------------------------------------------------------------- box errors (#25)
+def _box_series(errors, n=50_000, seed=3):
+    """u, v, size of ``n`` frames of a static car 400 m ahead, centred (gimbal aimed at it):
+    the boxes minus their true values, and the true size [px]."""
+    from standoff_mj.sensing.camera import BoxErrorParams
+
+    p = CameraParams(pixel_noise_px=1.0, size_noise_px=1.0, miss_probability=0.0,
+                     errors=errors or BoxErrorParams())  # fmt: skip
+    cam = _camera(p, seed)
+    body, tgt = (0.0, 0.0, 100.0), (400.0, 0.0, 0.06)
+    out = []
+    for k in range(n):
+        d = cam.capture_pose(k * p.period_s, body, I3, tgt, tgt)
+        out.append((d.u_px, d.v_px, d.size_px))
+    exact = _camera(EXACT).capture_pose(0.0, body, I3, tgt, tgt)
+    a = np.array(out) - (exact.u_px, exact.v_px, exact.size_px)
+    return a, exact.size_px
+
+
+def test_box_errors_off_are_the_papers_white_noise_bit_for_bit():
+    from standoff_mj.sensing.camera import BoxErrorParams
+
+    a, _ = _box_series(None, n=2000)
+    b, _ = _box_series(BoxErrorParams(), n=2000)
+    assert np.array_equal(a, b)
+    # White, unit sigma, zero mean: lag-1 correlation within 4/sqrt(n) of 0.
+    r1 = np.corrcoef(a[:-1, 0], a[1:, 0])[0, 1]
+    assert abs(r1) < 4 / math.sqrt(2000)
+
+
+def test_box_errors_grow_with_the_box_correlate_and_bias():
+    """size_fraction 0.05, correlation 0.4 s at 25 Hz, bias 2 px: the centre's noise is
+    1 + 0.05 s_true px, its lag-1 correlation exp(-0.04 / 0.4), its mean the bias drawn from
+    the camera stream's first child; the size's noise 1 + 0.05 s_true."""
+    from standoff_mj.sensing.camera import BoxErrorParams
+
+    err = BoxErrorParams(size_fraction=0.05, correlation_s=0.4, bias_px=2.0)
+    a, s_true = _box_series(err)
+    n, rho = len(a), math.exp(-0.04 / 0.4)
+    sig = 1.0 + 0.05 * s_true
+    bias = np.random.default_rng(3).spawn(1)[0].standard_normal(2) * 2.0
+    # A Gauss-Markov series of n samples carries ~n (1 - rho) / (1 + rho) independent ones:
+    # the sample std within 4 of its relative standard errors 1 / sqrt(2 n_eff), the mean
+    # within 4 sigma sqrt(1 / n_eff) of the bias, the lag-1 correlation within 4 (1 - rho^2)
+    # / sqrt(n) of rho.
+    n_eff = n * (1 - rho) / (1 + rho)
+    for j in (0, 1):
+        x = a[:, j] - bias[j]
+        assert abs(x.std() / sig - 1) < 4 / math.sqrt(2 * n_eff), (j, x.std(), sig)
+        assert abs(x.mean()) < 4 * sig / math.sqrt(n_eff), (j, x.mean())
+        r1 = np.corrcoef(x[:-1], x[1:])[0, 1]
+        assert abs(r1 - rho) < 4 * (1 - rho**2) / math.sqrt(n), (j, r1)
+    assert abs(a[:, 2].std() / sig - 1) < 4 / math.sqrt(2 * n_eff)
+    assert s_true > 20  # the growth is what dominates: 0.05 s_true > 1 px
+
+
+def test_box_error_keys_are_checked():
+    from standoff_mj.config import scenario as sc
+
+    with pytest.raises(sc.ScenarioError, match=r"camera.errors.size_fraction must be >= 0"):
+        sc.apply_overrides(sc.load("paper-2d-moving"), ["camera.errors.size_fraction=-0.1"])
+    s = sc.apply_overrides(sc.load("paper-2d-moving"), ["camera.errors.correlation_s=0.5"])
+    assert s.camera.errors.correlation_s == 0.5 and s.camera.errors.active

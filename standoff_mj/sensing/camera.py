@@ -24,6 +24,7 @@ from standoff_mj.signals import Detection, VehicleState
 from standoff_mj.validate import non_negative, positive, probability
 
 __all__ = [
+    "BoxErrorParams",
     "CameraIntrinsics",
     "CameraParams",
     "Detection",
@@ -147,6 +148,42 @@ def target_radius_from_model(model: Any, site_name: str = "target_center") -> fl
 
 
 @dataclass(frozen=True, slots=True)
+class BoxErrorParams:
+    """Errors of the model detector's boxes that the target filter does not model
+    (``[camera.errors]``, issue #25; all off by default: the paper's white noise).
+
+    size_fraction: the 1-sigma of the box centre (each of u and v) and of its size grows by
+    this fraction of the true box size [-] >= 0 (a detector's box jitters with the box: at
+    0.05 a 40 px car jitters by 1 + 2 px). correlation_s: the noise is first-order
+    Gauss-Markov with this time constant [s] >= 0, stationary at the same sigma (0: white,
+    independent frame to frame). bias_px: 1-sigma of a constant box-centre bias per run,
+    each of u and v [px] >= 0, drawn once from a stream of its own (a box drawn around the
+    car's bright side, not its centre). The EKF keeps ``pixel_noise_px`` / ``size_noise_px``
+    as its white measurement noise whatever these say.
+    """
+
+    size_fraction: float = field(
+        default=0.0, metadata=key("-", "box noise 1-sigma grows by this fraction of the box size")
+    )
+    correlation_s: float = field(
+        default=0.0, metadata=key("s", "box noise correlation time, Gauss-Markov (0: white)")
+    )
+    bias_px: float = field(
+        default=0.0, metadata=key("px", "1-sigma of a constant box-centre bias per run")
+    )
+
+    def __post_init__(self) -> None:
+        own = "camera.errors"
+        for name in ("size_fraction", "correlation_s", "bias_px"):
+            non_negative(own, name, getattr(self, name))
+
+    @property
+    def active(self) -> bool:
+        """Whether any error is on (else the detector's arithmetic is the paper's)."""
+        return self.size_fraction > 0.0 or self.correlation_s > 0.0 or self.bias_px > 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class CameraParams:
     """Detector and gimbal parameters.
 
@@ -168,7 +205,9 @@ class CameraParams:
     the rendered frame [px] in [16, 4096] (the detections are mapped to the model camera's
     pixels whatever the size). image: ``[camera.image]``, what the sensor does to the
     rendered frame (:class:`standoff_mj.sensing.image_model.ImageModelParams`: noise, blur,
-    anti-aliasing, gains, JPEG; the rendered detector only, all off by default).
+    anti-aliasing, gains, JPEG; the rendered detector only, all off by default). errors:
+    ``[camera.errors]``, the model detector's box errors the filter does not model
+    (:class:`BoxErrorParams`: size-proportional, correlated, biased; off by default).
     """
 
     rate_hz: float = field(
@@ -205,6 +244,7 @@ class CameraParams:
         default=240, metadata=key("px", "rendered frame height (rendered detector)")
     )
     image: ImageModelParams = field(default_factory=ImageModelParams)
+    errors: BoxErrorParams = field(default_factory=BoxErrorParams)
 
     def __post_init__(self) -> None:
         own = "CameraParams"
@@ -219,6 +259,8 @@ class CameraParams:
         positive(own, "rate_hz", self.rate_hz)
         if not isinstance(self.image, ImageModelParams):
             raise ValueError(f"{own}.image must be an ImageModelParams, got {self.image!r}")
+        if not isinstance(self.errors, BoxErrorParams):
+            raise ValueError(f"{own}.errors must be a BoxErrorParams, got {self.errors!r}")
         if self.image.exposure_s >= 1.0 / self.rate_hz:
             raise ValueError(
                 f"{own}.image.exposure_s must be below the camera period "
@@ -558,6 +600,18 @@ class Camera:
         self._normals: list[list[float]] = []
         self._uniforms: list[list[float]] = []
         self._i_rng = _RNG_BLOCK
+        err = params.errors
+        self._err = err if err.active else None
+        if self._err is not None:
+            # Per frame: e <- a e + sqrt(1 - a^2) n (unit variance, stationary); a = 0 white.
+            tau = err.correlation_s
+            self._gm_a = math.exp(-params.period_s / tau) if tau > 0.0 else 0.0
+            self._gm_b = math.sqrt(1.0 - self._gm_a * self._gm_a)
+            self._gm: list[float] | None = None
+            # The bias from a child stream: the camera's own draws stay where they were.
+            (bias_rng,) = rng.spawn(1)
+            b = bias_rng.standard_normal(2) * err.bias_px
+            self._bias = (float(b[0]), float(b[1]))
         n = params.latency_frames
         self._ring: list[Detection | None] = [None] * (n + 1)
         self.reset()
@@ -684,7 +738,36 @@ class Camera:
             self._i_rng = 0
         i = self._i_rng
         self._i_rng = i + 1
-        return self._normals[i], self._uniforms[i]
+        nrm = self._normals[i]
+        if self._err is not None:
+            # The frame's unit normals through the Gauss-Markov process (one step a frame,
+            # detected or not), from its stationary distribution at the first frame.
+            e = self._gm
+            a, b = self._gm_a, self._gm_b
+            e = list(nrm) if e is None else [a * x + b * n for x, n in zip(e, nrm, strict=True)]
+            self._gm = nrm = e
+        return nrm, self._uniforms[i]
+
+    def _box(self, t: float, u: float, v: float, s_true: float, nrm, cam: Vec3, R: Mat3,
+             wrong: bool) -> Detection | None:  # fmt: skip
+        """The noisy box of a car seen at (u, v) [px] with true size ``s_true`` [px]."""
+        p = self.params
+        err = self._err
+        if err is None:  # the paper's white noise
+            size = s_true + p.size_noise_px * nrm[2]
+            if size <= 0.0:  # a box cannot have a non-positive size (~10-sigma at 2500 m)
+                return None
+            return Detection(
+                t, u + p.pixel_noise_px * nrm[0], v + p.pixel_noise_px * nrm[1], size, cam, R,
+                wrong,
+            )  # fmt: skip
+        grow = err.size_fraction * s_true
+        size = s_true + (p.size_noise_px + grow) * nrm[2]
+        if size <= 0.0:
+            return None
+        sig = p.pixel_noise_px + grow
+        bu, bv = self._bias
+        return Detection(t, u + bu + sig * nrm[0], v + bv + sig * nrm[1], size, cam, R, wrong)
 
     def _detect(self, t: float, cam: Vec3, R: Mat3, target: Vec3) -> Detection | None:
         if self.look_alikes:
@@ -712,12 +795,7 @@ class Camera:
         if uni[1] < p.outlier_probability:
             size = max(s_true * 2.0 ** (2.0 * uni[4] - 1.0), p.min_box_px)
             return Detection(t, uni[2] * intr.width_px, uni[3] * intr.height_px, size, cam, R, True)
-        size = s_true + p.size_noise_px * nrm[2]
-        if size <= 0.0:  # a box cannot have a non-positive size (~10-sigma event at 2500 m)
-            return None
-        return Detection(
-            t, u + p.pixel_noise_px * nrm[0], v + p.pixel_noise_px * nrm[1], size, cam, R, False
-        )
+        return self._box(t, u, v, s_true, nrm, cam, R, False)
 
     def _seen(self, cam: Vec3, R: Mat3, point: Vec3, los: Any):
         """(u, v, true size) [px] of a car centre at ``point`` if detectable, else None."""
@@ -762,12 +840,7 @@ class Camera:
         if uni[1] < p.outlier_probability:
             size = max(s_true * 2.0 ** (2.0 * uni[4] - 1.0), p.min_box_px)
             return Detection(t, uni[2] * intr.width_px, uni[3] * intr.height_px, size, cam, R, True)
-        size = s_true + p.size_noise_px * nrm[2]
-        if size <= 0.0:
-            return None
-        return Detection(
-            t, u + p.pixel_noise_px * nrm[0], v + p.pixel_noise_px * nrm[1], size, cam, R, wrong
-        )
+        return self._box(t, u, v, s_true, nrm, cam, R, wrong)
 
 
 def camera_pose(sensors, navigator, rng: np.random.Generator) -> CameraPose | None:
