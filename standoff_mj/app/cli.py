@@ -23,10 +23,7 @@ from standoff_mj.sim.status import (
     EXIT_ARTIFACT_FAILED,
     EXIT_BAD_INPUT,
     RunStatus,
-    interrupt_signal,
-    interrupted_exit_code,
-    interruption_of,
-    signal_name,
+    report_interruption,
 )
 
 __all__ = ["DEMO_PRESETS", "VIDEO_FILE", "PROG", "build_parser", "main"]
@@ -120,12 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ImportError) as exc:  # Ctrl-C, SIGTERM/SIGHUP (app/entry.py)
         # A signal inside a C extension's import arrives as that ImportError; one in the
         # parser's set-up or a command's lazy imports is as much an interruption.
-        ki = interruption_of(exc)
-        if ki is None:
+        code = report_interruption(exc, PROG)
+        if code is None:
             raise
-        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(ki))})",
-              file=sys.stderr)  # fmt: skip
-        return interrupted_exit_code(ki)
+        return code
 
 
 def _main(argv: list[str] | None) -> int:

@@ -23,9 +23,7 @@ from standoff_mj._gl import backend_problem
 from standoff_mj.sim.status import (
     EXIT_BAD_INPUT,
     Interrupted,
-    interrupt_signal,
-    interrupted_exit_code,
-    interruption_of,
+    report_interruption,
     signal_name,
 )
 
@@ -121,12 +119,10 @@ def main(argv: list[str] | None = None) -> int:
         # (the first bytecode of a call checks for pending signals) is caught below.
         return cli_main(argv)
     except (KeyboardInterrupt, ImportError) as exc:  # a signal while the modules load
-        ki = interruption_of(exc)
-        if ki is None:
+        code = report_interruption(exc, PROG, when)
+        if code is None:
             raise
-        print(f"{PROG}: interrupted ({signal_name(interrupt_signal(ki))}){when}",
-              file=sys.stderr)  # fmt: skip
-        return interrupted_exit_code(ki)
+        return code
     finally:
         if argv is None:
             _ignore_from_now()

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import enum
 import signal
+import sys
 
 __all__ = [
     "RunStatus",
@@ -36,6 +37,7 @@ __all__ = [
     "Interrupted",
     "interrupt_signal",
     "interrupted_exit_code",
+    "report_interruption",
     "signal_name",
 ]
 
@@ -120,6 +122,17 @@ def interruption_of(exc: BaseException) -> KeyboardInterrupt | None:
 def interrupted_exit_code(exc: BaseException | None = None) -> int:
     """128 + the signal that stopped the run (130 for a plain KeyboardInterrupt, SIGINT)."""
     return 128 + interrupt_signal(exc)
+
+
+def report_interruption(exc: BaseException, prog: str, when: str = "") -> int | None:
+    """For a signal behind ``exc`` (:func:`interruption_of`): print ``"<prog>: interrupted
+    (SIGxxx)<when>"`` on stderr, one line, and return the exit code (128 + the signal);
+    None if ``exc`` is no interruption (the caller re-raises it)."""
+    ki = interruption_of(exc)
+    if ki is None:
+        return None
+    print(f"{prog}: interrupted ({signal_name(interrupt_signal(ki))}){when}", file=sys.stderr)
+    return interrupted_exit_code(ki)
 
 
 def exit_code(status: str) -> int:
