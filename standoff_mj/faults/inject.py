@@ -41,9 +41,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.stats import chi2
 
-from standoff_mj.faults.spec import FaultSpec
-from standoff_mj.guidance.search import SEARCH
+from standoff_mj.faults.links import SILENT_AFTER_PERIODS, LinkCoordinator, LinkState, link_fleet
+from standoff_mj.faults.spec import FailsafeSpec, FaultSpec
+from standoff_mj.guidance.search import SEARCH, SearchGuidance
 from standoff_mj.sensing.gnss import GnssFix
+from standoff_mj.signals import VelocitySetpoint
 
 __all__ = [
     "MotorFault",
@@ -469,7 +471,6 @@ class GnssFailsafe(_FailsafeGuidance):
         return self.mode == FAILSAFE_LAND
 
     def update(self, uav_pos_w, target_pos_w, target_vel_w):
-        from standoff_mj.signals import VelocitySetpoint
 
         t = self._clock()
         w, sp = self.watch, self.spec
@@ -606,7 +607,6 @@ class _ReturnOrLand(_FailsafeGuidance):
         self.events.append((t, f"return: {why}"))
 
     def update(self, uav_pos_w, target_pos_w, target_vel_w):
-        from standoff_mj.signals import VelocitySetpoint
 
         t = self._clock()
         if self.home is None:
@@ -877,8 +877,6 @@ def fault_wraps(
     commands: list = []
     disarms: list = []  # per vehicle: its LandDisarm (flight termination)
     if failsafe is None:
-        from standoff_mj.faults.spec import FailsafeSpec
-
         failsafe = FailsafeSpec()
 
     def mine(i: int, prefix: str) -> list[FaultSpec]:
@@ -925,7 +923,6 @@ def fault_wraps(
         return cls(block, watch)
 
     def guidance(i, block, sim):
-        from standoff_mj.guidance.search import SearchGuidance
 
         clock = lambda d=sim.data: d.time  # noqa: E731
         search = block if isinstance(block, SearchGuidance) else None
@@ -965,13 +962,6 @@ def fault_wraps(
            "navigator": navigator, "guidance": guidance, "world": world,
            "scene": scene}  # fmt: skip
     if any(f.kind.startswith("link") for f in faults):
-        from standoff_mj.faults.links import (
-            SILENT_AFTER_PERIODS,
-            LinkCoordinator,
-            LinkState,
-            link_fleet,
-        )
-
         links = LinkState(faults, n, link_rng)
         timeout = SILENT_AFTER_PERIODS / comm_rate_hz
         out["coordinator"] = lambda _, block, sim: LinkCoordinator(block, links, timeout)

@@ -20,6 +20,8 @@ build neither (bit-identical to before).
 
 from __future__ import annotations
 
+import dataclasses
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -153,8 +155,6 @@ def _muted_source(src, links: LinkState, i: int, clock):
     """A CI fusion's source ``src`` of vehicle ``i`` that sends nothing (a LOST estimate:
     "nothing worth sending") while the link drops its broadcast, and the estimate of
     ``latency`` ago while the link delays it."""
-    import dataclasses
-    from collections import deque
 
     past: deque = deque()
 

@@ -33,7 +33,7 @@ that candidate instead (the confirmation needs several frames of it). It also lo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from standoff_mj.guidance.law import GuidanceLaw
@@ -115,7 +115,6 @@ class SearchGuidance:
         self.law = law
         self.estimator = estimator
         self.params = params
-        from dataclasses import replace
 
         self._replace = replace
         self.reset()

@@ -41,6 +41,7 @@ Times of modes and timeouts are simulated time.
 
 from __future__ import annotations
 
+import json
 import math
 import select
 import socket
@@ -55,6 +56,7 @@ from standoff_mj.frames import enu_to_ned_vec, ned_to_enu, wrap_angle, yaw_from_
 from standoff_mj.links.geodetic import GeodeticOrigin, enu_to_geodetic
 from standoff_mj.links.mavlink import MavlinkEncoder
 from standoff_mj.links.rotors import RotorDisplay
+from standoff_mj.links.udp import parse_endpoint
 from standoff_mj.signals import Frame, VelocitySetpoint
 from standoff_mj.validate import positive
 
@@ -476,7 +478,6 @@ class ArmingSwitch:
 def parse_offboard_url(text: str) -> tuple[str, int]:
     """``udp://HOST:PORT`` (or ``udpout://``, or bare ``HOST:PORT``): where the client
     listens (MAVSDK's ``udpin://0.0.0.0:PORT``); ValueError naming a bad value."""
-    from standoff_mj.links.udp import parse_endpoint
 
     rest = text
     for scheme in ("udp://", "udpout://"):
@@ -835,7 +836,6 @@ class OffboardEndpoint:
 
     def meta(self) -> dict:
         """The run's metadata entry ``offboard``: :meth:`report` as a JSON string."""
-        import json
 
         return {"offboard": json.dumps(self.report())}
 

@@ -17,8 +17,10 @@ from dataclasses import replace
 import numpy as np
 
 from standoff_mj.estimation.fusion import CentralFusion, CIFusion
+from standoff_mj.estimation.initiation import GatedInitiation
 from standoff_mj.estimation.nav import navigator_from_scenario
 from standoff_mj.estimation.truth import TruthEstimator
+from standoff_mj.faults.inject import fault_wraps
 from standoff_mj.guidance.coordination import PhaseCoordinator
 from standoff_mj.interfaces import (
     Coordinator,
@@ -36,6 +38,7 @@ from standoff_mj.interfaces import (
 from standoff_mj.sensing.magnetometer import Magnetometer
 from standoff_mj.sim.chain import VehicleChain
 from standoff_mj.sim.kinematic_run import run_kinematic
+from standoff_mj.sim.loss import search_on_shared
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.rollout import Rollout, TargetTruth
 from standoff_mj.sim.vehicle import VehicleStreams, build_vehicle, target_ekf
@@ -186,8 +189,6 @@ def build_rollout(
     nav_rngs = [rng.spawn(2) for _ in range(1, n)]
     (fault_rng,) = rng.spawn(1)  # [[faults]]' own draws (gnss_degraded), after every other
     if s.faults:
-        from standoff_mj.faults.inject import fault_wraps
-
         esc = s.rotors.thrust_map == "esc"
         wrap = _compose(
             fault_wraps(s.faults, fault_rng, n, s.failsafe, esc, s.coop.comm_rate_hz), wrap
@@ -231,14 +232,10 @@ def build_rollout(
     ]
     fusion = _fusion(s, chains, cue, extra[0] if n > 1 else None) if fusion is None else fusion
     if fusion is not None and s.search.enabled:
-        from standoff_mj.sim.loss import search_on_shared
-
         # A vehicle flies the fused estimate, so it searches when that one is lost.
         for ch in chains:
             search_on_shared(ch.guidance, fusion)
     if fusion is not None and s.initiation.enabled:
-        from standoff_mj.estimation.initiation import GatedInitiation
-
         # A vehicle's new track must agree with the fleet's while the fleet has one.
         for ch in chains:
             if isinstance(ch.estimator, GatedInitiation):
@@ -346,8 +343,6 @@ def _fusion(s, chains: list[VehicleChain], cue, rng: np.random.Generator | None)
     if c.fusion == "central":
         central = target_ekf(s, chains[0].sim, cue)
         if s.initiation.enabled:  # the central tracker confirms tracks as each vehicle's
-            from standoff_mj.estimation.initiation import GatedInitiation
-
             central = GatedInitiation(central, s.initiation)
         return CentralFusion(central, c.latency_s, c.loss_probability, rng)
     srcs = [ch.estimator.estimate for ch in chains]

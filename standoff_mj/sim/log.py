@@ -172,7 +172,6 @@ def load_run_log(path, who: str, required: tuple[str, ...] = ()) -> Log:
     ``ValueError`` naming what is wrong (``who``: the command, e.g. "replay"): no such
     folder or file, no log in the folder, unreadable, empty, or without the ``required``
     columns."""
-    from pathlib import Path
 
     p = Path(path)
     if p.is_dir():

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 from dataclasses import dataclass
@@ -68,7 +69,6 @@ def run_meta(scenario: Scenario, *, log_hz: float, physics_dt: float, model: str
     traffic = {}
     if scenario.traffic or not scenario.world.scene_cars:
         # The cars are not logged (their motion is data): a video replays them from these.
-        import json
 
         cars = [c.to_table() for c in scenario.traffic]
         traffic = {"traffic": json.dumps(cars), "scene_cars": scenario.world.scene_cars}

@@ -11,6 +11,7 @@ by the search camera); the time to reacquire is reacquisition minus reappearance
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -103,7 +104,6 @@ def vehicle_events(log, i: int):
     """Vehicle ``i``'s detection events as an object with ``detections`` (M, 6) and
     ``det_ground`` (M, 3), the input of :func:`accepted_look_alikes`: vehicle 0's own
     columns, a further vehicle's rows of ``fleet_detections`` / ``fleet_det_ground``."""
-    from types import SimpleNamespace
 
     if i == 0:
         return SimpleNamespace(detections=log.detections, det_ground=log.det_ground)

@@ -23,6 +23,7 @@ from standoff_mj.sensing.build import build_sensor
 from standoff_mj.sensing.camera import CameraIntrinsics, camera_pose
 from standoff_mj.sensing.imu import Imu, sensor_slice
 from standoff_mj.sim.chain import VehicleChain
+from standoff_mj.sim.loss import wrap_loss_handling
 from standoff_mj.sim.placement import vehicle_guidance
 from standoff_mj.world.fleet import vehicle_prefix
 from standoff_mj.world.physics import Simulation
@@ -78,8 +79,6 @@ def build_vehicle(s, sim: Simulation, i: int, truth, cue, streams: VehicleStream
         s, sim, i, truth.target, cue, streams.camera, vehicle_guidance(s, i), **mine, pose=pose
     )
     if s.initiation.enabled or s.search.enabled:  # its own loss handling, around its blocks
-        from standoff_mj.sim.loss import wrap_loss_handling
-
         guidance, estimator, sensor = wrap_loss_handling(s, sim, guidance, estimator, sensor,
                                                          ours=ours)  # fmt: skip
     blocks = {"sensor": sensor, "estimator": estimator, "guidance": guidance,

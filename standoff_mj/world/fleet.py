@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from standoff_mj.world.physics import ROTOR_NAMES, Simulation, load_model
+from standoff_mj.world.scenes import vehicle_file, world_path
 
 __all__ = [
     "VehicleNames",
@@ -58,8 +59,6 @@ def vehicle_names(i: int) -> VehicleNames:
 def compose_fleet(n: int, scene: str = "default", rotor_model: str = "force_lag") -> mujoco.MjModel:
     """World ``scene`` (``world.scene``) with ``n`` >= 1 quadrotors of ``rotor_model``
     (``rotors.model``); ``n = 1`` is the world file itself, compiled by :func:`load_model`."""
-    from standoff_mj.world.scenes import world_path
-
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"vehicles.count must be an integer >= 1, got {n!r}")
     path = world_path(scene, rotor_model)
@@ -72,9 +71,7 @@ def compose_fleet(n: int, scene: str = "default", rotor_model: str = "force_lag"
 def fleet_mjcf(n: int, scene: str = "default", rotor_model: str = "force_lag"):
     """The dm_control ``mjcf`` root of :func:`compose_fleet`'s world, not compiled (``n`` >= 2;
     :func:`standoff_mj.world.scenes.load_world` adds a scenario's traffic to it)."""
-    from dm_control import mjcf
-
-    from standoff_mj.world.scenes import vehicle_file, world_path
+    from dm_control import mjcf  # ~0.5 s to import: only a fleet's world needs it
 
     path = world_path(scene, rotor_model)
     root = mjcf.from_path(str(path))

@@ -17,25 +17,9 @@ import numpy as np
 from standoff_mj.frames import Quat, Vec3, quat_from_yaw
 from standoff_mj.signals import VehicleConstants, VehicleState
 from standoff_mj.world.rotors import RotorConstants, has_rotor_speed_model
+from standoff_mj.world.scenes import models_dir, world_path
 
 ROTOR_NAMES = ("rotor0", "rotor1", "rotor2", "rotor3")
-
-
-def models_dir() -> Path:
-    """Folder holding ``scene.xml`` and ``quadrotor.xml``.
-
-    ``$STANDOFF_MJ_MODELS`` (a folder with your own ``scene.xml``) overrides. Otherwise
-    the copy inside an installed package (``standoff_mj/models``, put there by the wheel
-    from the repository's top-level ``models/``), else the checkout's ``models/``.
-    """
-    env = os.environ.get("STANDOFF_MJ_MODELS")
-    if env:
-        return Path(env)
-    pkg = Path(__file__).resolve().parent.parent
-    for folder in (pkg / "models", pkg.parent / "models"):
-        if (folder / "scene.xml").is_file():
-            return folder
-    return pkg / "models"
 
 
 def load_model(path: str | os.PathLike | None = None) -> mujoco.MjModel:
@@ -53,8 +37,6 @@ def scene_path(rotor_model: str = "force_lag") -> Path:
     """The default scene's file for a rotor model: ``force_lag`` (thrust actuators with a
     30 ms lag, ``scene.xml``) or ``speed`` (rotor-speed dynamics, ``scene_rotors.xml``);
     :func:`standoff_mj.world.scenes.world_path` for any scene."""
-    from standoff_mj.world.scenes import world_path
-
     return world_path("default", rotor_model)
 
 

@@ -19,9 +19,13 @@ world is the shipped file compiled as it was.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 from standoff_mj.world.target import ConstantVelocity, Stationary
 
 __all__ = [
+    "models_dir",
     "SCENES",
     "DISTRACTORS",
     "scene_path",
@@ -56,10 +60,25 @@ DISTRACTORS = {
 }
 
 
+def models_dir() -> Path:
+    """Folder holding ``scene.xml`` and ``quadrotor.xml``.
+
+    ``$STANDOFF_MJ_MODELS`` (a folder with your own ``scene.xml``) overrides. Otherwise
+    the copy inside an installed package (``standoff_mj/models``, put there by the wheel
+    from the repository's top-level ``models/``), else the checkout's ``models/``.
+    """
+    env = os.environ.get("STANDOFF_MJ_MODELS")
+    if env:
+        return Path(env)
+    pkg = Path(__file__).resolve().parent.parent
+    for folder in (pkg / "models", pkg.parent / "models"):
+        if (folder / "scene.xml").is_file():
+            return folder
+    return pkg / "models"
+
+
 def scene_path(name: str):
     """The MJCF file of scene ``name`` (ValueError naming the allowed ones)."""
-    from standoff_mj.world.physics import models_dir
-
     if name not in SCENES:
         raise ValueError(f"unknown scene {name!r} (scenes: {', '.join(SCENES)})")
     return models_dir() / SCENES[name]
@@ -79,8 +98,6 @@ def distractors(name: str) -> dict:
 def world_path(scene: str = "default", rotor_model: str = "force_lag"):
     """The MJCF file of scene ``scene`` flown by the vehicle of ``rotor_model``
     (``force_lag`` or ``speed``; ValueError naming the allowed values otherwise)."""
-    from standoff_mj.world.physics import models_dir
-
     scene_path(scene)
     vehicle_file(rotor_model)
     return models_dir() / WORLDS[(scene, rotor_model)]
@@ -88,8 +105,6 @@ def world_path(scene: str = "default", rotor_model: str = "force_lag"):
 
 def vehicle_file(rotor_model: str = "force_lag"):
     """The MJCF file of one vehicle of ``rotor_model`` (what a fleet attaches per vehicle)."""
-    from standoff_mj.world.physics import models_dir
-
     if rotor_model not in VEHICLES:
         raise ValueError(f"rotors.model: must be one of {', '.join(VEHICLES)}, got {rotor_model!r}")
     return models_dir() / VEHICLES[rotor_model]
