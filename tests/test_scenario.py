@@ -2,6 +2,7 @@
 
 import math
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -122,7 +123,11 @@ def test_old_show_output_loads_and_means_the_same_run(preset):
     path = Path(__file__).parent / "data" / f"legacy-show-{preset}.toml"
     with pytest.warns(sc.ScenarioWarning, match=r"target: ignored .*heading"):
         old = sc.load(path)
-    assert old == sc.load(preset)
+    new = sc.load(preset)
+    # The old files spell out the EKF's 1 px noise that the preset now leaves to the
+    # detector (the model detector's 1 px): the same filter, so the same run.
+    assert old.ekf.pixel_noise_px == 1.0 and new.ekf.pixel_noise_px is None
+    assert replace(old, ekf=old.ekf_params()) == replace(new, ekf=new.ekf_params())
 
 
 def test_target_table_holds_one_profiles_fields_only():

@@ -346,3 +346,60 @@ def test_box_error_keys_are_checked():
         sc.apply_overrides(sc.load("paper-2d-moving"), ["camera.errors.size_fraction=-0.1"])
     s = sc.apply_overrides(sc.load("paper-2d-moving"), ["camera.errors.correlation_s=0.5"])
     assert s.camera.errors.correlation_s == 0.5 and s.camera.errors.active
+
+
+# --------------------------------------------------------------------- measured noise (#26)
+def test_the_filter_takes_the_detectors_measured_noise_unless_told():
+    """No hand keys: the EKF's R is the model detector's own keys, or the rendered one's
+    measured figures at its render size (interpolated in log height between the measured
+    sizes, constant beyond); keys set in [ekf] win; a filter without a scenario, 1 px."""
+    from standoff_mj.config import scenario as sc
+    from standoff_mj.estimation.ekf_params import EKFParams
+    from standoff_mj.sensing.detector_noise import RENDERED_NOISE, measurement_noise
+
+    base = sc.load("paper-2d-moving")
+    assert (base.ekf.pixel_noise_px, base.ekf.size_noise_px) == (None, None)
+    p = base.ekf_params()
+    assert (p.pixel_noise_px, p.size_noise_px) == (1.0, 1.0)  # the camera's keys
+    noisy = sc.apply_overrides(base, ["camera.pixel_noise_px=2.5", "camera.size_noise_px=1.5"])
+    assert (noisy.ekf_params().pixel_noise_px, noisy.ekf_params().size_noise_px) == (2.5, 1.5)
+    for h, (pix, size) in RENDERED_NOISE.items():
+        r = sc.apply_overrides(base, ['camera.detector="rendered"',
+                                      f"camera.render_height={h}"])  # fmt: skip
+        assert (r.ekf_params().pixel_noise_px, r.ekf_params().size_noise_px) == (pix, size)
+    mid = measurement_noise(replace(CameraParams(), detector="rendered", render_height=339))
+    w = (math.log(339) - math.log(240)) / (math.log(480) - math.log(240))  # 0.5
+    assert mid[0] == pytest.approx(RENDERED_NOISE[240][0] + w * (0.42 - 0.58), rel=1e-12)
+    big = measurement_noise(replace(CameraParams(), detector="rendered", render_height=2000))
+    assert big == RENDERED_NOISE[480]
+    told = sc.apply_overrides(base, ['camera.detector="rendered"', "ekf.size_noise_px=5.0"])
+    assert (told.ekf_params().pixel_noise_px, told.ekf_params().size_noise_px) == (0.58, 5.0)
+    assert EKFParams().resolved(None).pixel_noise_px == 1.0
+    with pytest.raises(sc.ScenarioError, match=r"EKFParams.pixel_noise_px must be > 0"):
+        sc.apply_overrides(base, ["ekf.pixel_noise_px=0"])
+
+
+@pytest.mark.validate
+def test_the_rendered_detectors_table_is_what_it_measures():
+    """Another seed's orbit at 320x240 (120-240 s, ~3000 boxes, two orbits of 63 s: the box
+    error depends on the car's aspect, which cycles with the orbit, so a window shorter
+    than one orbit misses by 30 %) against the table's figures (seed 0's). Correlated
+    errors (lag-1 0.3-0.55): the stds carry ~5 % (1 sigma) of sampling error; bound 20 %.
+    The old default's 1 px size noise, or 1 px for the centre, fails it. make validate:
+    a 240 s rendered run (~30 s here)."""
+    import importlib.util
+    from pathlib import Path
+
+    from standoff_mj.sensing.detector_noise import RENDERED_NOISE
+
+    path = Path(__file__).resolve().parent.parent / "validation" / "detector_noise.py"
+    spec = importlib.util.spec_from_file_location("detector_noise_tool", path)
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    m = tool.measure(320, 240, duration=240.0, seed=1, after=120.0)
+    pix, size = RENDERED_NOISE[240]
+    assert m["n"] > 2500
+    centre = max(m["u"][1], m["v"][1])
+    size_rms = math.hypot(m["size"][0], m["size"][1])
+    assert abs(centre / pix - 1) < 0.20, (centre, pix)
+    assert abs(size_rms / size - 1) < 0.20, (size_rms, size)

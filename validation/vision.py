@@ -2,8 +2,8 @@
 
 ``python validation/vision.py [--runs occluded-street,lost-and-found,paper-2d-moving]
 [--seeds 0] [--workers 1] [--json FILE]`` flies each preset with ``camera.detector =
-"rendered"`` (320x240) and the measured rendered-detector noise (``ekf.pixel_noise_px = 0.6``,
-``ekf.size_noise_px = 2.0``, docs/vision.md), per seed, and checks:
+"rendered"`` (320x240), the target EKF on the detector's measured noise (no hand keys:
+``standoff_mj/sensing/detector_noise.py``, 0.58 / 2.38 px at 320x240), per seed, and checks:
 
 * every run: converged (``metrics.converged``, status ok) and the standoff RMS over the final
   60 s <= 1.5 % R (the issue's bound for ``paper-2d-moving``, applied to all three);
@@ -32,7 +32,7 @@ from standoff_mj.sim.track_metrics import accepted_look_alikes, track_losses
 from standoff_mj.world.scenes import scenario_look_alikes
 
 RUNS = ("occluded-street", "lost-and-found", "paper-2d-moving")
-RENDERED = ['camera.detector="rendered"', "ekf.pixel_noise_px=0.6", "ekf.size_noise_px=2.0"]
+RENDERED = ['camera.detector="rendered"']  # the EKF takes the detector's measured noise
 RMS_FRACTION = 0.015  # standoff RMS bound, fraction of R (issue #15)
 REACQUIRE_S = 60.0  # lost-and-found: reacquired within 60 s of the target reappearing
 # An accepted detection of the target lies within half the car's length (a partly hidden

@@ -408,8 +408,10 @@ class Scenario:
         _check(self)
 
     def ekf_params(self) -> EKFParams:
-        """The target EKF's parameters (``[ekf]``)."""
-        return self.ekf
+        """The target EKF's parameters (``[ekf]``), an unset measurement noise filled in
+        with the detector's own (``[camera]``: the model detector's keys, the rendered
+        one's measured figures at its render size)."""
+        return self.ekf.resolved(self.camera)
 
 
 def _real(v: object) -> bool:
@@ -887,7 +889,22 @@ def may_be_unset(key: str) -> bool:
     parts = key.split(".")
     if parts[0] in _LISTS and len(parts) == 3 and parts[1].isdigit():
         return parts[2] in _LISTS[parts[0]]  # an entry's key it leaves at its default
-    return (parts[0] == "target" and len(parts) == 2) or key in _UNSET_OK
+    return (parts[0] == "target" and len(parts) == 2) or key in _UNSET_OK or _unset_default(parts)
+
+
+def _unset_default(parts: list[str]) -> bool:
+    """Whether the key path names a field whose default is None (left out of the dict)."""
+    cls = Scenario
+    for i, part in enumerate(parts):
+        if not dataclasses.is_dataclass(cls):
+            return False
+        f = {x.name: x for x in dataclasses.fields(cls)}.get(part)
+        if f is None:
+            return False
+        if i == len(parts) - 1:
+            return f.default is None
+        cls = _hints(cls)[part]
+    return False
 
 
 def apply_overrides(

@@ -150,6 +150,7 @@ class TargetEKF:
             raise ValueError(
                 f"TargetEKF.target_center_height_m must be finite, got {target_center_height_m!r}"
             )
+        params = params.resolved(None)  # unset noise without a scenario: 1 px
         self.params = params
         self.intrinsics = intrinsics
         self.target_center_height_m = float(target_center_height_m)

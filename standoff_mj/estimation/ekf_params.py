@@ -8,6 +8,7 @@ from typing import Any
 
 from standoff_mj.params import key
 from standoff_mj.sensing.camera import CameraParams
+from standoff_mj.sensing.detector_noise import measurement_noise
 from standoff_mj.validate import finite, non_negative, positive
 
 __all__ = ["EKFParams"]
@@ -31,7 +32,10 @@ class EKFParams:
     in (0, lost_after_s]; default 0.25 s = 5 frames at 20 Hz (5 random misses in a row at 5 %
     each: p = 3e-7).
     pixel_noise_px, size_noise_px: measurement std of the box centre (u and v each) and size
-    [px] > 0 (strictly: R must be positive definite); default = the camera's.
+    [px] > 0 (strictly: R must be positive definite); unset (None): the detector's own,
+    measured (:func:`standoff_mj.sensing.detector_noise.measurement_noise`: the model
+    detector's keys, the rendered one's figures at its render size); a filter built
+    without a scenario takes 1 px.
     cue_position_std_m: std of the cue (prior) position [m] > 0, reported while "searching".
     pose_horizontal_std_m, pose_vertical_std_m: 1-sigma of the reported camera position's
     error (the navigator's: GNSS bias) [m] >= 0; pose_tilt_std_rad, pose_yaw_std_rad:
@@ -93,11 +97,13 @@ class EKFParams:
     coast_after_s: float = field(
         default=0.25, metadata=key("s", "status 'coasting' after this long without an update")
     )
-    pixel_noise_px: float = field(
-        default=1.0, metadata=key("px", "measurement noise the filter assumes (centre)")
+    pixel_noise_px: float | None = field(
+        default=None,
+        metadata=key("px", "measurement noise the filter assumes, centre (unset: the detector's)"),
     )
-    size_noise_px: float = field(
-        default=1.0, metadata=key("px", "measurement noise the filter assumes (size)")
+    size_noise_px: float | None = field(
+        default=None,
+        metadata=key("px", "measurement noise the filter assumes, size (unset: the detector's)"),
     )
     cue_position_std_m: float = field(
         default=50.0, metadata=key("m", "1-sigma of the hand-off cue before the first detection")
@@ -188,8 +194,6 @@ class EKFParams:
             "init_velocity_std",
             "lost_after_s",
             "coast_after_s",
-            "pixel_noise_px",
-            "size_noise_px",
             "cue_position_std_m",
             "pose_position_time_constant_s",
             "pose_attitude_time_constant_s",
@@ -197,6 +201,9 @@ class EKFParams:
             "range_noise_m",
         ):
             positive(own, name, getattr(self, name))
+        for name in ("pixel_noise_px", "size_noise_px"):
+            if getattr(self, name) is not None:
+                positive(own, name, getattr(self, name))
         for name in ("pose_horizontal_std_m", "pose_vertical_std_m", "pose_tilt_std_rad",
                      "pose_yaw_std_rad", "pose_misalignment_std_rad",
                      "ground_height_std_m"):  # fmt: skip
@@ -222,10 +229,19 @@ class EKFParams:
 
     @classmethod
     def for_camera(cls, camera: CameraParams, **overrides: Any) -> EKFParams:
-        """Parameters whose measurement noise matches ``camera`` (other fields: overrides)."""
-        base = cls(**overrides)
+        """Parameters whose measurement noise is ``camera``'s detector's (other fields, and
+        the noise if given: overrides)."""
+        return cls(**overrides).resolved(camera)
+
+    def resolved(self, camera: CameraParams | None) -> EKFParams:
+        """These parameters with an unset measurement noise filled in: the detector's
+        (:func:`~standoff_mj.sensing.detector_noise.measurement_noise` of ``camera``), or
+        1 px without a camera."""
+        if self.pixel_noise_px is not None and self.size_noise_px is not None:
+            return self
+        pix, size = measurement_noise(camera) if camera is not None else (1.0, 1.0)
         return replace(
-            base,
-            pixel_noise_px=overrides.get("pixel_noise_px", camera.pixel_noise_px),
-            size_noise_px=overrides.get("size_noise_px", camera.size_noise_px),
+            self,
+            pixel_noise_px=pix if self.pixel_noise_px is None else self.pixel_noise_px,
+            size_noise_px=size if self.size_noise_px is None else self.size_noise_px,
         )
