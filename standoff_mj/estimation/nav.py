@@ -46,6 +46,12 @@ from standoff_mj.validate import steps_per_period
 __all__ = ["NavParams", "InsGnssNavigator", "attitude_error"]
 
 N_STATES = 23
+# Identities of the filter's hot path, read-only (np.eye was called ~30 000 times a
+# simulated minute).
+_I3 = np.eye(3)
+_I3.flags.writeable = False
+_I_N = np.eye(N_STATES)
+_I_N.flags.writeable = False
 P, V, TH, BG, BA, BM, BN, BH, BO = 0, 3, 6, 9, 12, 15, 18, 21, 22
 
 
@@ -294,12 +300,12 @@ class InsGnssNavigator:
         R = np.array(quat_to_mat(self.q)).reshape(3, 3)
         f_w = R @ np.array(self._f_b)
         F = np.zeros((N_STATES, N_STATES))
-        F[P : P + 3, V : V + 3] = np.eye(3)
+        F[P : P + 3, V : V + 3] = _I3
         F[V : V + 3, TH : TH + 3] = -_skew(f_w)
         F[V : V + 3, BA : BA + 3] = -R
         F[TH : TH + 3, BG : BG + 3] = -R
-        Phi = np.eye(N_STATES) + F * dt + 0.5 * (F @ F) * dt * dt
-        Phi[BN : BN + 3, BN : BN + 3] = np.eye(3) * self._phi_n
+        Phi = _I_N + F * dt + 0.5 * (F @ F) * dt * dt
+        Phi[BN : BN + 3, BN : BN + 3] = _I3 * self._phi_n
         Phi[BH, BH] = self._phi_h
         Qc = np.zeros(N_STATES)
         Qc[V : V + 3] = self._qa
@@ -327,7 +333,7 @@ class InsGnssNavigator:
         Si = np.linalg.inv(S)
         K = PHt @ Si
         dx = K @ y
-        IKH = np.eye(N_STATES) - K @ H
+        IKH = _I_N - K @ H
         self.P = IKH @ Pm @ IKH.T + K @ Rm @ K.T
         self._A = IKH @ self._A  # e+ = (I - K H) e- - K v
         self._inject(dx)
@@ -356,8 +362,8 @@ class InsGnssNavigator:
         h = R.T @ self._m_w + self.bm
         H = np.zeros((3, N_STATES))
         H[:, TH : TH + 3] = R.T @ _skew(self._m_w)
-        H[:, BM : BM + 3] = np.eye(3)
-        self.last_mag_nis = self._correct(H, np.array(m_b) - h, np.eye(3) * self._r_mag)
+        H[:, BM : BM + 3] = _I3
+        self.last_mag_nis = self._correct(H, np.array(m_b) - h, _I3 * self._r_mag)
         self.n_mag += 1
 
     def _fuse_baro(self, z: float) -> None:
@@ -378,9 +384,9 @@ class InsGnssNavigator:
                 vs = (h[4] + c[3], h[5] + c[4], h[6] + c[5])
                 break
         H = np.zeros((6, N_STATES))
-        H[0:3, P : P + 3] = np.eye(3)
-        H[0:3, BN : BN + 3] = np.eye(3)
-        H[3:6, V : V + 3] = np.eye(3)
+        H[0:3, P : P + 3] = _I3
+        H[0:3, BN : BN + 3] = _I3
+        H[3:6, V : V + 3] = _I3
         y = np.concatenate([np.array(fix.position_w) - np.array(ps) - self.bn,
                             np.array(fix.velocity_w) - np.array(vs)])  # fmt: skip
         # The fix's normalised innovation (6 dof): what a consistency monitor reads.
