@@ -173,10 +173,6 @@ class Layout:
                 + ": read them in the kernel, or declare the field host with its reason"
             )
 
-    def offset(self, name: str) -> int:
-        """The first index of one slot."""
-        return self.offsets(name)[0]
-
     def zeros(self) -> np.ndarray:
         """A vector of this layout, all zeros (a state's initial value)."""
         self.check_read()

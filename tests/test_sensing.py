@@ -303,14 +303,26 @@ def _box_series(errors, n=50_000, seed=3):
 
 
 def test_box_errors_off_are_the_papers_white_noise_bit_for_bit():
+    """Off (the default), the box is the truth plus 1 px times the camera stream's own
+    normals, frame by frame (the stream drawn in blocks of 256 x 3 normals and 256 x 5
+    uniforms): the paper's white noise, to the bit, whatever [camera.errors] adds when on."""
+    a, _ = _box_series(None, n=512)
+    rng = np.random.default_rng(3)
+    normals = []
+    for _ in range(2):
+        normals.append(rng.standard_normal((256, 3)))
+        rng.random((256, 5))
+    nrm = np.concatenate(normals)
+    # The truth is subtracted after the noise is added: equal to the last bits of a sum.
+    assert np.allclose(a, nrm, rtol=0, atol=1e-12)
+    on, _ = _box_series(_errors(correlation_s=0.4), n=512)
+    assert not np.allclose(on, nrm, rtol=0, atol=1e-3)  # and the errors change it when on
+
+
+def _errors(**kw):
     from standoff_mj.sensing.camera import BoxErrorParams
 
-    a, _ = _box_series(None, n=2000)
-    b, _ = _box_series(BoxErrorParams(), n=2000)
-    assert np.array_equal(a, b)
-    # White, unit sigma, zero mean: lag-1 correlation within 4/sqrt(n) of 0.
-    r1 = np.corrcoef(a[:-1, 0], a[1:, 0])[0, 1]
-    assert abs(r1) < 4 / math.sqrt(2000)
+    return BoxErrorParams(**kw)
 
 
 def test_box_errors_grow_with_the_box_correlate_and_bias():

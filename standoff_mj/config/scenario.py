@@ -877,7 +877,7 @@ def load(name_or_path: str | Path) -> Scenario:
     return parse_toml(p.read_text(), str(p))
 
 
-_UNSET_OK = ("ekf.dim", "rotors.tau_up", "rotors.tau_down")
+_UNSET_OK = ("ekf.dim",)  # follows guidance.dimension; fields defaulting to None: derived
 _FAULT_KEYS = tuple(f.name for f in dataclasses.fields(FaultSpec))
 _LISTS = {"faults": _FAULT_KEYS, "traffic": tuple(f.name for f in dataclasses.fields(CarSpec))}
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from dm_control.rl import control
 
+from standoff_mj.config.scenario import Scenario
 from standoff_mj.control.cascade import Cascade
 from standoff_mj.envs.actions import (
     ACTION_MODES,
@@ -115,9 +116,8 @@ class StandoffPhysics(control.Physics):
     def __init__(self, sim: Simulation | None = None) -> None:
         self._worlds: dict | None = None if sim is not None else {}
         self.sim = sim if sim is not None else Simulation()
-        self._world_key = _world_key(None) if sim is None else None
-        if self._worlds is not None:
-            self._worlds[self._world_key] = self.sim
+        if self._worlds is not None:  # Simulation() loads the default scenario's world
+            self._worlds[_world_key(Scenario())] = self.sim
         self._rollout: Rollout | None = None
         self._vehicle = 0
         self._period = 1  # the action loop's period [steps]; control steps must be multiples
@@ -143,7 +143,7 @@ class StandoffPhysics(control.Physics):
             sim = self._worlds[key] = Simulation(
                 scenario_world(scenario), movers=scenario_look_alikes(scenario)
             )
-        self.sim, self._world_key = sim, key
+        self.sim = sim
         return sim
 
     def begin(self, rollout: Rollout, loop_period: int, vehicle: int = 0) -> None:
@@ -194,10 +194,7 @@ class StandoffPhysics(control.Physics):
 
 
 def _world_key(scenario) -> tuple:
-    """What makes two scenarios' MuJoCo worlds the same (None: the default world, the
-    one ``Simulation()`` loads)."""
-    if scenario is None:
-        return ("default", "force_lag", 1, "()", True)
+    """What makes two scenarios' MuJoCo worlds the same."""
     s = scenario
     return (s.world.scene, s.rotors.model, s.vehicles.count, repr(s.traffic),
             s.world.scene_cars)  # fmt: skip
