@@ -160,6 +160,7 @@ KERNEL_MODULES = (
     "standoff_mj.control.inner_kernel",
     "standoff_mj.control.velocity",
     "standoff_mj.estimation.kalman_kernel",
+    "standoff_mj.estimation.nav_kernel",
     "standoff_mj.estimation.wind",
     "standoff_mj.guidance.law",
     "standoff_mj.world.rotor_kernel",

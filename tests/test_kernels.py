@@ -214,6 +214,7 @@ KERNEL_MODULES = (
     "standoff_mj.control.velocity",
     "standoff_mj.control.inner_kernel",
     "standoff_mj.estimation.kalman_kernel",
+    "standoff_mj.estimation.nav_kernel",
     "standoff_mj.estimation.wind",
     "standoff_mj.guidance.law",
 )
@@ -221,7 +222,7 @@ KERNEL_MODULES = (
 
 def test_every_kernel_module_declares_its_set_with_jit_kernel_set():
     """One mechanism: no module but jit.py calls compile_kernels or keeps a build cache of its
-    own, and the six kernel modules' ``compiled`` are the package's only kernel sets."""
+    own, and the seven kernel modules' ``compiled`` are the package's only kernel sets."""
     root = Path(standoff_mj.__file__).parent
     for path in root.rglob("*.py"):
         if path.name != "jit.py":

@@ -24,15 +24,20 @@ sample like its output predictor. Fusions (Joseph form): 3-axis magnetometer
 (h = p_z + b_h + b_o), GNSS position (h = p + b_n) and velocity, each GNSS fix against the
 state at its epoch (kept in a short history, the error assumed unchanged over the
 latency). After each fusion the error is injected into the nominal state and reset.
+
+The filter's arithmetic (strapdown, covariance, fusions) runs compiled, one call per IMU
+sample (:func:`standoff_mj.estimation.nav_kernel.step`); the sensors, with their random
+streams, stay Python and hand it their samples.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 
+from standoff_mj.estimation import nav_kernel as nk
+from standoff_mj.estimation.nav_kernel import N_STATES, normalise, rotvec_quat
 from standoff_mj.estimation.nav_params import NavParams  # noqa: F401  (re-exported)
 from standoff_mj.frames import Quat, Vec3, quat_mul, quat_to_mat
 from standoff_mj.sensing.barometer import Barometer
@@ -45,32 +50,8 @@ from standoff_mj.validate import steps_per_period
 
 __all__ = ["NavParams", "InsGnssNavigator", "attitude_error"]
 
-N_STATES = 23
-# Identities of the filter's hot path, read-only (np.eye was called ~30 000 times a
-# simulated minute).
-_I3 = np.eye(3)
-_I3.flags.writeable = False
-_I_N = np.eye(N_STATES)
-_I_N.flags.writeable = False
-P, V, TH, BG, BA, BM, BN, BH, BO = 0, 3, 6, 9, 12, 15, 18, 21, 22
-
-
-def _skew(a) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
-def _rotvec_quat(r: Vec3) -> Quat:
-    """Unit quaternion of the rotation vector ``r`` [rad]."""
-    a = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-    if a < 1e-12:
-        return (1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2])
-    s = math.sin(0.5 * a) / a
-    return (math.cos(0.5 * a), s * r[0], s * r[1], s * r[2])
-
-
-def _normalise(q: Quat) -> Quat:
-    n = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] * n, q[1] * n, q[2] * n, q[3] * n)
+P, V, TH, BG, BA, BM, BN, BH, BO = nk.P, nk.V, nk.TH, nk.BG, nk.BA, nk.BM, nk.BN, nk.BH, nk.BO
+_X = nk.STATE.slots  # {slot: (offset, size)} of the nominal state vector
 
 
 def attitude_error(q_true: np.ndarray, q_est: np.ndarray) -> np.ndarray:
@@ -180,8 +161,39 @@ class InsGnssNavigator:
         # Barometer: the Gauss-Markov drift (its stationary std) and the turn-on offset apart.
         d[BH, BH] = k * k * baro.gm_std**2 + 1e-12
         d[BO, BO] = k * k * baro.turn_on_bias**2 + 1e-12
-        self._hist: deque = deque(maxlen=int(round(gnss.latency_s / self._dt)) + 2)
+        self._prm = nk.PRM.pack(
+            dt=self._dt, g=self._g, qg=self._qg, qa=self._qa, qbg=self._qbg, qba=self._qba,
+            qbm=self._qbm, phi_n=self._phi_n, sbn=self._sbn, phi_h=self._phi_h, sbh=self._sbh,
+            qbh_rw=self._qbh_rw, r_mag=self._r_mag, m_w=self._m_w, r_baro=self._r_baro,
+            r_gnss=np.diag(self._r_gnss),
+        )  # fmt: skip
+        # The states at the last IMU samples, for a fix at its epoch (module docstring).
+        self._hist = np.zeros((int(round(gnss.latency_s / self._dt)) + 2, 7))
+        self._X = nk.STATE.zeros()
+        self._step = nk.compiled().step
+        self._no_fix = (0.0,) * 7
         self._est: VehicleState | None = None
+
+    # ------------------------------------------------------------------ state
+    # The nominal state lives in one vector for the compiled step (nav_kernel.STATE); these
+    # read it (views: a copy is the caller's to take).
+    def _slot(self, name: str) -> np.ndarray:
+        i, n = _X[name]
+        return self._X[i : i + n]
+
+    p = property(lambda self: self._slot("p"), doc="Position [m], world ENU (a view).")
+    v = property(lambda self: self._slot("v"), doc="Velocity [m/s], world ENU (a view).")
+    bg = property(lambda self: self._slot("bg"), doc="Gyro bias [rad/s], body FLU (a view).")
+    ba = property(lambda self: self._slot("ba"), doc="Accelerometer bias [m/s^2], body (a view).")
+    bm = property(lambda self: self._slot("bm"), doc="Magnetometer bias [T], body FLU (a view).")
+    bn = property(lambda self: self._slot("bn"), doc="GNSS position bias [m], world (a view).")
+    bh = property(lambda self: float(self._X[_X["bh"][0]]), doc="Barometer drift [m].")
+    bo = property(lambda self: float(self._X[_X["bo"][0]]), doc="Barometer offset [m].")
+
+    @property
+    def q(self) -> Quat:
+        """Attitude q_wb (wxyz)."""
+        return tuple(self._slot("q").tolist())
 
     # ------------------------------------------------------------------ contract
     def reset(self, initial: VehicleState) -> None:
@@ -196,25 +208,21 @@ class InsGnssNavigator:
         v0 = np.array(initial.velocity_w) + self.params.init_velocity_std_m_s * r.standard_normal(3)
         dth = np.sqrt(np.diag(self._p0)[TH : TH + 3]) * r.standard_normal(3)
         # R_est = Exp(-dtheta) R_true
-        q = quat_mul(_rotvec_quat(tuple((-dth).tolist())), initial.quat_wb)
-        self.p = p0.tolist()
-        self.v = v0.tolist()
-        self.q = _normalise(q)
-        self.bg = [0.0, 0.0, 0.0]
-        self.ba = [0.0, 0.0, 0.0]
-        self.bm = np.zeros(3)
-        self.bn = np.zeros(3)
-        self.bh = 0.0
-        self.bo = 0.0
+        q = quat_mul(rotvec_quat(tuple((-dth).tolist())), initial.quat_wb)
+        X = self._X
+        X[:] = 0.0  # biases zero, no corrections, an empty history
+        self._slot("p")[:] = p0
+        self._slot("v")[:] = v0
+        self._slot("q")[:] = normalise(q)
+        self._slot("f")[:] = (0.0, 0.0, -self._g[2])
+        self._slot("w")[:] = initial.rate_b
+        self._hist[:] = 0.0
         self.P = self._p0.copy()
         self.gnss.reset()
         self._k = 0
-        self._dt_acc = 0.0
         self._f_b = (0.0, 0.0, -self._g[2])
         self._w = tuple(initial.rate_b)
         self._t = initial.t
-        self._hist.clear()
-        self._corr = [0.0] * 6
         self._est = None
         self.n_gnss = 0
         self.last_gnss_nis = math.nan
@@ -227,7 +235,9 @@ class InsGnssNavigator:
     def estimate(self) -> VehicleState:
         """The navigation solution (VehicleState; rate = gyro minus its estimated bias)."""
         if self._est is None:
-            self._est = VehicleState(self._t, tuple(self.p), tuple(self.v), self.q, self._w)
+            x = self._X[:10].tolist()  # p, v, q (STATE's first slots)
+            self._est = VehicleState(self._t, tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]),
+                                     self._w)  # fmt: skip
         return self._est
 
     @property
@@ -258,140 +268,28 @@ class InsGnssNavigator:
 
     # ------------------------------------------------------------------ loop
     def update(self, t: float) -> None:
-        """One IMU sample at ``t`` [s]: strapdown; covariance and fusions when due."""
+        """One IMU sample at ``t`` [s]: strapdown; covariance and fusions when due
+        (:func:`~standoff_mj.estimation.nav_kernel.step`, compiled)."""
         self._est = None
         w_m, f_m = self.imu.read()
-        bg, ba = self.bg, self.ba
-        w = (w_m[0] - bg[0], w_m[1] - bg[1], w_m[2] - bg[2])
-        f = (f_m[0] - ba[0], f_m[1] - ba[1], f_m[2] - ba[2])
-        dt = self._dt
-        if self._k > 0:  # the first sample only sets the rates
-            self.q = _normalise(quat_mul(self.q, _rotvec_quat((w[0] * dt, w[1] * dt, w[2] * dt))))
-            R = quat_to_mat(self.q)
-            a = (
-                R[0] * f[0] + R[1] * f[1] + R[2] * f[2] + self._g[0],
-                R[3] * f[0] + R[4] * f[1] + R[5] * f[2] + self._g[1],
-                R[6] * f[0] + R[7] * f[1] + R[8] * f[2] + self._g[2],
-            )
-            p, v = self.p, self.v
-            for i in range(3):
-                p[i] += v[i] * dt + 0.5 * a[i] * dt * dt
-                v[i] += a[i] * dt
-            self._dt_acc += dt
-        self._w, self._f_b, self._t = w, f, t
-        c, p, v = self._corr, self.p, self.v
-        self._hist.append((t, p[0] - c[0], p[1] - c[1], p[2] - c[2], v[0] - c[3], v[1] - c[4],
-                           v[2] - c[5]))  # fmt: skip
         k = self._k
         self._k = k + 1
-        if k % self._every_cov == 0 and self._dt_acc > 0.0:
-            self._predict_cov(self._dt_acc)
-            self._dt_acc = 0.0
-        if k % self._every_mag == 0:
-            self._fuse_mag(self.mag.read())
-        if k % self._every_baro == 0:
-            self._fuse_baro(self.baro.read())
+        do_mag = k % self._every_mag == 0
+        do_baro = k % self._every_baro == 0
+        m_b = self.mag.read() if do_mag else (0.0, 0.0, 0.0)
+        z = self.baro.read() if do_baro else 0.0
         fix = self.gnss.poll(t)
+        fx = self._no_fix if fix is None else (fix.t_fix, *fix.position_w, *fix.velocity_w)
+        out = self._step(self._X, self.P, self._A, self._hist, self._prm, t, w_m, f_m, k == 0,
+                         k % self._every_cov == 0, do_mag, m_b, do_baro, z, fix is not None,
+                         fx)  # fmt: skip
+        self._w, self._f_b, self._t = out[0:3], out[3:6], t
+        if do_mag:
+            self.last_mag_nis = out[6]
+            self.n_mag += 1
         if fix is not None:
-            self._fuse_gnss(fix)
-
-    # ------------------------------------------------------------------ filter
-    def _predict_cov(self, dt: float) -> None:
-        R = np.array(quat_to_mat(self.q)).reshape(3, 3)
-        f_w = R @ np.array(self._f_b)
-        F = np.zeros((N_STATES, N_STATES))
-        F[P : P + 3, V : V + 3] = _I3
-        F[V : V + 3, TH : TH + 3] = -_skew(f_w)
-        F[V : V + 3, BA : BA + 3] = -R
-        F[TH : TH + 3, BG : BG + 3] = -R
-        Phi = _I_N + F * dt + 0.5 * (F @ F) * dt * dt
-        Phi[BN : BN + 3, BN : BN + 3] = _I3 * self._phi_n
-        Phi[BH, BH] = self._phi_h
-        Qc = np.zeros(N_STATES)
-        Qc[V : V + 3] = self._qa
-        Qc[TH : TH + 3] = self._qg
-        Qc[BG : BG + 3] = self._qbg
-        Qc[BA : BA + 3] = self._qba
-        Qc[BM : BM + 3] = self._qbm
-        Q = np.diag(Qc * dt)
-        # Trapezoidal: (Phi Q Phi^T + Q) / 2 carries the noise into the coupled states.
-        Q = 0.5 * (Phi @ Q @ Phi.T + Q)
-        # Gauss-Markov states: exact discrete noise.
-        for i in range(3):
-            Q[BN + i, BN + i] = self._sbn[i] ** 2 * (1.0 - self._phi_n**2)
-        Q[BH, BH] = self._sbh**2 * (1.0 - self._phi_h**2) + self._qbh_rw * dt
-        self.P = Phi @ self.P @ Phi.T + Q
-        self._A = Phi @ self._A
-        self.bn = self.bn * self._phi_n  # the Gauss-Markov biases' means decay too
-        self.bh *= self._phi_h
-
-    def _correct(self, H: np.ndarray, y: np.ndarray, Rm: np.ndarray) -> float:
-        """Joseph-form update with residual ``y``; injects and resets. Returns the NIS."""
-        Pm = self.P
-        PHt = Pm @ H.T
-        S = H @ PHt + Rm
-        Si = np.linalg.inv(S)
-        K = PHt @ Si
-        dx = K @ y
-        IKH = _I_N - K @ H
-        self.P = IKH @ Pm @ IKH.T + K @ Rm @ K.T
-        self._A = IKH @ self._A  # e+ = (I - K H) e- - K v
-        self._inject(dx)
-        return float(y @ Si @ y)
-
-    def _inject(self, dx: np.ndarray) -> None:
-        d = dx.tolist()
-        for i in range(3):
-            self.p[i] += d[P + i]
-            self.v[i] += d[V + i]
-            self.bg[i] += d[BG + i]
-            self.ba[i] += d[BA + i]
-        self.q = _normalise(quat_mul(_rotvec_quat((d[TH], d[TH + 1], d[TH + 2])), self.q))
-        self.bm = self.bm + dx[BM : BM + 3]
-        self.bn = self.bn + dx[BN : BN + 3]
-        self.bh += d[BH]
-        self.bo += d[BO]
-        # The history holds states minus the corrections injected so far (cheaper than
-        # rewriting it): a state at an epoch = its entry + the corrections since.
-        c = self._corr
-        for i in range(6):
-            c[i] += d[i]
-
-    def _fuse_mag(self, m_b: Vec3) -> None:
-        R = np.array(quat_to_mat(self.q)).reshape(3, 3)
-        h = R.T @ self._m_w + self.bm
-        H = np.zeros((3, N_STATES))
-        H[:, TH : TH + 3] = R.T @ _skew(self._m_w)
-        H[:, BM : BM + 3] = _I3
-        self.last_mag_nis = self._correct(H, np.array(m_b) - h, _I3 * self._r_mag)
-        self.n_mag += 1
-
-    def _fuse_baro(self, z: float) -> None:
-        H = np.zeros((1, N_STATES))
-        H[0, P + 2] = 1.0
-        H[0, BH] = 1.0
-        H[0, BO] = 1.0
-        y = np.array([z - (self.p[2] + self.bh + self.bo)])
-        self._correct(H, y, np.array([[self._r_baro]]))
-
-    def _fuse_gnss(self, fix) -> None:
-        # The state at the fix's epoch (the history holds one entry per IMU sample).
-        ps, vs = self.p, self.v
-        c = self._corr
-        for h in self._hist:
-            if abs(h[0] - fix.t_fix) < 0.5 * self._dt:
-                ps = (h[1] + c[0], h[2] + c[1], h[3] + c[2])
-                vs = (h[4] + c[3], h[5] + c[4], h[6] + c[5])
-                break
-        H = np.zeros((6, N_STATES))
-        H[0:3, P : P + 3] = _I3
-        H[0:3, BN : BN + 3] = _I3
-        H[3:6, V : V + 3] = _I3
-        y = np.concatenate([np.array(fix.position_w) - np.array(ps) - self.bn,
-                            np.array(fix.velocity_w) - np.array(vs)])  # fmt: skip
-        # The fix's normalised innovation (6 dof): what a consistency monitor reads.
-        self.last_gnss_nis = self._correct(H, y, self._r_gnss)
-        self.n_gnss += 1
+            self.last_gnss_nis = out[7]  # the fix's normalised innovation (6 dof)
+            self.n_gnss += 1
 
     # ------------------------------------------------------------------ log
     log_columns = {"nav_pos": (3,), "nav_vel": (3,), "nav_quat": (4,), "nav_cov": (9, 9)}
@@ -410,12 +308,13 @@ class InsGnssNavigator:
             e = self.estimate()
             return e.position_w, e.velocity_w, e.quat_wb
         w, f = self._w, self._f_b
-        q = _normalise(quat_mul(self.q, _rotvec_quat((w[0] * h, w[1] * h, w[2] * h))))
+        q = normalise(quat_mul(self.q, rotvec_quat((w[0] * h, w[1] * h, w[2] * h))))
         R = quat_to_mat(q)
         g = self._g
         a = [R[3 * i] * f[0] + R[3 * i + 1] * f[1] + R[3 * i + 2] * f[2] + g[i] for i in range(3)]
-        p = tuple(self.p[i] + self.v[i] * h + 0.5 * a[i] * h * h for i in range(3))
-        v = tuple(self.v[i] + a[i] * h for i in range(3))
+        x = self._X[:6].tolist()  # p, v
+        p = tuple(x[i] + x[3 + i] * h + 0.5 * a[i] * h * h for i in range(3))
+        v = tuple(x[3 + i] + a[i] * h for i in range(3))
         return p, v, tuple(q)
 
     def log_row(self, t: float) -> tuple:
