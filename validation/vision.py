@@ -1,9 +1,10 @@
 """Acceptance runs of issue #15 on the rendered detector (long: ~2-4 min wall per run here).
 
 ``python validation/vision.py [--runs occluded-street,lost-and-found,paper-2d-moving]
-[--seeds 0] [--workers 1] [--json FILE]`` flies each preset with ``camera.detector =
-"rendered"`` (320x240), the target EKF on the detector's measured noise (no hand keys:
-``standoff_mj/sensing/detector_noise.py``, 0.58 / 2.38 px at 320x240), per seed, and checks:
+[--seeds 0] [--workers 1] [--json FILE] [--set KEY=VALUE ...]`` flies each preset with
+``camera.detector = "rendered"`` (320x240), the target EKF on the detector's measured noise
+(no hand keys: ``standoff_mj/sensing/detector_noise.py``, 0.58 / 2.38 px at 320x240), per
+seed, and checks:
 
 * every run: converged (``metrics.converged``, status ok) and the standoff RMS over the final
   60 s <= 1.5 % R (the issue's bound for ``paper-2d-moving``, applied to all three);
@@ -48,10 +49,11 @@ def _look_alike_accepted(s, log) -> tuple[int, float]:
     return accepted_look_alikes(log, target, scenario_look_alikes(s).values(), MISS_M)
 
 
-def one(job: tuple[str, int]) -> dict:
-    """Fly one preset on the rendered detector; its figures and checks."""
-    preset, seed = job
-    s = standoff_mj.load_scenario(preset, [*RENDERED, f"seed={seed}"])
+def one(job: tuple) -> dict:
+    """Fly one preset on the rendered detector (``job``: preset, seed, and optionally extra
+    ``--set`` overrides); its figures and checks."""
+    preset, seed, *extra = job
+    s = standoff_mj.load_scenario(preset, [*RENDERED, f"seed={seed}", *(extra[0] if extra else ())])
     w = time.perf_counter()
     r = standoff_mj.run(s)
     wall = time.perf_counter() - w
@@ -121,6 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", help="also write every run's figures to this file")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scenario override for every run (e.g. camera.window_px=64)",
+    )
     a = ap.parse_args(argv)
     runs = [x.strip() for x in a.runs.split(",") if x.strip()]
     for x in runs:
@@ -132,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--seeds: comma-separated integers, got {a.seeds!r}")
     if a.workers < 1:
         ap.error(f"--workers must be >= 1, got {a.workers!r}")
-    jobs = [(p, k) for p in runs for k in seeds]
+    jobs = [(p, k, tuple(a.set)) for p in runs for k in seeds]
     if a.workers == 1:
         rows = []
         for j in jobs:

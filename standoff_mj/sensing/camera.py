@@ -208,6 +208,13 @@ class CameraParams:
     anti-aliasing, gains, JPEG; the rendered detector only, all off by default). errors:
     ``[camera.errors]``, the model detector's box errors the filter does not model
     (:class:`BoxErrorParams`: size-proportional, correlated, biased; off by default).
+    window_px: the rendered detector's window [render px]: 0 (the default) renders every
+    frame whole; otherwise, while the last frame found a box, only a square of this side
+    around the aim's image is rendered and searched (an integer in [16, min(render_width,
+    render_height)]; the whole frame instead when the box was over half of it, or when
+    the window's search finds no box or one touching its edge). full_frame_every: while
+    windowed, every N-th frame is rendered whole anyway (look-alikes outside the window;
+    an integer >= 1).
     """
 
     rate_hz: float = field(
@@ -245,6 +252,13 @@ class CameraParams:
     )
     image: ImageModelParams = field(default_factory=ImageModelParams)
     errors: BoxErrorParams = field(default_factory=BoxErrorParams)
+    window_px: int = field(
+        default=0,
+        metadata=key("px", "while tracking, render only a window of this side (0: whole frames)"),
+    )
+    full_frame_every: int = field(
+        default=10, metadata=key("-", "while windowed, every N-th frame is rendered whole")
+    )
 
     def __post_init__(self) -> None:
         own = "CameraParams"
@@ -256,6 +270,16 @@ class CameraParams:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not (16 <= v <= 4096):
                 raise ValueError(f"{own}.{name} must be an integer in [16, 4096] px, got {v!r}")
+        w = self.window_px
+        side = min(self.render_width, self.render_height)
+        if isinstance(w, bool) or not isinstance(w, int) or not (w == 0 or 16 <= w <= side):
+            raise ValueError(
+                f"{own}.window_px must be 0 or an integer in [16, {side}] px (the render's "
+                f"smaller side), got {w!r}"
+            )
+        n = self.full_frame_every
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"{own}.full_frame_every must be an integer >= 1, got {n!r}")
         positive(own, "rate_hz", self.rate_hz)
         if not isinstance(self.image, ImageModelParams):
             raise ValueError(f"{own}.image must be an ImageModelParams, got {self.image!r}")

@@ -65,7 +65,10 @@ class FrameRenderer:
         self.cam_id = int(m.camera(camera).id)
         self.gl = GLResources(mj, m, fast=True)
         self._renderer = self.gl.renderer(self.width, self.height)
+        self._windows: dict[int, Any] = {}  # side [px] -> its renderer
         self._seg = None
+        # The render's focal length [px] (square pixels, as MuJoCo's fovy gives them).
+        self._f_px = 0.5 * self.height / math.tan(math.radians(float(m.cam_fovy[self.cam_id])) / 2)
 
     def _pose(self, cam_pos_w: Vec3, R_wc) -> None:
         src, d = self._src, self.data
@@ -84,6 +87,30 @@ class FrameRenderer:
         r = self._renderer
         r.update_scene(self.data, camera=self.cam_id)
         return r.render(out=out)
+
+    def render_window(
+        self, cam_pos_w: Vec3, R_wc, u0: int, v0: int, side: int, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(side, side, 3) uint8 RGB: the pixels [v0, v0 + side) x [u0, u0 + side) of
+        :meth:`render`'s frame, rendered alone (the same frustum cut to the window, by a
+        sensor size and principal point in pixels). Equal to the crop of the whole frame
+        but for the rasteriser's rounding of edges (0.1-1 % of the pixels differ, by a few
+        DN; tests/test_rendered_window.py)."""
+        r = self._windows.get(side)
+        if r is None:
+            r = self._windows[side] = self.gl.renderer(side, side)
+        m, c = self.model, self.cam_id
+        f = self._f_px
+        m.cam_sensorsize[c] = (side, side)
+        # The principal point's offset from the window's centre [px], u right, v down.
+        m.cam_intrinsic[c] = (f, f, u0 + 0.5 * side - 0.5 * self.width,
+                              v0 + 0.5 * side - 0.5 * self.height)  # fmt: skip
+        try:
+            self._pose(cam_pos_w, R_wc)
+            r.update_scene(self.data, camera=c)
+            return r.render(out=out)
+        finally:
+            m.cam_sensorsize[c] = (0.0, 0.0)  # back to the fovy: the whole frame
 
     def segmentation(self, cam_pos_w: Vec3, R_wc) -> np.ndarray:
         """(height, width, 2) int32 (object id, object type): the tests' oracle only."""
@@ -137,7 +164,11 @@ class RenderedCamera(Camera):
             self.image_model = ImageModel(params.image, self.render_intrinsics.f_px, child)
         self.detector = BlobDetector(blob or BlobParams(), CarModel.from_model(model))
         self._img = np.empty((h, w, 3), np.uint8)
+        self._side = params.window_px
+        self._win_img = np.empty((self._side, self._side, 3), np.uint8) if self._side else None
         self.n_frames = 0
+        self.n_window_frames = 0  # frames searched in a window only
+        self.n_window_fallbacks = 0  # windows whose search found no box inside: rendered whole
         self.n_candidates_max = 0
         self.last_blob = None
 
@@ -150,6 +181,9 @@ class RenderedCamera(Camera):
         super().reset()
         self._rate_w: Vec3 = (0.0, 0.0, 0.0)
         self._prev: tuple[float, Any] | None = None
+        # The last frame's chosen box (centre u, v and size [render px]); None: none found.
+        self._last_box: tuple[float, float, float] | None = None
+        self._since_full = 0  # windowed frames since the last whole one
         if getattr(self, "image_model", None) is not None:
             self.image_model.reset()
 
@@ -178,16 +212,63 @@ class RenderedCamera(Camera):
         return tuple(gim[i] + k * (R[i] * w[0] + R[3 + i] * w[1] + R[6 + i] * w[2])
                      for i in range(3))  # fmt: skip
 
+    def _window(self) -> tuple[int, int] | None:
+        """The window's top-left corner (u0, v0) [render px] for this frame, or None for the
+        whole frame: a window while the last frame found a box no larger than half the
+        window, centred on that box (the image alone places it: no pose, no truth), except
+        every ``full_frame_every``-th frame."""
+        side, box = self._side, self._last_box
+        if not side or box is None or self._since_full >= self.params.full_frame_every - 1:
+            return None
+        if box[2] > 0.5 * side:
+            return None
+        ri = self.render_intrinsics
+        u0 = min(max(int(round(box[0] - 0.5 * side)), 0), ri.width_px - side)
+        v0 = min(max(int(round(box[1] - 0.5 * side)), 0), ri.height_px - side)
+        return u0, v0
+
+    def _search_window(self, t: float, cam: Vec3, R, omega) -> list | None:
+        """The blobs of this frame's window in the whole frame's pixels, or None when there
+        is no window, or its search found no blob or one touching its edge (cut off: its
+        box would be wrong)."""
+        corner = self._window()
+        if corner is None:
+            return None
+        u0, v0 = corner
+        side = self._side
+        img = self.frames.render_window(cam, R, u0, v0, side, out=self._win_img)
+        if self.image_model is not None:
+            img = self.image_model.apply(img, t, omega)
+        self.n_window_frames += 1
+        blobs = self.detector.detect_all(img, self.gimbal.tilt)
+        for b in blobs:
+            hw, hh = 0.5 * b.width_px, 0.5 * b.height_px
+            if (b.box_u_px - hw <= 1.0 or b.box_u_px + hw >= side - 1.0
+                    or b.box_v_px - hh <= 1.0 or b.box_v_px + hh >= side - 1.0):  # fmt: skip
+                blobs = []
+                break
+        if not blobs:
+            self.n_window_fallbacks += 1
+            return None
+        self._since_full += 1
+        return [replace(b, u_px=b.u_px + u0, v_px=b.v_px + v0, box_u_px=b.box_u_px + u0,
+                        box_v_px=b.box_v_px + v0) for b in blobs]  # fmt: skip
+
     def _detect(self, t: float, cam: Vec3, R, target: Vec3) -> Detection | None:
         ri = self.render_intrinsics
-        img = self.frames.render(cam, R, out=self._img)
-        if self.image_model is not None:
-            img = self.image_model.apply(img, t, self._camera_rate(t, R))
+        omega = self._camera_rate(t, R) if self.image_model is not None else None
+        blobs = self._search_window(t, cam, R, omega)
+        if blobs is None:
+            img = self.frames.render(cam, R, out=self._img)
+            if self.image_model is not None:
+                img = self.image_model.apply(img, t, omega)
+            blobs = self.detector.detect_all(img, self.gimbal.tilt)
+            self._since_full = 0
         self.n_frames += 1
-        blobs = self.detector.detect_all(img, self.gimbal.tilt)
         dets = [d for d in (self._box(t, cam, R, target, b) for b in blobs) if d is not None]
         if not dets:
             self.last_blob = None
+            self._last_box = None
             return None
         self.n_candidates_max = max(self.n_candidates_max, len(blobs))
         # The gimbal is aimed at the estimate: the blob nearest the image centre (by its
@@ -195,6 +276,8 @@ class RenderedCamera(Camera):
         k = min(range(len(dets)), key=lambda i: (dets[i][1].box_u_px - ri.cx) ** 2
                 + (dets[i][1].box_v_px - ri.cy) ** 2)  # fmt: skip
         det, self.last_blob = dets[k]
+        b = self.last_blob
+        self._last_box = (b.box_u_px, b.box_v_px, max(b.width_px, b.height_px))
         others = tuple(d for i, (d, _) in enumerate(dets) if i != k)
         if others:
             det = replace(det, others=others)
