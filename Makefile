@@ -30,7 +30,8 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "not validate"
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
-# issue #15 rendered-detector runs (validate-vision), then issue #23's coop-street-real on
+# issue #15 rendered-detector runs (validate-vision), issue #26's street presets on 20 seeds
+# (model detector), then issue #23's coop-street-real on
 # three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile -m validate || status=1; \
@@ -38,6 +39,7 @@ validate: $(STAMP)
 		$(BIN)/python -m standoff_mj.app.consistency $$p --seeds 30 --workers 2 || status=1; \
 	done; \
 	$(BIN)/python validation/vision.py || status=1; \
+	$(BIN)/python validation/street_seeds.py --seeds 20 || status=1; \
 	$(BIN)/python validation/coop_street.py || status=1; \
 	$(BIN)/python validation/faults.py --seeds 3 || status=1; \
 	$(BIN)/python validation/power.py || status=1; \

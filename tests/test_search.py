@@ -12,7 +12,7 @@ import pytest
 import standoff_mj
 from standoff_mj.app.outputs import record
 from standoff_mj.config import scenario as sc
-from standoff_mj.estimation.ekf import EKFParams, TargetEKF
+from standoff_mj.estimation.ekf import EKFParams, TargetEKF, chi2_ppf
 from standoff_mj.estimation.initiation import GatedInitiation, InitiationParams
 from standoff_mj.guidance.law import GuidanceLaw, GuidanceParams
 from standoff_mj.guidance.search import HOLD, SEARCH, TRACK, SearchGuidance, SearchParams
@@ -38,6 +38,20 @@ def _det(t: float, ground_xy) -> Detection:
     return Detection(t, u, v, 2.0 * INTR.f_px * 2.4 / rho, CAM_W, R)
 
 
+def _driving_after(speed: float, rate: float = 25.0) -> float:
+    """Span [s] of the shortest noise-free chain at ``speed`` [m/s] that the lost track's
+    motion test (``GatedInitiation._moving``) takes for driving, default parameters."""
+    p = InitiationParams(enabled=True)
+    g = chi2_ppf(p.gate_probability, 2)
+    n = 2
+    while True:
+        k = math.sqrt(g) * p.consistency_m / math.sqrt(n * (n * n - 1) / 12.0 / rate**2)
+        # driving (above min_speed by k), and the fit resolving the target's speed range
+        if speed - p.min_speed_m_s > k and 2.0 * k < p.max_speed_m_s - p.min_speed_m_s:
+            return (n - 1) / rate
+        n += 1
+
+
 def _gated(**kw) -> GatedInitiation:
     ekf = TargetEKF(EKFParams(cue_position_std_m=20.0, lost_after_s=1.0), INTR, DZ, (0, 0, 0))
     return GatedInitiation(ekf, InitiationParams(enabled=True, **kw))
@@ -50,6 +64,12 @@ def _feed(g: GatedInitiation, t0: float, t1: float, where, rate: float = 25.0) -
         g.predict(t)
         out.append(g.update(_det(t, where(t))))
     return out
+
+
+def _hidden(g: GatedInitiation, t0: float, t1: float, rate: float = 25.0) -> None:
+    """Camera frames from ``t0`` to ``t1`` [s] with no detection."""
+    for k in range(int(round((t1 - t0) * rate))):
+        g.predict(t0 + k / rate)
 
 
 def test_initiation_needs_m_of_n_inside_the_cue_gate():
@@ -80,8 +100,11 @@ def test_a_lost_track_refuses_a_parked_look_alike_and_takes_the_target_when_it_m
     acc = _feed(g, 12.0, 17.0, lambda t: (-40.0 - 4.0 * (t - 12.0), 0.0))
     assert any(acc) and g.status == TrackStatus.TRACKING
     first = acc.index(True) / 25.0
-    # The motion window (3 s) bounds the confirmation from below, one frame's rounding.
-    assert 3.0 - 0.04 <= first <= 3.2, first
+    # Confirmed as soon as the chain's fit shows it driving, k = sqrt(gate) s_m / sqrt(stt)
+    # below its speed - min_speed (3 m/s) and resolving the speed range (2 k < 5 m/s), stt
+    # of n frames at 25 Hz = 0.04^2 n (n^2 - 1) / 12: the first n is 39 (its chain starts
+    # at 12 s), 1.52 s, before the 3 s motion window.
+    assert first == pytest.approx(_driving_after(4.0), abs=1e-9), first
     # A look-alike passing at 8 m/s (faster than max_speed_m_s), 40 m off the prediction,
     # never is. (Inside the prediction gate the M-of-N consistency is the only speed check.)
     g2 = _gated()
@@ -286,14 +309,19 @@ def test_a_track_restarted_from_a_moving_chain_coasts_at_the_chain_velocity():
         g.predict(t)
         assert t < 17.0
     e = g.estimate()
-    # Noise-free chain over the 3 s motion window at 25 Hz: the fit is exact; the fusion with
-    # the 0 +- 5 m/s prior shrinks it by s_m^2 / sum (t - tm)^2 / 25 ~ 0.3 %: 0.012 m/s.
-    assert abs(e.velocity_w[0] + 4.0) < 0.05 and abs(e.velocity_w[1]) < 0.05, e.velocity_w
-    assert e.std[3] < 0.5  # measured, not the 5 m/s prior
-    # Hidden for 5 s: the coast stays on the target (started at rest it would be 20 m behind).
+    # Noise-free chain, confirmed once it shows driving (n frames at 25 Hz, 1.52 s): the fit
+    # is exact; fused with the 0 +- 5 m/s prior it shrinks by k = 25 / (25 + s_m^2 / stt),
+    # stt = 0.04^2 n (n^2 - 1) / 12 = 7.9 s^2: -3.92 m/s, 1-sigma sqrt(k s_m^2 / stt) = 0.7.
+    n = round(_driving_after(4.0) * 25.0) + 1
+    stt = 0.04**2 * n * (n**2 - 1) / 12.0
+    k = 25.0 / (25.0 + 4.0 / stt)
+    assert e.velocity_w[0] == pytest.approx(-4.0 * k, abs=1e-3) and abs(e.velocity_w[1]) < 1e-6
+    assert e.std[2] < 1.0  # measured, not the 5 m/s prior
+    # Hidden for 5 s: the coast stays on the target (started at rest it would be 20 m behind):
+    # 5 s x 4 (1 - k) m/s = 0.4 m, plus a frame's rounding.
     g.predict(t + 5.0)
     e = g.estimate()
-    assert math.dist(e.position_w[:2], where(t + 5.0)) < 0.5  # 5 s x 0.05 m/s + 1 frame
+    assert math.dist(e.position_w[:2], where(t + 5.0)) < 5.0 * 4.0 * (1.0 - k) + 0.16
 
 
 def test_a_tentative_candidate_unseen_for_confirm_n_frames_expires():
@@ -334,9 +362,11 @@ def test_after_a_long_loss_a_look_alike_on_another_road_is_refused_the_target_is
     # at 4 m/s, the car at (58, 117) at 5.8 m/s: d2 = 22.8 > 16.0 (chi-square, 4 dof, 0.997).
     acc = _feed(g, 33.0, 39.0, look_alike)
     assert not any(acc) and g.status == TrackStatus.LOST
-    # A tentative chain until it spanned the 3 s motion window (75 frames), refused then by
-    # the continuity test: from then on another car's track, which claims its candidates.
-    assert 75 <= g.n_tentative - 5 <= 80 and g.n_claimed >= 70 and g.log_row(39.0)[3] == 1.0
+    # A tentative chain until its fit showed it driving (39 frames at 5.8 m/s), refused then
+    # by the continuity test: from then on another car's track, which claims its candidates.
+    n_drive = round(_driving_after(5.8) * 25.0) + 1
+    assert n_drive <= g.n_tentative - 5 <= n_drive + 5, g.n_tentative
+    assert g.n_claimed >= 150 - n_drive - 10 and g.log_row(39.0)[3] == 1.0
     # The target: drove on to x = 60 m (15 s), stood 20 s, drives back west at 4 m/s; seen
     # again from 40 s at x = 40 m: d2 = 3.4 (the velocity change explains the position).
     acc = _feed(g, 40.0, 46.0, lambda t: (40.0 - 4.0 * (t - 40.0), 0.0))
@@ -346,14 +376,14 @@ def test_after_a_long_loss_a_look_alike_on_another_road_is_refused_the_target_is
 
 
 def test_a_passing_look_alike_does_not_inherit_the_target_candidates():
-    """#15, the rendered lost-and-found from the south: the target was seen for 2.4 s (less
-    than the 3 s motion window) and hid; the oncoming look-alike (8 m/s, the other lane, 6 m
-    off) came into view, was hidden for 1.2 s and, seen again past the target's last spot,
-    was confirmed at once: it was counted and fitted with the target's candidates (the
-    newest candidate within reach, consistency_m + max_speed_m_s dt, was the target's), so
-    the mixed history spanned the window and met the last fix. Joined to the chain that
-    predicts it best (its own, at its own velocity), it never spans the window (faster than
-    max_speed_m_s), and the target is taken once it is seen again."""
+    """#15, the rendered lost-and-found from the south: the target was seen for a moment (here 1 s:
+    too short for its fit to show it driving) and hid; the oncoming look-alike (8 m/s, the other
+    lane, 6 m off) came into view, was hidden for 1.2 s and, seen again past the target's last
+    spot, was confirmed at once: it was counted and fitted with the target's candidates (the
+    newest candidate within reach, consistency_m + max_speed_m_s dt, was the target's), so the
+    mixed history spanned the window and met the last fix. Joined to the chain that predicts it
+    best (its own, at its own velocity), it never spans the window (faster than max_speed_m_s),
+    and the target is taken once it is seen again."""
     g = _gated()
     _feed(g, 0.0, 6.0, lambda t: (-4.0 * t, 0.0))  # tracked driving west at 4 m/s
     g.predict(16.0)
@@ -365,9 +395,11 @@ def test_a_passing_look_alike_does_not_inherit_the_target_candidates():
     def look_alike(t):  # 6 m south, 8 m/s west: passes the target's last spot at 19.6 s
         return (-73.6 - 8.0 * (t - 19.6), -6.0)
 
-    assert not any(_feed(g, 16.0, 18.4, target))  # seen 2.4 s: shorter than the window
-    assert not any(_feed(g, 18.4, 19.0, look_alike))  # 9 m east of where the target hid
-    g.predict(20.2)  # the look-alike hidden 1.2 s: back 9.6 m on, 4.8 m past the target
+    assert _driving_after(4.0) > 1.0
+    assert not any(_feed(g, 16.0, 17.0, target))  # seen 1 s, then hidden
+    _hidden(g, 17.0, 18.4)
+    assert not any(_feed(g, 18.4, 19.0, look_alike))  # 5 m east of where the target hid
+    _hidden(g, 19.0, 20.2)  # the look-alike hidden 1.2 s: back 9.6 m on, 4.8 m past the target
     acc = _feed(g, 20.2, 23.2, look_alike)
     assert not any(acc) and g.status == TrackStatus.LOST
     acc = _feed(g, 25.0, 30.0, target)  # the target in the open again

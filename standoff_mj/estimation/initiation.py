@@ -32,7 +32,10 @@ goes to it unchanged (its own chi-square gate). While it has no track ("searchin
    at ``min_speed_m_s`` to ``max_speed_m_s`` over ``motion_window_s``: a parked look-alike
    inside the reach set is not the target that drove under cover (it goes on the clutter
    map); a target that parks in the open beyond the prediction is reacquired when it moves
-   again. Inside the prediction gate the M-of-N consistency is the only speed check.
+   again. A chain already seen driving like the target (:meth:`GatedInitiation._moving`:
+   its fit resolves the speed range and puts it inside, one unbroken sighting) need not
+   span the window: between buildings a car is in view for a few seconds only. Inside the
+   prediction gate the M-of-N consistency is the only speed check.
    While searching, a candidate beyond the cue's own gate (reached only as the gate grows at
    ``max_speed_m_s``) must likewise be a chain spanning the window whose position and
    velocity continue the cue (at rest +- ``ekf.init_velocity_std``): the continuity test.
@@ -190,13 +193,19 @@ class GatedInitiation:
         self.n_tentative += 1
         if recent + 1 < p.confirm_m:
             return False
+        # A lost target seen driving: its chain's fitted speed is above min_speed by more
+        # than the gate's sigmas of the fit. It may be confirmed before the chain spans the
+        # motion window (between buildings a car is in view for 2-5 s, and the scan finds
+        # it some way into that: lost-and-found on the model detector lost 8 of 20 seeds
+        # to chains of 2.0-2.6 s, docs/vision.md).
+        moving = ekf.status == TrackStatus.LOST and self._moving(consistent, z, t)
         if ekf.status == TrackStatus.LOST and not self._near_prediction(z, t):
             # Far from where the lost track should be, but within its reach: only a
             # candidate that moves is taken for the target; one that stands still for the
             # motion window is a parked look-alike (clutter).
             old = consistent[0]
             span = t - old[1]
-            if span < p.motion_window_s:
+            if span < p.motion_window_s and not moving:
                 return False
             moved = math.hypot(z[0] - old[2], z[1] - old[3])
             if moved < p.min_speed_m_s * span:
@@ -212,7 +221,7 @@ class GatedInitiation:
             # (reached only through the max_speed growth of the reach set, e.g. a look-alike
             # on a parallel road while the target is hidden): it must continue the cue.
             fix = self._cue_state() if far_cue else self._fix_state
-            verdict = self._continues_last_fix(consistent, z, t, fix)
+            verdict = self._continues_last_fix(consistent, z, t, fix, wait=not moving)
             if verdict is not True:
                 if verdict is not None:
                     # A moving car that is not the lost target: from now on it is another
@@ -478,7 +487,43 @@ class GatedInitiation:
         t0 = self._t0 if self._t0 is not None else e.t
         return xs, np.diag([sp, sp, sv, sv]), t0
 
-    def _continues_last_fix(self, chain, z: tuple[float, float], t: float, fix=None):
+    def _moving(self, chain, z: tuple[float, float], t: float) -> bool:
+        """Does the candidate's chain (``chain`` + ``z`` at ``t``, this frame's) drive like
+        the target? Its straight-line fit's speed exceeds ``min_speed_m_s`` by more than
+        sqrt(gate) (the 2-dof gate's sigmas) of the fit's velocity 1-sigma, ``consistency_m
+        / sqrt(sum (t - t_mean)^2)`` per axis, is at most ``max_speed_m_s``, and the fit is
+        fine enough to tell those apart; the chain
+        is one unbroken sighting (no run of missed frames longer than M-of-N allows,
+        ``confirm_n - confirm_m``): across a gap a chain
+        may hold two cars (one hidden, another come into view where it was), which the
+        motion window, not this shortcut, must sort out."""
+        p = self.params
+        frames = [c[0] for c in chain] + [self._frame]
+        if any(
+            b - a > p.confirm_n - p.confirm_m + 1 for a, b in zip(frames, frames[1:], strict=False)
+        ):
+            return False
+        pts = [(c[1], c[2], c[3]) for c in chain] + [(t, z[0], z[1])]
+        if len(pts) < 3:
+            return False
+        _, stt, _, _, vx, vy = _line_fit(pts)
+        if stt <= 0.0:
+            return False
+        sigma_v = p.consistency_m / math.sqrt(stt)
+        speed = math.hypot(vx, vy)
+        k = math.sqrt(self._gate) * sigma_v
+        # The fit must resolve the target's speed range (min_speed to max_speed) at the
+        # gate's confidence, 2 k < max - min (~1.5 s of frames here): a shorter chain's
+        # continuity test is too weak to tell the target from a look-alike (coop-street-real
+        # seed 2: a 1.0 s chain at 5.8 m/s, 29 m off the truth, was confirmed). Then it must
+        # drive (above min_speed by k) no faster than the fastest plausible target (a passing
+        # look-alike: inside the prediction gate nothing else checks its speed).
+        if 2.0 * k >= p.max_speed_m_s - p.min_speed_m_s:
+            return False
+        return p.min_speed_m_s + k < speed <= p.max_speed_m_s
+
+    def _continues_last_fix(self, chain, z: tuple[float, float], t: float, fix=None,
+                            wait: bool = True):  # fmt: skip
         """Is the candidate's chain the lost target, driven on under the EKF's own motion
         model since its last fix? The chain (``chain`` + ``z``, spanning at least
         ``motion_window_s``) is fitted with a straight line (least squares, each point
@@ -502,11 +547,14 @@ class GatedInitiation:
         ``fix``: ``(state [x, y, vx, vy], its (4, 4) covariance, time)``, the last fix's
         (:meth:`_fix`) or, while searching, the cue's (:meth:`_cue_state`); None: True.
 
+        ``wait``: a chain shorter than the window waits (None); false for a chain already
+        seen driving (:meth:`_moving`), whose fit's covariance carries its shortness.
+
         Returns True (it continues), None (the chain is shorter than the window: wait) or,
         refused, an :class:`_OtherTrack` of the chain's fit (another car)."""
         p = self.params
         pts = [(c[1], c[2], c[3]) for c in chain] + [(t, z[0], z[1])]
-        if t - pts[0][0] < p.motion_window_s:
+        if wait and t - pts[0][0] < p.motion_window_s:
             return None  # not yet: wait for a chain long enough to measure a velocity
         if fix is None:
             return True

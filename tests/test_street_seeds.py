@@ -1,0 +1,75 @@
+"""The street presets on the model detector reacquire their target on seeds that used to
+lose it for good (issue #26): between buildings the car is in view for 2-5 s and the scan
+finds it partway into that, so the lost track's motion test confirms a chain seen driving
+(its fitted speed significantly above ``initiation.min_speed_m_s``) before it spans the
+3 s motion window. The 20-seed table is ``make validate`` (validation/street_seeds.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from standoff_mj.estimation.ekf import chi2_ppf
+from standoff_mj.estimation.initiation import GatedInitiation
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location(
+        "street_seeds", ROOT / "validation" / "street_seeds.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# Seeds on which, before the sequential motion test, lost-and-found never reacquired after
+# the carport (last tracked at 76 s; chains of 2.0-2.6 s in the 4.7 s gaps between
+# buildings, then the 200 m gate cap) and occluded-street lost its target at 160 s. Seed 1
+# of lost-and-found, which converged before, fails now (seen 1.6 s before the cap): not
+# listed; the 20-seed table says so.
+FORMERLY_LOST = [("lost-and-found", 3), ("lost-and-found", 4), ("lost-and-found", 7),
+                 ("occluded-street", 4)]  # fmt: skip
+
+
+@pytest.mark.parametrize("preset, seed", FORMERLY_LOST)
+def test_the_street_target_is_reacquired_and_no_look_alike_taken(preset, seed):
+    o = _script().one((preset, seed))
+    assert o["ok"], o
+    assert o["look_alikes"] == 0 and o["all_reacquired"], o
+
+
+def test_a_parked_chain_is_not_taken_for_driving():
+    """_moving: a chain at rest, slower than min_speed or faster than max_speed is not seen driving
+    however long; one at the target's 4 m/s is within 2 s of frames (25 Hz, 2 m of noise
+    per axis: the fit's velocity 1-sigma 0.49 m/s, the test's margin 3.4 sigma; it also
+    resolves the 1-6 m/s speed range from ~1.5 s on)."""
+    import numpy as np
+
+    from standoff_mj.estimation.initiation_params import InitiationParams
+
+    g = GatedInitiation.__new__(GatedInitiation)
+    g.params = InitiationParams(enabled=True)
+    g._gate = chi2_ppf(g.params.gate_probability, 2)  # as __init__ sets it
+    rng = np.random.default_rng(0)
+    s_m = g.params.consistency_m
+    for speed, want in ((0.0, False), (0.5, False), (4.0, True), (8.0, False)):
+        for n in (10, 50, 75):  # 0.4, 2 and 3 s of frames
+            t = np.arange(n) * 0.04
+            pts = [(f, ti, speed * ti + rng.normal(0, s_m), 3.0 + rng.normal(0, s_m))
+                   for f, ti in enumerate(t)]  # fmt: skip
+            chain = [(f, ti, x, y, 1) for f, ti, x, y in pts[:-1]]
+            g._frame = pts[-1][0]  # the newest candidate is this frame's
+            got = g._moving(chain, pts[-1][2:], pts[-1][1])
+            if want and n < 50:
+                continue  # too short to tell at 2 m of noise: either answer is allowed
+            assert got == want, (speed, n, got)
+    # A gap longer than M-of-N allows (a car hidden, maybe another seen where it was): not
+    # this shortcut's to decide, however clearly the chain moves.
+    t = np.arange(75) * 0.04
+    chain = [(f if f < 40 else f + 10, ti, 4.0 * ti, 3.0, 1) for f, ti in enumerate(t)]
+    g._frame = chain[-1][0] + 1
+    assert g._moving(chain[:-1][:60], (4.0 * 3.0, 3.0), 3.0) is False
