@@ -28,6 +28,7 @@ from pathlib import Path
 
 from standoff_mj import params
 from standoff_mj.config.envelope import ENVELOPES, envelope_key, orbit_airspeed
+from standoff_mj.config.realism import REAL, REALISMS
 from standoff_mj.config.target import TARGET_PROFILES, ScenarioWarning, TargetSpec  # noqa: F401
 from standoff_mj.control.cascade import ControlParams
 from standoff_mj.estimation.ekf_params import EKFParams
@@ -369,6 +370,12 @@ class Scenario:
         default="6dof",
         metadata=params.key("", "'6dof' (MuJoCo quadrotor) or 'kinematic' (the paper's models)"),
     )
+    realism: str = field(
+        default="paper",
+        metadata=params.key(
+            "", "'paper' (as written) or 'real' (every real-vehicle model on; config/realism.py)"
+        ),
+    )
     uav: UavSpec = field(default_factory=UavSpec)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
     control: ControlParams = field(default_factory=ControlParams)
@@ -430,6 +437,8 @@ def _check(s: Scenario) -> None:
         _fail("seed", f"must be an integer >= 0, got {s.seed!r}")
     if s.model not in ("6dof", "kinematic"):
         _fail("model", f"must be '6dof' or 'kinematic', got {s.model!r}")
+    if s.realism not in REALISMS:
+        _fail("realism", f"must be one of {', '.join(map(repr, REALISMS))}, got {s.realism!r}")
     _check_faults(s)
     if s.traffic and s.model != "6dof":
         _fail("traffic", f"cars are bodies of the MuJoCo world: need model = '6dof', "
@@ -697,10 +706,40 @@ def _copy_tables(d):
     return {k: _copy_tables(v) for k, v in d.items()} if isinstance(d, dict) else d
 
 
+def _with_realism(data: dict) -> dict:
+    """``data`` with :data:`~standoff_mj.config.realism.REAL`'s keys filled in where it
+    sets ``realism = "real"`` and does not name them itself."""
+    if data.get("realism") != "real":
+        return data
+    out = _copy_tables(data)
+    for key, (value, _why) in REAL.items():
+        *head, last = key.split(".")
+        node = out
+        for part in head:
+            if not isinstance(node.get(part, {}), dict):
+                break  # a malformed section: from_dict names it
+            node = node.setdefault(part, {})
+        else:
+            node.setdefault(last, value)
+    return out
+
+
+def _realism_defaults() -> dict[str, object]:
+    """:data:`REAL`'s keys at their defaults (what ``realism = "paper"`` puts back)."""
+    d = to_dict(Scenario())
+    out = {}
+    for key in REAL:
+        node = d
+        for part in key.split("."):
+            node = node[part]
+        out[key] = node
+    return out
+
+
 def from_dict(cls, data: dict, path: str = ""):
     """Build the dataclass ``cls`` from a nested dict, rejecting unknown keys."""
     if cls is Scenario:
-        data = _move_keys(data)
+        data = _with_realism(_move_keys(data))
     if cls is TargetSpec:
         return TargetSpec.from_flat(data, _coerce, _fail, path)
     if cls is SensorsSpec:
@@ -953,6 +992,18 @@ def apply_overrides(
             raise ScenarioError(
                 f"{key}: unknown key in {label} {item!r} (allowed here: {', '.join(node)})"
             )
+        if key == "realism" and value != node.get("realism") and value in REALISMS:
+            # Every REAL key to its realism's value (later items of the list still win).
+            table = {k: v for k, (v, _) in REAL.items()} if value == "real" else _realism_defaults()
+            for k, v in table.items():
+                if k == "sensors.profile":
+                    data["sensors"] = to_dict(profile(v))
+                    continue
+                *head, last = k.split(".")
+                n = data
+                for part in head:
+                    n = n.setdefault(part, {})
+                n[last] = v
         if key == "sensors.profile" and value != node.get("profile"):
             # Another profile: its figures, not the old profile's.
             try:
