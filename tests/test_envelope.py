@@ -37,7 +37,9 @@ def test_each_rotor_model_holds_its_declared_envelope_and_not_more(model):
 def test_an_orbit_beyond_the_envelope_is_warned_about():
     """guidance.speed plus the mean wind above the rotor model's airspeed: a warning that
     names both; within it, none."""
-    base = sc.load("paper-2d-moving-real")
+    # The audit's case: the paper's 20 m/s on the rotor-speed model (inflow map) in 4.2 m/s.
+    audit = ["guidance.speed=20.0", "rotors.thrust_map='inflow'", "wind.velocity=[0.0, 0.0, 0.0]"]
+    base = sc.apply_overrides(sc.load("paper-2d-moving-real"), audit)
     over = ["rotors.model='speed'", "wind.velocity=[4.2, 0.0, 0.0]"]
     named = r"guidance\.speed: 20\.0 m/s .* 24\.2 m/s.*'speed'"
     with pytest.warns(sc.ScenarioWarning, match=named):
@@ -45,6 +47,10 @@ def test_an_orbit_beyond_the_envelope_is_warned_about():
     with warnings.catch_warnings():
         warnings.simplefilter("error", sc.ScenarioWarning)
         sc.apply_overrides(base, ["rotors.model='speed'"])  # 20 m/s in still air: held
+        # The preset itself: 15 m/s plus its 2 m/s wind on the power train (19 m/s): held.
+        sc.load("paper-2d-moving-real")
+    with pytest.warns(sc.ScenarioWarning, match=r"19\.2 m/s.*'esc'"):
+        sc.apply_overrides(sc.load("paper-2d-moving-real"), ["wind.velocity=[4.2, 0.0, 0.0]"])
 
 
 def test_below_the_tilt_limit_the_speed_is_the_command_not_the_limit():

@@ -93,7 +93,7 @@ def _mc(preset, seeds, duration, *extra):
 
 @pytest.fixture(scope="module")
 def moving():
-    """4 seeds x 60 s of paper-2d-moving-real: approach at 20 m/s, turn-in, orbit."""
+    """4 seeds x 60 s of paper-2d-moving-real: the approach at 15 m/s, the turn-in."""
     return _mc("paper-2d-moving-real", 4, 60.0)
 
 
@@ -102,7 +102,8 @@ def test_navigator_on_a_manoeuvring_record_within_its_covariance(moving):
     import standoff_mj
     from standoff_mj.estimation.nav import attitude_error
 
-    r = standoff_mj.run(standoff_mj.load_scenario("paper-2d-moving-real", ["duration=60"]))
+    # 90 s: at the preset's 15 m/s the turn onto the orbit is past 60 s.
+    r = standoff_mj.run(standoff_mj.load_scenario("paper-2d-moving-real", ["duration=90"]))
     L = r.log
     # The record manoeuvres: horizontal accelerations of several m/s^2 and a turn of more
     # than 90 deg of course.

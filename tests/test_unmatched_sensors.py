@@ -228,7 +228,10 @@ def test_the_power_train_feeds_its_motor_currents_to_the_magnetometer():
     from standoff_mj.sim.build import build_rollout
     from standoff_mj.world.rotors import RotorSpeedModel
 
-    s = sc.apply_overrides(sc.load("paper-2d-moving-real"), ['sensors.profile="unmatched"'])
+    s = sc.apply_overrides(
+        sc.load("paper-2d-moving-real"),
+        ['sensors.profile="unmatched"', 'rotors.model="force_lag"', 'rotors.thrust_map="inflow"'],
+    )
     # Without a power train: the thrust-command estimate (ThrustCurrent).
     ro = build_rollout(s)
     assert isinstance(ro.chains[0].navigator.mag.current_source, ThrustCurrent)
