@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from standoff_mj.estimation.kalman_kernel import inverse
+from standoff_mj.estimation.kalman_kernel import inverse, mul, mul_t
 from standoff_mj.frames import quat_mul, quat_to_mat
 from standoff_mj.jit import kernel_set
 from standoff_mj.kernel_layout import Layout
@@ -39,6 +39,7 @@ __all__ = [
     "predict_cov",
     "rotvec_quat",
     "step",
+    "transform",
 ]
 
 # The error state dx (nav.py's module docstring), true minus estimate.
@@ -144,6 +145,22 @@ def mul_bt_sparse(M: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
             out[i, j] = X[j, i]
 
 
+def transform(L: np.ndarray, P_: np.ndarray, A: np.ndarray, add: np.ndarray) -> None:
+    """In place: ``P_ <- L P_ L^T + add`` and ``A <- L A`` (L's zeros skipped): a covariance
+    step (L = Phi, add = Q) or a Joseph update (L = I - K H, add = K R K^T)."""
+    n = P_.shape[0]
+    M = np.empty((n, n))
+    mul_sparse(L, P_, M)
+    mul_bt_sparse(M, L, P_)
+    for i in range(n):
+        for j in range(n):
+            P_[i, j] += add[i, j]
+    mul_sparse(L, A, M)
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = M[i, j]
+
+
 def predict_cov(X: np.ndarray, P_: np.ndarray, A: np.ndarray, prm: np.ndarray, dt: float) -> None:
     """Propagate P (and the error transition A) over ``dt`` [s] at the current attitude
     and specific force: first-order Phi, trapezoidal Q, the Gauss-Markov states exact;
@@ -198,16 +215,7 @@ def predict_cov(X: np.ndarray, P_: np.ndarray, A: np.ndarray, prm: np.ndarray, d
         Q[BN + i, BN + i] = s * s * (1.0 - phi_n * phi_n)
     s = prm[K_SBH]
     Q[BH, BH] = s * s * (1.0 - phi_h * phi_h) + prm[K_QBH_RW] * dt
-    M = np.empty((n, n))
-    mul_sparse(Phi, P_, M)
-    mul_bt_sparse(M, Phi, P_)
-    for i in range(n):
-        for j in range(n):
-            P_[i, j] += Q[i, j]
-    mul_sparse(Phi, A, M)
-    for i in range(n):
-        for j in range(n):
-            A[i, j] = M[i, j]
+    transform(Phi, P_, A, Q)
     for i in range(3):
         X[X_BN + i] *= phi_n
     X[X_BH] *= phi_h
@@ -254,12 +262,7 @@ def correct(
             S[i, j] += Rm[i, j]
     Si = inverse(S)
     K = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(m):
-                s += PHt[i, k] * Si[k, j]
-            K[i, j] = s
+    mul(PHt, Si, K)
     dx = np.empty(n)
     for i in range(n):
         s = 0.0
@@ -271,26 +274,11 @@ def correct(
     for i in range(n):
         for j in range(n):
             IKH[i, j] = (1.0 if i == j else 0.0) - IKH[i, j]
-    M = np.empty((n, n))
-    mul_sparse(IKH, P_, M)
-    mul_bt_sparse(M, IKH, P_)
     KR = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(m):
-                s += K[i, k] * Rm[k, j]
-            KR[i, j] = s
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for k in range(m):
-                s += KR[i, k] * K[j, k]
-            P_[i, j] += s
-    mul_sparse(IKH, A, M)
-    for i in range(n):
-        for j in range(n):
-            A[i, j] = M[i, j]
+    mul(K, Rm, KR)
+    KRK = np.empty((n, n))
+    mul_t(KR, K, KRK)
+    transform(IKH, P_, A, KRK)
     inject(X, dx)
     nis = 0.0
     for j in range(m):
@@ -427,20 +415,23 @@ def step(
 @kernel_set
 def compiled(numba) -> dict:
     """:func:`step` (with the functions it calls, ``frames``' quaternion product and matrix
-    and :mod:`~standoff_mj.estimation.kalman_kernel`'s inverse) compiled by numba, once per
-    process, where a navigator is constructed (:mod:`standoff_mj.jit`)."""
+    and :mod:`~standoff_mj.estimation.kalman_kernel`'s inverse and products) compiled by
+    numba, once per process, where a navigator is constructed (:mod:`standoff_mj.jit`)."""
     f, b = numba.float64, numba.boolean
     v, c = numba.float64[::1], numba.float64[:, ::1]
     t3, t4 = numba.types.UniTuple(f, 3), numba.types.UniTuple(f, 4)
     t7, t8, t9 = (numba.types.UniTuple(f, k) for k in (7, 8, 9))
     return {
         inverse: c(c),
+        mul: numba.void(c, c, c),
+        mul_t: numba.void(c, c, c),
         quat_mul: t4(t4, t4),
         quat_to_mat: t9(t4),
         rotvec_quat: t4(t3),
         normalise: t4(t4),
         mul_sparse: numba.void(c, c, c),
         mul_bt_sparse: numba.void(c, c, c),
+        transform: numba.void(c, c, c, c),
         predict_cov: numba.void(v, c, c, v, f),
         inject: numba.void(v, v),
         correct: f(v, c, c, c, v, c),
