@@ -26,6 +26,11 @@ REAL: dict[str, tuple[object, str]] = {
         "esc",
         "PX4's thrust-to-throttle map, ESC, motors and a sagging battery (the actuator chain)",
     ),
+    "control.thrust_efficiency.enabled": (
+        True,
+        "the collective scaled by the thrust efficiency the accelerometer sees (PX4's "
+        "hover-thrust estimator's job): the static thrust curve knows no inflow",
+    ),
     "control.velocity.descent_rate_max": (
         3.0,
         "below the vortex-ring boundary 0.5 v_h = 3.1 m/s of this vehicle",

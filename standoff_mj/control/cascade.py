@@ -11,7 +11,7 @@ step, and passes the output of one loop to the next. It is a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,6 +22,7 @@ from standoff_mj.control.gains import AttitudeGains, RateGains
 from standoff_mj.control.mixer import Mixer
 from standoff_mj.control.rate import RateController
 from standoff_mj.control.setpoints import AttitudeSetpoint, RateSetpoint
+from standoff_mj.control.thrust_efficiency import ThrustEfficiency, ThrustEfficiencyParams
 from standoff_mj.control.velocity import VelocityController, VelocityGains
 from standoff_mj.frames import Quat, Vec3, quat_from_yaw
 from standoff_mj.params import key
@@ -45,6 +46,7 @@ class ControlParams:
     )
     attitude_hz: float = field(default=250.0, metadata=key("Hz", "attitude loop rate"))
     rate_hz: float = field(default=250.0, metadata=key("Hz", "rate loop and mixer rate"))
+    thrust_efficiency: ThrustEfficiencyParams = field(default_factory=ThrustEfficiencyParams)
 
 
 class Cascade:
@@ -100,6 +102,11 @@ class Cascade:
         self._tick = kernel.inner_tick
         self._tick_views = kernel.inner_tick_views
         self._hover = vehicle.mass * vehicle.gravity
+        te = params.thrust_efficiency
+        # Below 20 % of hover the vehicle is on the ground or idling: no information.
+        self.thrust_efficiency = (ThrustEfficiency(te, vehicle.mass, params.velocity_hz,
+                                                   0.2 * self._hover)
+                                  if te.enabled else None)  # fmt: skip
         self.reset()
 
     @classmethod
@@ -151,6 +158,8 @@ class Cascade:
         self._st[ik.S_K] = 0.0
         self.rate_sp = RateSetpoint((0.0, 0.0, 0.0), self._hover)
         self._st[ik.S_F : ik.S_F + 4] = self._hover / 4
+        if self.thrust_efficiency is not None:
+            self.thrust_efficiency.reset()
 
     @property
     def attitude_sp(self) -> AttitudeSetpoint:
@@ -188,9 +197,21 @@ class Cascade:
         (used with ``control.velocity.drag_airspeed``)."""
         self.velocity.set_wind_estimate(wind_w)
 
+    def set_specific_force(self, f_b: Vec3) -> None:
+        """The accelerometer's specific force [m/s^2, body FLU] of this velocity step, for
+        the thrust-efficiency estimate (``control.thrust_efficiency``; ignored when off):
+        the collective commanded now produced it."""
+        if self.thrust_efficiency is not None:
+            self.thrust_efficiency.update(f_b[2], float(self._st[ik.S_F : ik.S_F + 4].sum()))
+
     def update_velocity(self, state: VehicleState, sp: VelocitySetpoint) -> AttitudeSetpoint:
-        """Velocity loop (at ``velocity_hz``)."""
-        self.attitude_sp = sp = self.velocity.update(state, sp)
+        """Velocity loop (at ``velocity_hz``); with ``control.thrust_efficiency`` on, its
+        collective divided by the estimated efficiency (what the rotors deliver is what the
+        loop asked for)."""
+        sp = self.velocity.update(state, sp)
+        if self.thrust_efficiency is not None:
+            sp = replace(sp, thrust=sp.thrust / self.thrust_efficiency.eta)
+        self.attitude_sp = sp
         return sp
 
     def update_attitude(self, quat_wb: Quat) -> RateSetpoint:

@@ -42,6 +42,7 @@ LOG_COPIES = 3
 BLOCK_COLUMNS = 24
 NAV_COLUMNS = 3 + 3 + 4 + 81  # nav_pos, nav_vel, nav_quat, nav_cov (navigation.source)
 EKF_COV_COLUMNS = 36  # target_est_cov (ekf.log_covariance)
+POWER_COLUMNS = 4 + 4 + 1 + 1 + 1 + 1  # throttle, motor_current, battery V, A, SoC, its estimate
 FLEET_COLUMNS = 3 + 3 + 1 + 1 + 3  # per vehicle: fleet_pos, _vel, _phase, _speed, _est_pos
 # In a fleet every block column is stacked again per vehicle (fleet_<name>, sim.fleet_log),
 # the SERIES ones the blocks fill included (rotor_cmd 4, gimbal 2).
@@ -103,6 +104,8 @@ def footprint(s: Scenario) -> Footprint:
             blocks += NAV_COLUMNS
         if s.ekf.log_covariance:
             blocks += EKF_COV_COLUMNS
+        if s.rotors.thrust_map == "esc":
+            blocks += POWER_COLUMNS
         # Vehicle 0's own columns, and in a fleet every vehicle's again, stacked.
         columns += blocks + ((blocks + STACKED_SERIES_COLUMNS) * v if v > 1 else 0)
         events = math.ceil(s.duration * s.camera.rate_hz) + 2

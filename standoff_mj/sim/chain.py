@@ -73,6 +73,8 @@ class VehicleChain:
         if wind_observer is not None and specific_force is None:
             raise ValueError("a wind observer needs specific_force (the accelerometer)")
         self._set_wind = getattr(controller, "set_wind_estimate", None)
+        # The same accelerometer sample feeds the controller's thrust-efficiency estimate.
+        self._set_specific_force = getattr(controller, "set_specific_force", None)
         # The guidance's wind term (guidance.wind = "observer") and the fleet's phase take
         # the estimate's mean: first-order low-pass of time constant
         # wind_mean_time_constant [s] (0: the estimate itself). The velocity loop rejects
@@ -261,7 +263,10 @@ class VehicleChain:
     def _task_wind_observer(self) -> None:
         rd = self._rotor_drag
         c = None if rd is None else rd()
-        w = self.wind_observer.update(self.nav_state(), self._specific_force(), c)
+        f = self._specific_force()
+        w = self.wind_observer.update(self.nav_state(), f, c)
+        if self._set_specific_force is not None:
+            self._set_specific_force(f)
         if self._set_wind is not None:
             self._set_wind(w)
         tau = self._wind_tau

@@ -100,6 +100,12 @@ def build_vehicle(s, sim: Simulation, i: int, truth, cue, streams: VehicleStream
             f"{s.wind_observer.source!r}) on a vehicle with a drag model"
         )
     wo = _wind_observer(s, sim, navigator, streams.wind_observer, i) if observe else (None,) * 3
+    if s.control.thrust_efficiency.enabled and wo[0] is None:
+        raise ValueError(
+            "control.thrust_efficiency.enabled needs the accelerometer of the wind observer: "
+            f'wind_observer.source = "observer" (got {s.wind_observer.source!r}) on a '
+            "vehicle with a drag model"
+        )
     # The estimate's mean only where the wind term flies it (and the phase is taken on it).
     wind_mean = s.guidance.wind_time_constant if s.guidance.wind == "observer" else 0.0
     return VehicleChain(i, sim, truth, sensor=sensor, estimator=estimator, guidance=guidance,
