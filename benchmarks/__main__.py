@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import math
 import os
 import platform
 import statistics
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 STAGES = (
     "target", "wind_observer", "sensor", "estimator", "guidance", "guidance_velocity", "velocity",
     "inner", "log",
-    "health",
+    "health", "navigator", "inner_nav",
 )  # fmt: skip
 
 
@@ -177,13 +178,34 @@ def feature_ratios(duration: float, reps: int) -> dict[str, dict]:
     }
 
 
-def rendered_cost(duration: float, reps: int) -> dict:
+def navigator_update_us(n: int = 2500, reps: int = 5) -> float:
+    """One ``InsGnssNavigator.update`` of paper-2d-moving-real (the IMU, magnetometer,
+    barometer and GNSS reads and the compiled filter step: strapdown every call, covariance
+    1 in 5, mag and baro 1 in 10, a fix 1 in 25) [us], best of ``reps`` blocks of ``n``, on a
+    rollout flown 2 s (so it was done: the navigator has fused)."""
+    ro = build_rollout(sc.apply_overrides(sc.load("paper-2d-moving-real"), ["duration=60"]))
+    ro.start()
+    ro.advance(2000)
+    nav = ro.navigator
+    if nav is None or nav.n_gnss == 0:
+        raise RuntimeError("navigator_update_us: no navigator, or it fused no fix in 2 s")
+    t0, best = nav.estimate().t, math.inf
+    for rep in range(reps):
+        t = time.perf_counter()
+        for i in range(n):
+            nav.update(t0 + (rep * n + i + 1) * 0.004)
+        best = min(best, (time.perf_counter() - t) / n * 1e6)
+    ro.finish()
+    return best
+
+
+def rendered_cost(duration: float, reps: int, extra: tuple[str, ...] = ()) -> dict:
     """paper-2d-moving on the rendered detector (320x240, llvmpipe here) against the model
     detector, interleaved rep by rep: the ratio of wall times (median of per-rep ratios)
     and the rendered loop's real-time factor. Short runs: a rendered 400 s run takes
     minutes. Each run must fly its whole duration."""
     base = sc.apply_overrides(sc.load("paper-2d-moving"), [f"duration={duration}"])
-    rend = sc.apply_overrides(base, ['camera.detector="rendered"'])
+    rend = sc.apply_overrides(base, ['camera.detector="rendered"', *extra])
     tm, tr = [], []
     for _ in range(reps):
         for s, out in ((base, tm), (rend, tr)):
@@ -510,6 +532,9 @@ def main(argv=None) -> int:
         rc = rendered_cost(20.0, 2 if a.quick else 3)
         add("closed loop, rendered detector 320x240 / model detector, paper-2d-moving, 20 s",
             f"{rc['ratio']:.3f} (RTF {rc['rtf']:.1f})")  # fmt: skip
+        rw = rendered_cost(20.0, 2 if a.quick else 3, ("camera.window_px=64",))
+        add("  the same with a 64 px window (camera.window_px)",
+            f"{rw['ratio']:.3f} (RTF {rw['rtf']:.1f})")  # fmt: skip
     if "realistic" not in skip:
         r = realistic_comparison(dur / 4, reps)
         add(
@@ -518,10 +543,18 @@ def main(argv=None) -> int:
             f"{r['real_steps_per_s']:,.0f}",
         )
         add("  ratio realistic / ideal sensors (median of per-rep ratios)", f"{r['ratio']:.3f}")
+        lr = closed_loop_lockstep("paper-2d-moving-real", dur / 2)
+        add(f"lockstep ({dur / 2:.0f} s): paper-2d-moving-real (a real vehicle) / bare",
+            f"{lr['ratio']:.3f} (RTF {lr['rtf']:.0f}; "
+            f"bare {lr['bare_us']:.2f} us/step)")  # fmt: skip
+        add("  one navigator update (sensors + compiled filter step) [us]",
+            f"{navigator_update_us():.2f}")  # fmt: skip
     if "profile" not in skip:
-        prof = stage_profile("paper-2d-moving", dur / 4)
-        for k, (share, us) in sorted(prof.items(), key=lambda kv: -kv[1][0]):
-            add(f"  profile: {k}", f"{100 * share:5.1f} % ({us:.2f} us per physics step)")
+        for name in ("paper-2d-moving", "paper-2d-moving-real"):
+            prof = stage_profile(name, dur / 4)
+            for k, (share, us) in sorted(prof.items(), key=lambda kv: -kv[1][0]):
+                add(f"  profile {name}: {k}",
+                    f"{100 * share:5.1f} % ({us:.2f} us per physics step)")  # fmt: skip
     if "fleet" not in skip:
         for n, ratio in fleet_cost(dur / 4, reps).items():
             add(f"fleet: coop-2d-moving, {n} vehicles / 1 vehicle, wall time [-]", f"{ratio:.2f}")
