@@ -175,18 +175,23 @@ class InsGnssNavigator:
         self._est: VehicleState | None = None
 
     # ------------------------------------------------------------------ state
-    # The nominal state lives in one vector for the compiled step (nav_kernel.STATE); these
-    # read it (views: a copy is the caller's to take).
+    # The nominal state lives in one vector for the compiled step (nav_kernel.STATE); the
+    # properties read it through read-only views (a copy is the caller's to take).
     def _slot(self, name: str) -> np.ndarray:
         i, n = _X[name]
         return self._X[i : i + n]
 
-    p = property(lambda self: self._slot("p"), doc="Position [m], world ENU (a view).")
-    v = property(lambda self: self._slot("v"), doc="Velocity [m/s], world ENU (a view).")
-    bg = property(lambda self: self._slot("bg"), doc="Gyro bias [rad/s], body FLU (a view).")
-    ba = property(lambda self: self._slot("ba"), doc="Accelerometer bias [m/s^2], body (a view).")
-    bm = property(lambda self: self._slot("bm"), doc="Magnetometer bias [T], body FLU (a view).")
-    bn = property(lambda self: self._slot("bn"), doc="GNSS position bias [m], world (a view).")
+    def _view(self, name: str) -> np.ndarray:
+        v = self._slot(name)
+        v.flags.writeable = False
+        return v
+
+    p = property(lambda self: self._view("p"), doc="Position [m], world ENU (read-only view).")
+    v = property(lambda self: self._view("v"), doc="Velocity [m/s], world ENU (read-only view).")
+    bg = property(lambda self: self._view("bg"), doc="Gyro bias [rad/s], body FLU (read-only).")
+    ba = property(lambda self: self._view("ba"), doc="Accel bias [m/s^2], body FLU (read-only).")
+    bm = property(lambda self: self._view("bm"), doc="Magnetometer bias [T], body FLU (read-only).")
+    bn = property(lambda self: self._view("bn"), doc="GNSS position bias [m], world (read-only).")
     bh = property(lambda self: float(self._X[_X["bh"][0]]), doc="Barometer drift [m].")
     bo = property(lambda self: float(self._X[_X["bo"][0]]), doc="Barometer offset [m].")
 
