@@ -1,6 +1,7 @@
 """Issue #24.3: a run's memory and disk estimate bounds the real one, and the kinematic
 models refuse a run that cannot fit before doing any work."""
 
+import math
 import time
 import tracemalloc
 
@@ -69,3 +70,11 @@ def test_kinematic_models_refuse_a_run_that_cannot_fit(monkeypatch):
         kinematic.simulate_point_mass(params, target, (600.0, 0.0, 100.0), duration=100.0)
     log = kinematic.simulate_point_mass(params, target, (600.0, 0.0, 100.0), duration=5.0)
     assert len(log.t) == 501  # 501 steps x 384 B fit in 0.8 MB
+
+
+def test_the_power_train_columns_are_the_rotor_blocks():
+    """budget.POWER_COLUMNS (kept in the light budget module) is the rotor block's declared
+    power-train columns, counted: a column added there must be counted here."""
+    from standoff_mj.world.rotors import _POWER_COLUMNS
+
+    assert budget.POWER_COLUMNS == sum(math.prod(sh) for sh in _POWER_COLUMNS.values())

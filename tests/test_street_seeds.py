@@ -47,13 +47,18 @@ def test_a_parked_chain_is_not_taken_for_driving():
     however long; one at the target's 4 m/s is within 2 s of frames (25 Hz, 2 m of noise
     per axis: the fit's velocity 1-sigma 0.49 m/s, the test's margin 3.4 sigma; it also
     resolves the 1-6 m/s speed range from ~1.5 s on)."""
+    import math
+
     import numpy as np
 
+    from standoff_mj.estimation.ekf import EKFParams, TargetEKF
     from standoff_mj.estimation.initiation_params import InitiationParams
+    from standoff_mj.sensing.camera import CameraIntrinsics
 
-    g = GatedInitiation.__new__(GatedInitiation)
-    g.params = InitiationParams(enabled=True)
-    g._gate = chi2_ppf(g.params.gate_probability, 2)  # as __init__ sets it
+    intr = CameraIntrinsics(640, 480, math.radians(12.0))
+    g = GatedInitiation(TargetEKF(EKFParams(), intr, 0.75, (0.0, 0.0, 0.0)),
+                        InitiationParams(enabled=True))  # fmt: skip
+    assert g._gate == chi2_ppf(g.params.gate_probability, 2)
     rng = np.random.default_rng(0)
     s_m = g.params.consistency_m
     for speed, want in ((0.0, False), (0.5, False), (4.0, True), (8.0, False)):
@@ -67,9 +72,12 @@ def test_a_parked_chain_is_not_taken_for_driving():
             if want and n < 50:
                 continue  # too short to tell at 2 m of noise: either answer is allowed
             assert got == want, (speed, n, got)
-    # A gap longer than M-of-N allows (a car hidden, maybe another seen where it was): not
-    # this shortcut's to decide, however clearly the chain moves.
-    t = np.arange(75) * 0.04
-    chain = [(f if f < 40 else f + 10, ti, 4.0 * ti, 3.0, 1) for f, ti in enumerate(t)]
-    g._frame = chain[-1][0] + 1
-    assert g._moving(chain[:-1][:60], (4.0 * 3.0, 3.0), 3.0) is False
+    # The same noise-free 4 m/s chain over 3 s, once unbroken (driving) and once with 11
+    # frames missed in the middle (M-of-N allows 5 + 1): across the gap it may hold two
+    # cars, not this shortcut's to decide, however clearly it moves.
+    for gap, want in ((0, True), (11, False)):
+        frames = [f if f < 40 else f + gap for f in range(76)]
+        chain = [(f, 0.04 * f, 4.0 * 0.04 * f, 3.0, 1) for f in frames[:-1]]
+        g._frame = frames[-1]
+        z_t = 0.04 * frames[-1]
+        assert g._moving(chain, (4.0 * z_t, 3.0), z_t) is want, gap

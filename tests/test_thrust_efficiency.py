@@ -80,11 +80,14 @@ def test_off_changes_nothing_on_it_scales_the_collective(monkeypatch):
 def test_on_the_power_train_it_holds_a_static_orbit_tighter():
     """paper-2d-static-real as a real vehicle (realism = "real", 15 m/s, 2 m/s wind), seed 15
     (the worst of 30 without it): the standoff RMS over the final 60 s halves, 4.02 -> 2.14 m
-    measured, under the issue's 2 % R = 4 m; the static thrust curve's lag otherwise sits in
-    the velocity loop's integrators."""
+    measured (ratio 0.53), and ends under the issue's 2 % R = 4 m; without it the thrust
+    curve's loss sits in the velocity loop's integrators, which lag it around the orbit."""
     sets = ['realism="real"', "guidance.speed=15.0", "wind.velocity=[2.0, 0.0, 0.0]", "seed=15"]
     off = standoff_mj.run(standoff_mj.load_scenario("paper-2d-static-real", [
         *sets, "control.thrust_efficiency.enabled=false"])).metrics  # fmt: skip
     on = standoff_mj.run(standoff_mj.load_scenario("paper-2d-static-real", [
         *sets, "control.thrust_efficiency.enabled=true"])).metrics  # fmt: skip
-    assert off.standoff_rms > 0.02 * 200.0 > on.standoff_rms, (off.standoff_rms, on.standoff_rms)
+    # 0.7: the measured 0.53 with room for seed-to-seed rounding changes, far from 1 (no
+    # effect); the bound on `on` is the issue's.
+    assert on.standoff_rms <= 0.7 * off.standoff_rms, (off.standoff_rms, on.standoff_rms)
+    assert on.standoff_rms <= 0.02 * 200.0, on.standoff_rms

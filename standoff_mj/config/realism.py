@@ -39,6 +39,7 @@ REAL: dict[str, tuple[object, str]] = {
         "light",
         "MIL-HDBK-1797 light Dryden intensities (sigma_u 1.1 m/s at 100 m): 3 sigma on top "
         "of a 15 m/s orbit stays inside the power train's 19 m/s; the mean wind is the "
-        "scenario's (MIL-HDBK-1797's own 7.7 m/s at 20 ft, ~13 m/s at 100 m, is not)",
+        "scenario's (MIL-HDBK-1797's own, 7.7 m/s at 20 ft and 12.1 m/s at 100 m on the "
+        "log profile, is not)",
     ),
 }

@@ -706,6 +706,22 @@ def _copy_tables(d):
     return {k: _copy_tables(v) for k, v in d.items()} if isinstance(d, dict) else d
 
 
+def _put(data: dict, key: str, value: object, keep: bool) -> None:
+    """Set the dotted ``key`` of the nested dict ``data`` to ``value`` (``keep``: only where
+    it is not set), making its sections; a section that is not a table is left for
+    from_dict to name."""
+    *head, last = key.split(".")
+    node = data
+    for part in head:
+        if not isinstance(node.get(part, {}), dict):
+            return
+        node = node.setdefault(part, {})
+    if keep:
+        node.setdefault(last, value)
+    else:
+        node[last] = value
+
+
 def _with_realism(data: dict) -> dict:
     """``data`` with :data:`~standoff_mj.config.realism.REAL`'s keys filled in where it
     sets ``realism = "real"`` and does not name them itself."""
@@ -713,14 +729,7 @@ def _with_realism(data: dict) -> dict:
         return data
     out = _copy_tables(data)
     for key, (value, _why) in REAL.items():
-        *head, last = key.split(".")
-        node = out
-        for part in head:
-            if not isinstance(node.get(part, {}), dict):
-                break  # a malformed section: from_dict names it
-            node = node.setdefault(part, {})
-        else:
-            node.setdefault(last, value)
+        _put(out, key, value, keep=True)
     return out
 
 
@@ -996,14 +1005,10 @@ def apply_overrides(
             # Every REAL key to its realism's value (later items of the list still win).
             table = {k: v for k, (v, _) in REAL.items()} if value == "real" else _realism_defaults()
             for k, v in table.items():
-                if k == "sensors.profile":
+                if k == "sensors.profile":  # the profile's figures, as for --set below
                     data["sensors"] = to_dict(profile(v))
-                    continue
-                *head, last = k.split(".")
-                n = data
-                for part in head:
-                    n = n.setdefault(part, {})
-                n[last] = v
+                else:
+                    _put(data, k, v, keep=False)
         if key == "sensors.profile" and value != node.get("profile"):
             # Another profile: its figures, not the old profile's.
             try:

@@ -220,7 +220,6 @@ class InsGnssNavigator:
         self._slot("v")[:] = v0
         self._slot("q")[:] = normalise(q)
         self._slot("f")[:] = (0.0, 0.0, -self._g[2])
-        self._slot("w")[:] = initial.rate_b
         self._hist[:] = 0.0
         self.P = self._p0.copy()
         self.gnss.reset()

@@ -70,13 +70,12 @@ STATE = Layout(
     "bh",  # barometer Gauss-Markov drift [m]
     "bo",  # barometer turn-on offset [m]
     ("corr", 6),  # position and velocity corrections injected since the history began
-    ("w", 3),  # the latest rate, gyro minus its bias [rad/s], body FLU
     ("f", 3),  # the latest specific force, accelerometer minus its bias [m/s^2], body FLU
     "dt_acc",  # IMU time since the last covariance step [s]
     "hist_head",
     "hist_n",
 )
-(X_P, X_V, X_Q, X_BG, X_BA, X_BM, X_BN, X_BH, X_BO, X_CORR, X_W, X_F, X_DTACC, X_HEAD,
+(X_P, X_V, X_Q, X_BG, X_BA, X_BM, X_BN, X_BH, X_BO, X_CORR, X_F, X_DTACC, X_HEAD,
  X_HN) = STATE.offsets(*STATE.slots)  # fmt: skip
 
 PRM = Layout(
@@ -388,7 +387,6 @@ def step(
             X[X_P + i] += v * dt + 0.5 * a * dt * dt
             X[X_V + i] = v + a * dt
         X[X_DTACC] += dt
-    X[X_W], X[X_W + 1], X[X_W + 2] = w0, w1, w2
     X[X_F], X[X_F + 1], X[X_F + 2] = f0, f1, f2
     L = hist.shape[0]
     e = int(X[X_HEAD])
