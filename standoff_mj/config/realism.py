@@ -42,4 +42,10 @@ REAL: dict[str, tuple[object, str]] = {
         "scenario's (MIL-HDBK-1797's own, 7.7 m/s at 20 ft and 12.1 m/s at 100 m on the "
         "log profile, is not)",
     ),
+    "wind.turbulence_model": (
+        "field",
+        "one frozen Dryden field carried by the mean wind, sampled where each vehicle is: "
+        "its turbulence passes it at its own airspeed, and a fleet's vehicles feel gusts "
+        "correlated by their separation",
+    ),
 }

@@ -46,6 +46,7 @@ from standoff_mj.faults.spec import FailsafeSpec, FaultSpec
 from standoff_mj.guidance.search import SEARCH, SearchGuidance
 from standoff_mj.sensing.gnss import GnssFix
 from standoff_mj.signals import VelocitySetpoint
+from standoff_mj.world.wind import WindField
 
 __all__ = [
     "MotorFault",
@@ -951,7 +952,10 @@ def fault_wraps(
 
     def scene(_, blocks, sim):
         gusts = [f for f in faults if f.kind == "wind_gust"]
-        out = [*blocks, GustFault(sim, gusts, GUST_RATE_HZ)] if gusts else list(blocks)
+        # At least the wind field's rate: a tick where the field rewrites option/wind and
+        # the gust does not run would fly without the gust until its next update.
+        rate = max([GUST_RATE_HZ, *(b.rate_hz for b in blocks if isinstance(b, WindField))])
+        out = [*blocks, GustFault(sim, gusts, rate)] if gusts else list(blocks)
         if not sims:
             return out
         cut = failsafe.motor_failure_action == "terminate"

@@ -42,6 +42,7 @@ from standoff_mj.sim.loss import search_on_shared
 from standoff_mj.sim.result import Result
 from standoff_mj.sim.rollout import Rollout, TargetTruth
 from standoff_mj.sim.vehicle import VehicleStreams, build_vehicle, target_ekf
+from standoff_mj.world.air import FleetAir
 from standoff_mj.world.fleet import fleet_simulations, vehicle_names
 from standoff_mj.world.physics import Simulation
 from standoff_mj.world.rotors import RotorSpeedModel
@@ -250,11 +251,14 @@ def build_rollout(
         g0, c = s.guidance, s.coop
         coordinator = PhaseCoordinator(g0.speed, c.gain, c.speed_band, c.spacing, g0.direction)
     vehicle_world: list[list[WorldBlock]] = []
+    air = None  # a fleet's per-vehicle air, after every block that writes the wind
     if world is None:
         world = []
         wind = s.wind
         if wind.varies:
-            world.append(WindField(wind, sim, s.duration, wind_rng))
+            sims = [ch.sim for ch in chains]
+            air = FleetAir(sims, wind.update_hz) if n > 1 else None
+            world.append(WindField(wind, sim, s.duration, wind_rng, sims, air))
         if sim.rotors is not None:
             # Each vehicle's rotors, at its own controller's inner rate.
             r = s.rotors
@@ -268,9 +272,10 @@ def build_rollout(
                         r.thrust_map,
                         r.battery_soc,
                         r.thrust_model_factor,
+                        None if air is None else air.wind_w[i],
                     )
                 ]  # fmt: skip
-                for ch in chains
+                for i, ch in enumerate(chains)
             ]
     for i, mag in mags.items():
         rm = vehicle_world[i][0] if i < len(vehicle_world) else None
@@ -284,6 +289,8 @@ def build_rollout(
             raise ValueError("wrap['world'] must keep each vehicle's world blocks, one for one")
     if "scene" in wrap:  # the whole world's blocks (after the wind field)
         world = list(wrap["scene"](-1, list(world), sim))
+    if air is not None:
+        world = [*world, air]
     if "coordinator" in wrap and coordinator is not None:
         coordinator = wrap["coordinator"](-1, coordinator, sim)
     ro = Rollout(s, sim, target=target, truth=truth, chains=chains, cue=cue,

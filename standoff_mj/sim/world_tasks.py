@@ -77,9 +77,9 @@ def world_block_tasks(
     """``world<i>`` tasks, one per world block at ``periods["world<i>"]`` [steps], ticking
     ``wb.update(data.time)`` (``data``: the run's ``MjData``). Controllers without a wind
     observer (``wind_observer.source = "truth"``) get the wind field's wind at
-    the vehicle as their wind estimate after each of its updates (an ideal estimate, used
+    their own vehicle as their wind estimate after each of its updates (an ideal estimate, used
     with ``drag_airspeed``)."""
-    wind_ests = [e for c in chains if c.wind_observer is None and (e := getattr(
+    wind_ests = [(k, e) for k, c in enumerate(chains) if c.wind_observer is None and (e := getattr(
         c.controller, "set_wind_estimate", None)) is not None]  # fmt: skip
     out = []
     for i, wb in enumerate(world):
@@ -88,8 +88,9 @@ def world_block_tasks(
 
             def fn(wb=wb):
                 wb.update(data.time)
-                for est in wind_ests:
-                    est(wb.wind_w)
+                winds = wb.vehicle_wind
+                for k, est in wind_ests:
+                    est(winds[k] if k < len(winds) else wb.wind_w)
 
         out.append(Task(f"world{i}", periods[f"world{i}"], fn))
     return out

@@ -80,8 +80,9 @@ class RotorSpeedModel:
     battery; the time constants then come from the motor, not ``tau_up`` / ``tau_down``);
     battery_soc: the pack's start charge [0-1] and thrust_model_factor: PX4's THR_MDL_FAC
     (``None``: the thrust-stand fit), both for ``esc`` only. With ``esc`` the log also has
-    the power train's columns (``_POWER_COLUMNS``). Runs after the
-    controller in the tick.
+    the power train's columns (``_POWER_COLUMNS``). wind_w: a live (3,) array of the
+    vehicle's own wind [m/s, world ENU] (a fleet's :class:`standoff_mj.world.air.FleetAir`
+    ``wind_w[i]``; ``None``: ``option/wind``). Runs after the controller in the tick.
     Log columns: ``rotor_speed`` [rad/s] (4,), ``vortex_ring`` (1.0 while descending faster
     than 0.5 v_h along world z with less than v_h of horizontal airspeed, v_h the hover
     induced velocity: the vortex-ring regime the thrust model cannot represent; there the
@@ -100,6 +101,7 @@ class RotorSpeedModel:
         thrust_map: str = "inflow",
         battery_soc: float = 1.0,
         thrust_model_factor: float | None = None,
+        wind_w: np.ndarray | None = None,
     ):
         c = sim.rotors
         if c is None:
@@ -149,7 +151,9 @@ class RotorSpeedModel:
         self._xmat = d.xmat[sim.body_id]
         j = sim._vadr
         self._qvel_v = d.qvel[j : j + 6]
-        self._wind = m.opt.wind
+        self._wind = m.opt.wind if wind_w is None else wind_w
+        if self._wind.shape != (3,) or self._wind.dtype != np.float64:
+            raise ValueError(f"wind_w must be a (3,) float64 array, got {self._wind!r}")
         w_h = c.speed_for_thrust(sim.mass * sim.gravity / 4.0)
         self.v_h = c.induced_velocity(c.thrust_coefficient * w_h**2, float(m.opt.density))
         # The kernel's constants (rotor_kernel.K, generated from RotorConstants and

@@ -1,10 +1,14 @@
 """Wind: steady wind with shear, Dryden turbulence (MIL-HDBK-1797 low altitude), 1-cosine gusts.
 
 All velocities world ENU [m/s]. :class:`WindField` is a world block: at its rate it sets
-MuJoCo's ``option/wind`` (the fluid model's body drag acts on velocity relative to it, and
-:mod:`standoff_mj.world.rotors` reads it for the rotor drag) to
+each vehicle's wind (vehicle 0's is MuJoCo's ``option/wind``: the fluid model's body drag
+acts on velocity relative to it, and :mod:`standoff_mj.world.rotors` reads it for the rotor
+drag; a fleet's further vehicles get theirs through :class:`standoff_mj.world.air.FleetAir`)
+to
 
-    wind(t, z) = shear(z) * steady + turbulence(t) + gust(t)
+    wind_i(t) = shear(z_i) * steady + turbulence(t, x_i) + gust(t)
+
+with x_i, z_i vehicle i's position and height.
 
 * **shear** (``log``): the steady wind is given at ``reference_height`` and scales with
   ln(z / z0) / ln(z_ref / z0) (MIL-HDBK-1797's logarithmic profile; z0 = 0.15 ft for
@@ -22,6 +26,12 @@ MuJoCo's ``option/wind`` (the fluid model's body drag acts on velocity relative 
   A_d = expm(A dt), Q_d = P - A_d P A_d^T with P the stationary covariance), started
   from the stationary distribution, so its variance is sigma^2 from the first sample.
   The whole series is drawn when the block is built, from a ``numpy.random.Generator``.
+* **turbulence_model**: ``series`` (above: one series in time at ``turbulence_airspeed``,
+  the same for every vehicle of a fleet) or ``field``
+  (:class:`standoff_mj.world.dryden_field.DrydenField`: one frozen field with the same
+  scales and intensities, carried by the mean wind at ``turbulence_altitude`` and sampled
+  at each vehicle's position; its turbulence passes each vehicle at that vehicle's own
+  airspeed, and two vehicles' turbulence is correlated by their separation).
 * **gust**: the full 1-cosine shape g(t) = A (1 - cos(2 pi (t - t0) / d)) / 2 on
   [t0, t0 + d], repeated every ``period`` [s] (inf: once).
 """
@@ -29,11 +39,13 @@ MuJoCo's ``option/wind`` (the fluid model's body drag acts on velocity relative 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
+from standoff_mj.world.dryden_field import DrydenField
 from standoff_mj.world.wind_params import (  # noqa: F401  (re-exported)
     SEVERITIES,
     WindParams,
@@ -159,18 +171,43 @@ def one_minus_cosine(t, start: float, duration: float, period: float = math.inf)
 
 
 class WindField:
-    """World block: sets ``option/wind`` at ``rate_hz`` (module docstring).
+    """World block: the wind of every vehicle at ``rate_hz`` (module docstring).
 
-    sim: the :class:`standoff_mj.world.physics.Simulation`; duration [s] of the run (the
-    turbulence series is drawn for it); rng: the block's own ``numpy.random.Generator``.
-    Log column ``wind`` [m/s, world ENU]: the wind at the vehicle.
+    sim: the :class:`standoff_mj.world.physics.Simulation` of vehicle 0; duration [s] of the
+    run (the turbulence series is drawn for it); rng: the block's own
+    ``numpy.random.Generator``; vehicles: every vehicle's Simulation, vehicle 0 first
+    (default: ``sim`` alone); air: a fleet's :class:`standoff_mj.world.air.FleetAir`, which
+    gets each further vehicle's wind (needed for two or more vehicles).
+
+    Each vehicle's wind is its own: the shear at its own height, and with
+    ``turbulence_model = "field"`` the :class:`standoff_mj.world.dryden_field.DrydenField`
+    at its own position (``"series"``: one turbulence series for all). Vehicle 0's wind goes
+    to ``option/wind`` (MuJoCo's fluid model, the rotor block); a further vehicle's goes to
+    ``air.offset_w`` as its difference from vehicle 0's.
+
+    Log columns ``wind`` [m/s, world ENU]: the wind at vehicle 0; in a fleet also
+    ``fleet_wind`` (N, 3): every vehicle's.
     """
 
-    log_columns = {"wind": (3,)}
-
-    def __init__(self, params: WindParams, sim, duration: float, rng: np.random.Generator):
+    def __init__(
+        self,
+        params: WindParams,
+        sim,
+        duration: float,
+        rng: np.random.Generator,
+        vehicles: Sequence | None = None,
+        air=None,
+    ):
         p = self.params = params
         self.sim = sim
+        self.vehicles = tuple(vehicles) if vehicles is not None else (sim,)
+        if not self.vehicles or self.vehicles[0] is not sim:
+            raise ValueError("WindField: vehicles must start with sim (vehicle 0)")
+        n_veh = len(self.vehicles)
+        if (n_veh > 1) != (air is not None) or (air is not None and len(air.sims) != n_veh):
+            need = "a FleetAir of as many" if n_veh > 1 else "no FleetAir"
+            raise ValueError(f"WindField: {n_veh} vehicle(s) need {need}")
+        self.air = air
         self.rate_hz = float(p.update_hz)
         dt = 1.0 / self.rate_hz
         sx, sy = p.velocity[0], p.velocity[1]
@@ -179,25 +216,38 @@ class WindField:
         n = int(math.ceil(duration * self.rate_hz)) + 2
         self.turbulence_w = np.zeros((n, 3))
         self.scales = None
+        self.field: DrydenField | None = None
         if p.turbulence != "none":
             sc = self.scales = dryden_low_altitude(p.turbulence_altitude, p.turbulence)
-            comp = [
-                DrydenGenerator(sc.length_m[i], sc.sigma[i], p.turbulence_airspeed, dt, i > 0)
-                .sample(n, rng)
-                for i in range(3)
-            ]  # fmt: skip
-            u, v, w = comp
-            self.turbulence_w[:, 0] = cu * u - su * v
-            self.turbulence_w[:, 1] = su * u + cu * v
-            self.turbulence_w[:, 2] = w
+            if p.turbulence_model == "field":
+                carry = self.mean_at(p.turbulence_altitude)
+                self.field = DrydenField(sc, carry, rng, p.turbulence_modes)
+            else:
+                comp = [
+                    DrydenGenerator(sc.length_m[i], sc.sigma[i], p.turbulence_airspeed, dt, i > 0)
+                    .sample(n, rng)
+                    for i in range(3)
+                ]  # fmt: skip
+                u, v, w = comp
+                self.turbulence_w[:, 0] = cu * u - su * v
+                self.turbulence_w[:, 1] = su * u + cu * v
+                self.turbulence_w[:, 2] = w
         self._wind = sim.model.opt.wind
         self._qpos = sim.data.qpos
         self._z = sim._qadr + 2
+        self._adr = [v._qadr for v in self.vehicles]
+        self._pos = np.zeros((n_veh, 3))
+        if n_veh > 1:
+            self.log_columns = {"wind": (3,), "fleet_wind": (n_veh, 3)}
         self.reset()
+
+    log_columns = {"wind": (3,)}
 
     def reset(self) -> None:
         """Back to the wind at t = 0 (the series is the run's: not redrawn)."""
-        self.wind_w = self.mean_at(float(self._qpos[self._z]))
+        q = self._qpos
+        self.vehicle_wind = [self.mean_at(float(q[a + 2])) for a in self._adr]
+        self.wind_w = self.vehicle_wind[0]
 
     def mean_at(self, z: float) -> tuple[float, float, float]:
         """The steady wind with shear at height ``z`` [m] (no turbulence, no gust)."""
@@ -216,13 +266,31 @@ class WindField:
         return (a[0] * g, a[1] * g, a[2] * g)
 
     def update(self, t: float) -> None:
-        k = min(int(round(t * self.rate_hz)), len(self.turbulence_w) - 1)
-        mx, my, mz = self.mean_at(float(self._qpos[self._z]))
+        q = self._qpos
         gx, gy, gz = self.gust(t) if any(self.params.gust_amplitude) else (0.0, 0.0, 0.0)
-        tx, ty, tz = self.turbulence_w[k].tolist()
-        wind = (mx + gx + tx, my + gy + ty, mz + gz + tz)
+        if self.field is not None:
+            pos = self._pos
+            for i, a in enumerate(self._adr):
+                pos[i] = q[a : a + 3]
+            turb = self.field.at(pos, t).tolist()
+        else:
+            k = min(int(round(t * self.rate_hz)), len(self.turbulence_w) - 1)
+            turb = [self.turbulence_w[k].tolist()] * len(self._adr)
+        winds = []
+        for a, (tx, ty, tz) in zip(self._adr, turb, strict=True):
+            mx, my, mz = self.mean_at(float(q[a + 2]))
+            winds.append((mx + gx + tx, my + gy + ty, mz + gz + tz))
+        wind = winds[0]
         self._wind[:] = wind  # one numpy call
         self.wind_w = wind
+        self.vehicle_wind = winds
+        if self.air is not None:
+            off = self.air.offset_w
+            for i in range(1, len(winds)):
+                w = winds[i]
+                off[i] = (w[0] - wind[0], w[1] - wind[1], w[2] - wind[2])
 
     def log_row(self, t: float) -> tuple:
-        return self.wind_w
+        if self.air is None:
+            return self.wind_w
+        return (*self.wind_w, *(x for w in self.vehicle_wind for x in w))

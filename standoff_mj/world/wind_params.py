@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from standoff_mj.params import key
 
-__all__ = ["SEVERITIES", "WindParams", "log_shear_factor"]
+__all__ = ["SEVERITIES", "TURBULENCE_MODELS", "WindParams", "log_shear_factor"]
 
 
 def log_shear_factor(z: float, reference_height: float, roughness: float) -> float:
@@ -22,6 +22,9 @@ def log_shear_factor(z: float, reference_height: float, roughness: float) -> flo
 
 # MIL-HDBK-1797: wind speed at 20 ft for the three turbulence levels [kt].
 SEVERITIES = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
+
+# How turbulence reaches the vehicles (world/wind.py, world/dryden_field.py).
+TURBULENCE_MODELS = ("series", "field")
 
 
 def _finite(v: object) -> bool:
@@ -53,7 +56,21 @@ class WindParams:
         metadata=key("m", "altitude above ground of the Dryden scales and intensities"),
     )
     turbulence_airspeed: float = field(
-        default=20.0, metadata=key("m/s", "airspeed of Taylor's frozen turbulence (space to time)")
+        default=20.0,
+        metadata=key("m/s", "airspeed of Taylor's frozen turbulence (space to time), series only"),
+    )
+    turbulence_model: str = field(
+        default="series",
+        metadata=key(
+            "",
+            "series (one Dryden series at turbulence_airspeed, shared by every vehicle) or "
+            "field (one frozen Dryden field carried by the mean wind, sampled at each "
+            "vehicle's position: correlated by separation, crossed at its own airspeed)",
+        ),
+    )
+    turbulence_modes: int = field(
+        default=128,
+        metadata=key("", "random Fourier modes per component field (turbulence_model field)"),
     )
     shear: str = field(
         default="none",
@@ -83,6 +100,15 @@ class WindParams:
         levels = ("none", *SEVERITIES)
         if self.turbulence not in levels:
             _fail("turbulence", f"must be one of {', '.join(levels)}, got {self.turbulence!r}")
+        if self.turbulence_model not in TURBULENCE_MODELS:
+            _fail(
+                "turbulence_model",
+                f"must be one of {', '.join(TURBULENCE_MODELS)}, got {self.turbulence_model!r}",
+            )
+        n = self.turbulence_modes
+        # Fewer than 16 modes are far from a Gaussian field (a sum of so few sinusoids).
+        if isinstance(n, bool) or not isinstance(n, int) or n < 16:
+            _fail("turbulence_modes", f"must be an integer >= 16, got {n!r}")
         if self.shear not in ("none", "log"):
             _fail("shear", f"must be 'none' or 'log', got {self.shear!r}")
         h = self.turbulence_altitude
