@@ -93,15 +93,15 @@ def closed_loop_comparison(name: str, duration: float, reps: int) -> dict:
 
 
 def closed_loop_lockstep(name: str, duration: float, source: str = "ekf",
-                         chunk_s: float = 0.5) -> dict:  # fmt: skip
+                         chunk_s: float = 0.5, overrides: tuple = ()) -> dict:  # fmt: skip
     """Bare physics and the closed loop (``estimation.source`` = ``source``) in lockstep: each
     advanced ``chunk_s`` of simulated time in turn through the whole ``duration``
     (construction excluded), so both see the same phases of this VM, whose speed drifts by
     tens of percent within seconds (a rep-by-rep interleaving of whole 400 s runs carries
     that drift into each ratio). Only the two take turns: a third run between them would
     evict their caches. The rollout must fly its whole duration."""
-    s = sc.apply_overrides(sc.load(name), [f"duration={duration}",
-                                           f'estimation.source="{source}"'])  # fmt: skip
+    sets = [f"duration={duration}", f'estimation.source="{source}"', *overrides]
+    s = sc.apply_overrides(sc.load(name), sets)
     m = load_model()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)

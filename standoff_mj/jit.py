@@ -163,6 +163,8 @@ KERNEL_MODULES = (
     "standoff_mj.estimation.nav_kernel",
     "standoff_mj.estimation.wind",
     "standoff_mj.guidance.law",
+    "standoff_mj.world.air",
+    "standoff_mj.world.dryden_field",
     "standoff_mj.world.rotor_kernel",
 )
 

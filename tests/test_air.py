@@ -51,6 +51,23 @@ def test_the_fluid_replica_is_mujocos(which):
         np.testing.assert_allclose(got[va : va + 6], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
+def test_the_fluid_kernel_compiled_equals_interpreted():
+    # Plain floats: the same bits compiled and interpreted, on random velocities, shapes and
+    # every coefficient on (and at rest: the 1/speed and 1/projection guards).
+    from standoff_mj.world.air import compiled, ellipsoid_fluid_local
+
+    fn = compiled().ellipsoid_fluid_local
+    rng = np.random.default_rng(5)
+    a, b = np.zeros(6), np.zeros(6)
+    for i in range(500):
+        lv = rng.standard_normal(6) * (3, 3, 3, 10, 10, 10) * (i % 50 != 0)
+        size = rng.uniform(0.02, 0.5, 3)
+        fl = np.concatenate([[1.0], rng.uniform(0.0, 1.5, 5), rng.uniform(0, 0.01, 6)])
+        ellipsoid_fluid_local(lv, 1.225, 1.8e-5, size, fl, a)
+        fn(lv, 1.225, 1.8e-5, size, fl, b)
+        assert np.array_equal(a, b), (i, a, b)
+
+
 def test_a_body_without_ellipsoid_geoms_is_refused():
     m = mujoco.MjModel.from_xml_string(
         '<mujoco><worldbody><body name="box"><freejoint/><geom size="0.1" mass="1"/>'

@@ -142,3 +142,18 @@ def test_same_seed_same_field():
 def test_bad_field_keys_name_the_key(item, key):
     with pytest.raises(sc.ScenarioError, match=key.replace(".", r"\.")):
         sc.apply_overrides(sc.load("paper-2d-moving"), [item])
+
+
+def test_field_kernel_compiled_equals_interpreted():
+    # The same plain-Python source compiled and interpreted: the same bits, at points near
+    # and far (phases from 0 to ~1e4 rad), with and without sweeping.
+    scales = dryden_low_altitude(100.0, "light")
+    rng = np.random.default_rng(4)
+    for sweeping in (True, False):
+        a = DrydenField(scales, (3.0, -1.0, 0.0), np.random.default_rng(8), sweeping=sweeping)
+        b = DrydenField(scales, (3.0, -1.0, 0.0), np.random.default_rng(8), sweeping=sweeping,
+                        compiled=False)  # fmt: skip
+        for _ in range(300):
+            x, y, z = rng.uniform(-5e3, 5e3, 3)
+            t = float(rng.uniform(0.0, 2e3))
+            assert a.velocity(x, y, z, t) == b.velocity(x, y, z, t)

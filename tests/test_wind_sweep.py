@@ -29,8 +29,8 @@ def _fly(direction_deg: float) -> tuple[float, float]:
     return r.metrics.standoff_rms, s.guidance.radius
 
 
-# Into the target's motion and with it (the orbit's upwind arc the hardest): measured 0.98
-# and 1.34 m of 6 m.
+# Into the target's motion and with it (the orbit's upwind arc the hardest): measured 0.72
+# and 1.70 m of 6 m (the field turbulence).
 @pytest.mark.parametrize("direction_deg", [0.0, 180.0])
 def test_the_orbit_holds_in_wind_along_the_target(direction_deg):
     rms, radius = _fly(direction_deg)
@@ -41,6 +41,6 @@ def test_the_orbit_holds_in_wind_along_the_target(direction_deg):
 @pytest.mark.validate
 @pytest.mark.parametrize("direction_deg", [45.0 * k for k in range(8)])
 def test_the_orbit_holds_in_wind_from_every_direction(direction_deg):
-    # Measured 0.98-1.65 m of 6 m over the eight directions (docs/rotors-and-air.md).
+    # Measured 0.72-1.71 m of 6 m over the eight directions (docs/rotors-and-air.md).
     rms, radius = _fly(direction_deg)
     assert rms <= BOUND * radius, rms

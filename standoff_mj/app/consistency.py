@@ -1,6 +1,6 @@
 """Filter consistency over a Monte Carlo of seeds, from the logged full covariances.
 
-``python -m standoff_mj.app.consistency PRESET [--seeds 30] [--first-seed 0] [--duration 400]
+``python -m standoff_mj.app.consistency PRESET [--seeds 30] [--first-seed 0] [--duration S]
 [--workers 2] [--set KEY=VALUE ...] [--save PATH.npz]``
 prints, for the target EKF (``target_est_cov``) and the navigator (``nav_cov``), the
 ensemble-average NEES per log sample and the fraction of time it lies inside its 95 %
@@ -82,7 +82,8 @@ def run_seed(args: tuple[str, int, float, tuple[str, ...]]):
     import standoff_mj
 
     preset, seed, duration, extra = args
-    s = standoff_mj.load_scenario(preset, [f"seed={seed}", f"duration={duration}", *extra])
+    dur = [] if duration is None else [f"duration={duration}"]  # None: the preset's own
+    s = standoff_mj.load_scenario(preset, [f"seed={seed}", *dur, *extra])
     r = standoff_mj.run(s)
     n = nees_series(r.log)
     m = r.metrics
@@ -195,7 +196,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=30)
     first_help = "seeds FIRST .. FIRST + SEEDS - 1 (another ensemble of the same size)"
     ap.add_argument("--first-seed", type=int, default=0, help=first_help)
-    ap.add_argument("--duration", type=float, default=400.0)
+    dur_help = "simulated seconds of each run (default: the scenario's own duration)"
+    ap.add_argument("--duration", type=float, default=None, help=dur_help)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
     save_help = "write the ensemble NEES and per-state (e/sigma)^2 time series"
@@ -240,7 +242,8 @@ def main(argv=None) -> int:
     # The issue #12 criterion (time in band) and #25's (10 s windows after 20 s), >= 90 %.
     ok = all(s[k]["fraction_in_band"] >= 0.9 and s[k]["windows"]["in_band"] >= 0.9
              for k in ("target", "nav"))  # fmt: skip
-    return 0 if ok else 1
+    # A consistent filter on runs that did not converge is no pass either.
+    return 0 if ok and st.count("ok") == len(st) else 1
 
 
 if __name__ == "__main__":

@@ -47,7 +47,9 @@ import math
 
 import numpy as np
 
-__all__ = ["MIN_WAVELENGTH_M", "IsotropicModes", "DrydenField"]
+from standoff_mj.jit import kernel_set
+
+__all__ = ["MIN_WAVELENGTH_M", "IsotropicModes", "DrydenField", "field_velocity", "compiled"]
 
 MIN_WAVELENGTH_M = 1.0  # [m] the shortest eddy drawn (the airframe's ~0.5 m span averages it)
 
@@ -114,6 +116,49 @@ class IsotropicModes:
         return np.cos(ph) @ self.p + np.sin(ph) @ self.q
 
 
+def field_velocity(
+    x: float,
+    y: float,
+    z: float,
+    t: float,
+    kh: np.ndarray,
+    oh: np.ndarray,
+    ch: np.ndarray,
+    kv: np.ndarray,
+    ov: np.ndarray,
+    cv: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The field's velocity at (x, y, z) [m, in the field's frame: world ENU minus the
+    advection] and time t [s] into ``out`` (3,) [m/s]: the horizontal modes' x, y
+    components and the vertical modes' z (:class:`DrydenField`). kh, kv (N, 3) wave vectors
+    [rad/m]; oh, ov (N,) phase rates [rad/s]; ch (N, 4) the horizontal modes' cos and sin
+    amplitudes (p_x, p_y, q_x, q_y) [m/s], cv (N, 2) the vertical ones' (p_z, q_z)."""
+    ux = 0.0
+    uy = 0.0
+    for n in range(kh.shape[0]):
+        ph = kh[n, 0] * x + kh[n, 1] * y + kh[n, 2] * z + oh[n] * t
+        c = math.cos(ph)
+        s = math.sin(ph)
+        ux += c * ch[n, 0] + s * ch[n, 2]
+        uy += c * ch[n, 1] + s * ch[n, 3]
+    uz = 0.0
+    for n in range(kv.shape[0]):
+        ph = kv[n, 0] * x + kv[n, 1] * y + kv[n, 2] * z + ov[n] * t
+        uz += math.cos(ph) * cv[n, 0] + math.sin(ph) * cv[n, 1]
+    out[0] = ux
+    out[1] = uy
+    out[2] = uz
+
+
+@kernel_set
+def compiled(numba) -> dict:
+    """:func:`field_velocity` compiled by numba, once per process, where a field is built
+    (:mod:`standoff_mj.jit`)."""
+    f, v, m = numba.float64, numba.float64[::1], numba.float64[:, ::1]
+    return {field_velocity: numba.void(f, f, f, f, m, v, m, m, v, m, v)}
+
+
 class DrydenField:
     """MIL-HDBK-1797 low-altitude turbulence as a field carried by the mean wind.
 
@@ -122,7 +167,8 @@ class DrydenField:
     (horizontal; its vertical part is ignored); rng: the field's own generator.
 
     ``at(x_w, t)``: x_w (M, 3) points [m, world ENU] at time t [s] -> (M, 3) turbulence
-    [m/s, world ENU]; the field is sampled at x_w - W t.
+    [m/s, world ENU]; the field is sampled at x_w - W t (:func:`field_velocity`, compiled;
+    ``compiled=False``: interpreted, the same bits).
     """
 
     def __init__(
@@ -132,6 +178,7 @@ class DrydenField:
         rng: np.random.Generator,
         n_modes: int = 128,
         sweeping: bool = True,
+        compiled: bool = True,
     ) -> None:
         lu, _, lw = scales.length_m
         su, _, sw = scales.sigma
@@ -139,15 +186,27 @@ class DrydenField:
         self.vertical = v = IsotropicModes(2.0 * lw, sw, rng, n_modes, sweeping)
         self.advection_w = np.array([advection_w[0], advection_w[1], 0.0], dtype=float)
         self.scales = scales
-        # Both fields as one set of modes: the horizontal ones feed x, y, the vertical z
-        # (one cos, one sin, one product per sample).
-        self._k = np.vstack([h.k, v.k]).T.copy()  # (3, 2N)
-        self._omega = np.concatenate([h.omega, v.omega])
-        zeros = np.zeros((n_modes, 1))
-        self._p = np.vstack([np.hstack([h.p[:, :2], zeros]), np.hstack([zeros, zeros, v.p[:, 2:]])])
-        self._q = np.vstack([np.hstack([h.q[:, :2], zeros]), np.hstack([zeros, zeros, v.q[:, 2:]])])
+        # What each component reads: the horizontal modes' x, y and the vertical ones' z.
+        self._args = (
+            np.ascontiguousarray(h.k), np.ascontiguousarray(h.omega),
+            np.ascontiguousarray(np.column_stack([h.p[:, 0], h.p[:, 1], h.q[:, 0], h.q[:, 1]])),
+            np.ascontiguousarray(v.k), np.ascontiguousarray(v.omega),
+            np.ascontiguousarray(np.column_stack([v.p[:, 2], v.q[:, 2]])),
+        )  # fmt: skip
+        self._fn = _compiled_field_velocity() if compiled else field_velocity
+        self._out = np.zeros(3)
 
-    def at(self, x_w: np.ndarray, t: float) -> np.ndarray:
-        x = np.asarray(x_w, dtype=float) - self.advection_w * t
-        ph = x @ self._k + self._omega * t
-        return np.cos(ph) @ self._p + np.sin(ph) @ self._q
+    def velocity(self, x: float, y: float, z: float, t: float) -> tuple[float, float, float]:
+        """The turbulence at one point (x, y, z) [m, world ENU] and time t [s] [m/s]."""
+        a = self.advection_w
+        self._fn(x - a[0] * t, y - a[1] * t, z, t, *self._args, self._out)
+        o = self._out
+        return (float(o[0]), float(o[1]), float(o[2]))
+
+    def at(self, x_w, t: float) -> np.ndarray:
+        p = np.asarray(x_w, dtype=float).reshape(-1, 3)
+        return np.array([self.velocity(float(r[0]), float(r[1]), float(r[2]), t) for r in p])
+
+
+def _compiled_field_velocity():
+    return compiled().field_velocity

@@ -236,7 +236,6 @@ class WindField:
         self._qpos = sim.data.qpos
         self._z = sim._qadr + 2
         self._adr = [v._qadr for v in self.vehicles]
-        self._pos = np.zeros((n_veh, 3))
         if n_veh > 1:
             self.log_columns = {"wind": (3,), "fleet_wind": (n_veh, 3)}
         self.reset()
@@ -269,10 +268,8 @@ class WindField:
         q = self._qpos
         gx, gy, gz = self.gust(t) if any(self.params.gust_amplitude) else (0.0, 0.0, 0.0)
         if self.field is not None:
-            pos = self._pos
-            for i, a in enumerate(self._adr):
-                pos[i] = q[a : a + 3]
-            turb = self.field.at(pos, t).tolist()
+            vel = self.field.velocity
+            turb = [vel(float(q[a]), float(q[a + 1]), float(q[a + 2]), t) for a in self._adr]
         else:
             k = min(int(round(t * self.rate_hz)), len(self.turbulence_w) - 1)
             turb = [self.turbulence_w[k].tolist()] * len(self._adr)
