@@ -257,3 +257,29 @@ def test_audit_variants_build_fly_rendered_and_are_scored(with_traffic, name):
         # (the old scoring, the shipped cars only, calls the convoy follower the target:
         # 15 m behind it, no shipped car nearer)
         assert accepted_look_alikes(log, target, shipped, math.inf)[0] == 0
+
+
+TERRACOTTA = (0.78, 0.36, 0.22)  # the audit's repaint: brick of the target's hue family
+
+
+def test_building_colors_paint_every_building_in_turn_and_round_trip(scenario):
+    s = sc.apply_overrides(
+        scenario("occluded-street"), [f"world.building_colors=[{list(TERRACOTTA)}, [0.2, 0.2, 0.2]]"]
+    )
+    assert sc.parse_toml(sc.to_toml(s)) == s
+    m = scenario_world(s)
+    m0 = scenario_world(scenario("occluded-street"))
+    # The 30 boxes above a car's roof (24 buildings, the carport's roof, wall and posts)
+    # alternate between the two colours; nothing else changes colour.
+    painted = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0
+               and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+               and m.geom_pos[g, 2] + m.geom_size[g, 2] > 3.0]  # fmt: skip
+    assert len(painted) == 30
+    for k, g in enumerate(painted):
+        want = TERRACOTTA if k % 2 == 0 else (0.2, 0.2, 0.2)
+        np.testing.assert_allclose(m.mat_rgba[m.geom_matid[g], :3], want, rtol=1e-6)
+    others = [g for g in range(m.ngeom) if g not in painted]
+    for g in others:
+        np.testing.assert_array_equal(m.geom_rgba[g], m0.geom_rgba[g])
+    with pytest.raises(sc.ScenarioError, match=r"^world\.building_colors\.1:"):
+        sc.apply_overrides(s, ["world.building_colors=[[0.5, 0.5, 0.5], [1.5, 0.0, 0.0]]"])

@@ -13,7 +13,8 @@ its own size from the target's projection, which the target's own sliver trips a
 behind a building: seed 0, t = 69.2 s, an 11 px box 2.5 m from the car and 74 m from the
 nearest look-alike), the 4 m ground rule of ``validation/vision.py`` (pose errors put the
 target's own ground points several metres off), the phase lock time, and the street
-section (target among the buildings, x < 787 m): the fraction of it the fleet's estimate
+section (target among the buildings: within 15 m of one,
+:func:`~standoff_mj.sim.track_metrics.among_buildings`): the fraction of it the fleet's estimate
 was tracking, and each vehicle's standoff RMS over the part of it after the first fused
 track (the final window is in the open field after the street). Prints one line per seed
 and exits 1 if any check fails. Figures: docs/cooperative.md.
@@ -34,8 +35,13 @@ import numpy as np
 
 import standoff_mj
 from standoff_mj.signals import TrackStatus
-from standoff_mj.sim.track_metrics import accepted_look_alikes, vehicle_events
-from standoff_mj.world.scenes import scenario_look_alikes
+from standoff_mj.sim.track_metrics import (
+    accepted_look_alikes,
+    among_buildings,
+    building_footprints,
+    vehicle_events,
+)
+from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
 
 PRESET = "coop-street-real"
 STANDOFF_FRACTION = 0.02  # of R, per vehicle, final window (the issue's figure)
@@ -44,7 +50,6 @@ PHASE_RMS_DEG = 3.0
 # look-alikes' lanes are >= 6 m from the target's (validation/vision.py, same rule).
 MISS_M = 4.0
 BAND = 0.05  # of R: the convergence band of the metrics
-STREET_END_X_M = 787.0  # the last building's far side (models/street_scenery.xml)
 
 
 def one(seed: int) -> dict:
@@ -67,7 +72,7 @@ def one(seed: int) -> dict:
         looks.append(accepted_look_alikes(ev, target, cars, math.inf)[0])
         flagged.append(int(np.sum((d[:, 4] > 0.5) & (d[:, 5] > 0.5))))
         ground_rule.append(accepted_look_alikes(ev, target, cars, MISS_M)[0])
-    street = _street_section(log, radius)
+    street = _street_section(log, radius, building_footprints(scenario_world(s)))
     checks = {
         "converged": all(f.converged),
         "standoff": all(x <= STANDOFF_FRACTION * radius for x in f.standoff_rms),
@@ -94,7 +99,7 @@ def one(seed: int) -> dict:
     }
 
 
-def _street_section(log, radius: float) -> dict:
+def _street_section(log, radius: float, footprints) -> dict:
     """While the target is among the buildings: the fraction of samples the fleet's (fused)
     estimate is tracking, and each vehicle's standoff RMS [m] from its first entry into the
     +-5 % R band on (the approach from 500 m out is not standoff keeping)."""
@@ -102,7 +107,7 @@ def _street_section(log, radius: float) -> dict:
     tp = np.asarray(log.target_pos)
     st = np.asarray(log.track_status)
     fp = np.asarray(log.fleet_pos)
-    inside = tp[:, 0] < STREET_END_X_M
+    inside = among_buildings(tp, footprints)
     tracking = st == TrackStatus.TRACKING.code
     d = np.hypot(fp[..., 0] - tp[:, None, 0], fp[..., 1] - tp[:, None, 1])
     rms = []

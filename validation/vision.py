@@ -13,7 +13,14 @@ seed, and checks:
   scene's and the scenario's ``[[traffic]]``, ``world.scenes.scenario_look_alikes``) than
   the target, or farther than ``MISS_M`` from the target;
 * ``lost-and-found``: every loss reacquired, the worst time from the target reappearing to
-  the track (``metrics.json`` ``track.time_to_reacquire_s``) <= 60 s.
+  the track (``metrics.json`` ``track.time_to_reacquire_s``) <= 15 s (issue #26; it was
+  60 s for issue #15);
+* street presets, the street on its own (issue #26: the final 60 s are in the open field
+  after it): while the target is among the buildings
+  (:func:`standoff_mj.sim.track_metrics.street_section`: within 15 m of a building's
+  footprint, read from the world's MJCF), tracked >= 60 % of the samples and the standoff
+  RMS <= 5 % R from the vehicle's first entry into the +-5 % R ring on; the estimate's
+  horizontal error RMS there is reported.
 
 Prints one line per run (with its wall time and the EKF error split by track status) and
 exits 1 if any check failed, 2 on a bad argument. Results: docs/vision.md.
@@ -29,13 +36,20 @@ import time
 
 import standoff_mj
 from standoff_mj.app.estimate import estimate_errors
-from standoff_mj.sim.track_metrics import accepted_look_alikes, track_losses
-from standoff_mj.world.scenes import scenario_look_alikes
+from standoff_mj.sim.track_metrics import (
+    accepted_look_alikes,
+    building_footprints,
+    street_section,
+    track_losses,
+)
+from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
 
 RUNS = ("occluded-street", "lost-and-found", "paper-2d-moving")
 RENDERED = ['camera.detector="rendered"']  # the EKF takes the detector's measured noise
 RMS_FRACTION = 0.015  # standoff RMS bound, fraction of R (issue #15)
-REACQUIRE_S = 60.0  # lost-and-found: reacquired within 60 s of the target reappearing
+REACQUIRE_S = 15.0  # lost-and-found: reacquired within 15 s of the target reappearing
+STREET_TRACKED = 0.60  # street section: tracked fraction (issue #26)
+STREET_RMS_FRACTION = 0.05  # street section: standoff RMS bound, fraction of R (issue #26)
 # An accepted detection of the target lies within half the car's length (a partly hidden
 # car's box centre moves to its visible half: 2.4 m, docs/vision.md) plus the rendered noise
 # back-projected at 300 m (0.6 px x 0.8 m/px / sin 18 deg: ~1.6 m) of its centre; the
@@ -84,6 +98,13 @@ def one(job: tuple) -> dict:
         "all_reacquired": track["all_reacquired"],
         "time_to_reacquire_s": track["time_to_reacquire_s"],
     }
+    foot = building_footprints(scenario_world(s))
+    if len(foot):
+        st = street_section(log, foot, R)
+        out.update(st)
+        tr, rms = st["street_tracked_fraction"], st["street_standoff_rms_m"]
+        checks["street_tracked"] = tr is not None and tr >= STREET_TRACKED
+        checks["street_standoff"] = rms is not None and rms <= STREET_RMS_FRACTION * R
     if scenario_look_alikes(s):
         bad, worst = _look_alike_accepted(s, log)
         out["look_alike_accepted"], out["accepted_worst_miss_m"] = bad, worst
@@ -105,6 +126,13 @@ def _line(o: dict) -> str:
     if "look_alike_accepted" in o:
         extra = f", look-alike accepted {o['look_alike_accepted']}"
         extra += f" (worst miss {o['accepted_worst_miss_m']:.2f} m)"
+    if o.get("street_s"):
+        f = o["street_standoff_rms_m"]
+        extra += (
+            f" | street {o['street_start_s']:.0f}-{o['street_end_s']:.0f} s: tracked "
+            f"{o['street_tracked_fraction']:.2f}, standoff RMS {'-' if f is None else f'{f:.1f} m'}"
+            f", estimate RMS {o['street_estimate_rms_m']:.1f} m"
+        )
     failed = [k for k, v in o["checks"].items() if not v]
     return (
         f"{o['preset']:16s} seed {o['seed']}: {'PASS' if o['ok'] else 'FAIL ' + ','.join(failed)}"

@@ -172,6 +172,13 @@ class WorldSpec:
             "", "keep the scene's shipped look-alike cars (street: 3); false: only [[traffic]]"
         ),
     )
+    building_colors: tuple[tuple[float, float, float], ...] = field(
+        default=(),
+        metadata=params.key(
+            "RGB in [0, 1]",
+            "the buildings' colours, in turn over the scene's buildings (empty: the file's)",
+        ),
+    )
 
     def __post_init__(self) -> None:
         from standoff_mj.world.scenes import SCENES
@@ -180,6 +187,9 @@ class WorldSpec:
             _fail("world.scene", f"must be one of {', '.join(SCENES)}, got {self.scene!r}")
         if not isinstance(self.scene_cars, bool):
             _fail("world.scene_cars", f"must be true or false, got {self.scene_cars!r}")
+        for i, c in enumerate(self.building_colors):
+            if len(c) != 3 or not all(_real(v) and 0.0 <= v <= 1.0 for v in c):
+                _fail(f"world.building_colors.{i}", f"must be 3 numbers in [0, 1], got {c!r}")
 
 
 @dataclass(frozen=True)
@@ -851,7 +861,7 @@ def _toml_value(v) -> str:
         return repr(v)  # repr round-trips a float exactly
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, list):
+    if isinstance(v, (list, tuple)):  # tuples: the items of a list of vectors
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} to TOML")
 

@@ -72,6 +72,8 @@ def run_meta(scenario: Scenario, *, log_hz: float, physics_dt: float, model: str
 
         cars = [c.to_table() for c in scenario.traffic]
         traffic = {"traffic": json.dumps(cars), "scene_cars": scenario.world.scene_cars}
+    if scenario.world.building_colors:  # and the scene's paint
+        traffic["building_colors"] = json.dumps([list(c) for c in scenario.world.building_colors])
     return {
         **fleet,
         **traffic,

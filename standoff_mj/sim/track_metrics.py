@@ -17,7 +17,13 @@ import numpy as np
 
 from standoff_mj.signals import TrackStatus
 
-__all__ = ["track_losses", "accepted_look_alikes"]
+__all__ = [
+    "track_losses",
+    "accepted_look_alikes",
+    "building_footprints",
+    "among_buildings",
+    "street_section",
+]
 
 _LOST = TrackStatus.LOST.code
 _TRACKING = TrackStatus.TRACKING.code
@@ -111,3 +117,80 @@ def vehicle_events(log, i: int):
     fg = np.asarray(log.arrays.get("fleet_det_ground", np.zeros((0, 3))), float)
     rows = fd[:, 0] == i
     return SimpleNamespace(detections=fd[rows, 1:], det_ground=fg[rows])
+
+
+# A world-body box whose top is above a car's roof hides a car behind it (a building, the
+# carport); "among the buildings" is within this distance of one's footprint: the street's
+# 6 m half road plus its 3 m kerb to the facades, and the 12.5 m half gap between two blocks.
+OCCLUDER_TOP_M = 3.0
+AMONG_M = 15.0
+
+
+def building_footprints(model) -> np.ndarray:
+    """(K, 4) footprints [m, world ENU] of the world's buildings: x_min, x_max, y_min, y_max
+    of every box geom on the world body whose top is above ``OCCLUDER_TOP_M`` (axis-aligned:
+    the scenes' buildings are; a rotated box gets its unrotated half sizes)."""
+    import mujoco
+
+    rows = []
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != 0 or model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+            continue
+        (x, y, z), (hx, hy, hz) = model.geom_pos[g], model.geom_size[g]
+        if z + hz > OCCLUDER_TOP_M:
+            rows.append((x - hx, x + hx, y - hy, y + hy))
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def among_buildings(points_w, footprints: np.ndarray, within_m: float = AMONG_M) -> np.ndarray:
+    """(N,) True where a point (N, >= 2) [m, world ENU] lies within ``within_m`` of a
+    footprint (:func:`building_footprints`)."""
+    p = np.asarray(points_w, dtype=float)
+    if len(footprints) == 0:
+        return np.zeros(len(p), bool)
+    x, y = p[:, :1], p[:, 1:2]
+    dx = np.maximum(np.maximum(footprints[:, 0] - x, x - footprints[:, 1]), 0.0)
+    dy = np.maximum(np.maximum(footprints[:, 2] - y, y - footprints[:, 3]), 0.0)
+    return np.any(np.hypot(dx, dy) <= within_m, axis=1)
+
+
+def street_section(log, footprints: np.ndarray, radius: float, band: float = 0.05) -> dict:
+    """What a run did while its target was among the buildings (issue #26's street score).
+
+    log: a vehicle-0 log (``t``, ``target_pos``, ``target_est_pos``, ``track_status``,
+    ``uav_pos``); footprints: :func:`building_footprints` of its world; radius: R [m].
+    Returns the section's start and end [s] (first and last sample with the target among
+    the buildings), its length [s] (samples among them, not the span), the fraction of
+    those samples ``tracking``, the horizontal estimate error RMS [m] over them, and the
+    standoff RMS [m] over those from the vehicle's first entry into the +-``band`` R ring
+    on (the approach from far out is not standoff keeping), with the number of samples it
+    is over; ``None`` figures where there are none.
+    """
+    t = np.asarray(log.t, dtype=float)
+    tp = np.asarray(log.target_pos, dtype=float)
+    inside = among_buildings(tp, footprints)
+    out = {"street_start_s": None, "street_end_s": None, "street_s": 0.0,
+           "street_tracked_fraction": None, "street_estimate_rms_m": None,
+           "street_standoff_rms_m": None, "street_standoff_samples": 0}  # fmt: skip
+    if not inside.any():
+        return out
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    est = np.asarray(log.target_est_pos, dtype=float)
+    e = np.hypot(est[:, 0] - tp[:, 0], est[:, 1] - tp[:, 1])
+    up = np.asarray(log.uav_pos, dtype=float)
+    d = np.hypot(up[:, 0] - tp[:, 0], up[:, 1] - tp[:, 1])
+    ring = np.flatnonzero(np.abs(d - radius) <= band * radius)
+    keep = inside & (t >= t[ring[0]]) if ring.size else np.zeros(len(t), bool)
+    ok = inside & np.isfinite(e)
+    out.update(
+        street_start_s=float(t[inside][0]),
+        street_end_s=float(t[inside][-1]),
+        street_s=float(inside.sum() * dt),
+        street_tracked_fraction=float(np.mean(np.asarray(log.track_status)[inside] == _TRACKING)),
+        street_estimate_rms_m=float(np.sqrt(np.mean(e[ok] ** 2))) if ok.any() else None,
+        street_standoff_rms_m=(
+            float(np.sqrt(np.mean((d[keep] - radius) ** 2))) if keep.any() else None
+        ),
+        street_standoff_samples=int(keep.sum()),
+    )
+    return out

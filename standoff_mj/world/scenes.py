@@ -116,21 +116,23 @@ def load_world(
     n: int = 1,
     traffic=(),
     scene_cars: bool = True,
+    building_colors=(),
 ):
     """The compiled MjModel of ``scene`` with ``n`` vehicles of ``rotor_model``: the world
     file itself for one vehicle, else :func:`standoff_mj.world.fleet.compose_fleet`.
 
     traffic: :class:`~standoff_mj.world.traffic.CarSpec` s added as mocap bodies
     ``traffic{i}`` (:func:`standoff_mj.world.traffic.add_cars`); scene_cars: False deletes
-    the scene's own look-alikes (:data:`DISTRACTORS`). With neither the model is compiled
-    from the file as before (``mujoco.MjSpec`` is used only to change it)."""
+    the scene's own look-alikes (:data:`DISTRACTORS`); building_colors: RGB in [0, 1] given
+    to the scene's buildings in turn (:func:`paint_buildings`). With none of them the model
+    is compiled from the file as before (``mujoco.MjSpec`` is used only to change it)."""
     import mujoco
 
     from standoff_mj.world.fleet import compose_fleet, fleet_mjcf
     from standoff_mj.world.traffic import add_cars
 
     traffic = tuple(traffic)
-    if not traffic and scene_cars:
+    if not traffic and scene_cars and not building_colors:
         return compose_fleet(n, scene=scene, rotor_model=rotor_model)
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"vehicles.count must be an integer >= 1, got {n!r}")
@@ -142,6 +144,8 @@ def load_world(
     if not scene_cars:
         for name in DISTRACTORS[scene]:
             spec.delete(spec.body(name))
+    if building_colors:
+        paint_buildings(spec, building_colors)
     if traffic:
         # The target's geoms as compiled (orientations resolved) are what each car copies.
         add_cars(spec, spec.copy().compile(), traffic)
@@ -149,6 +153,30 @@ def load_world(
         return spec.compile()
     except ValueError as exc:  # MuJoCo's compile errors arrive as ValueError
         raise ValueError(f"world {scene!r} with traffic failed to compile: {exc}") from exc
+
+
+def paint_buildings(spec, colors) -> int:
+    """Give the buildings of ``spec`` (a ``mujoco.MjSpec``; the world-body boxes whose top is
+    above a car's, :data:`standoff_mj.sim.track_metrics.OCCLUDER_TOP_M`) the RGB ``colors``
+    [0-1] in turn, in the file's order, each through a material of its own
+    (``building_paint{k}``, no texture); returns how many were painted."""
+    from standoff_mj.sim.track_metrics import OCCLUDER_TOP_M
+
+    colors = [tuple(float(v) for v in c) for c in colors]
+    mats = []
+    for k, c in enumerate(colors):
+        mat = spec.add_material()
+        mat.name = f"building_paint{k}"
+        mat.rgba = [*c, 1.0]
+        mats.append(mat.name)
+    n = 0
+    import mujoco
+
+    for g in spec.worldbody.geoms:
+        if g.type == mujoco.mjtGeom.mjGEOM_BOX and g.pos[2] + g.size[2] > OCCLUDER_TOP_M:
+            g.material = mats[n % len(mats)]
+            n += 1
+    return n
 
 
 def look_alikes(scene: str = "default", traffic=(), scene_cars: bool = True) -> dict:
@@ -167,8 +195,9 @@ def look_alikes(scene: str = "default", traffic=(), scene_cars: bool = True) -> 
 def scenario_world(s):
     """:func:`load_world` for a scenario ``s`` (its ``world``, ``rotors.model``,
     ``vehicles.count``, ``traffic``)."""
-    return load_world(s.world.scene, s.rotors.model, s.vehicles.count, s.traffic,
-                      s.world.scene_cars)  # fmt: skip
+    w = s.world
+    return load_world(w.scene, s.rotors.model, s.vehicles.count, s.traffic, w.scene_cars,
+                      w.building_colors)  # fmt: skip
 
 
 def scenario_look_alikes(s) -> dict:

@@ -10,6 +10,7 @@ of the model, so rendering never changes a run.
 from __future__ import annotations
 
 import copy
+import json
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -74,7 +75,10 @@ class LogRenderer:
         if model is None:
             from standoff_mj.world.scenes import load_world
 
-            model = load_world(scene, traffic=traffic, scene_cars=scene_cars)
+            raw = log.meta.get("building_colors")  # world.building_colors, when set
+            paint = json.loads(str(raw)) if raw is not None else ()
+            model = load_world(scene, traffic=traffic, scene_cars=scene_cars,
+                               building_colors=paint)  # fmt: skip
         else:
             model = copy.copy(model)  # a deep copy: the caller's model is never touched
         self.model = m = model
