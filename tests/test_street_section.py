@@ -43,12 +43,15 @@ def test_street_section_figures_on_a_known_log():
         t=t, target_pos=tp, target_est_pos=tp + (2.0, 0.0, 0.0),
         track_status=np.where(np.arange(len(t)) % 2 == 0, 1.0, 2.0),
         uav_pos=tp + np.column_stack([np.zeros_like(t), off, np.full_like(t, 100.0)]),
+        target_los=(t >= 70.0).astype(float),
     )  # fmt: skip
     foot = np.array([[0.0, 787.0, 9.0, 27.0]])
     s = street_section(log, foot, 100.0)
     assert abs(s["street_start_s"] - 37.6) < 0.11 and s["street_end_s"] == t[-1]
     assert abs(s["street_s"] - 62.4) < 0.11
     assert abs(s["street_tracked_fraction"] - 0.5) < 0.01
+    assert s["street_held_fraction"] == 1.0  # the other half coasting
+    assert abs(s["street_visible_fraction"] - 30.0 / 62.4) < 0.01  # clear from 70 s
     assert abs(s["street_estimate_rms_m"] - 2.0) < 1e-9
     assert abs(s["street_standoff_rms_m"] - 3.0) < 1e-9  # only the ring part, from 50 s
     assert s["street_standoff_samples"] == 500

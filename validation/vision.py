@@ -130,7 +130,9 @@ def _line(o: dict) -> str:
         f = o["street_standoff_rms_m"]
         extra += (
             f" | street {o['street_start_s']:.0f}-{o['street_end_s']:.0f} s: tracked "
-            f"{o['street_tracked_fraction']:.2f}, standoff RMS {'-' if f is None else f'{f:.1f} m'}"
+            f"{o['street_tracked_fraction']:.2f} (held {o['street_held_fraction']:.2f}, visible "
+            f"{o['street_visible_fraction']:.2f}), "
+            f"standoff RMS {'-' if f is None else f'{f:.1f} m'}"
             f", estimate RMS {o['street_estimate_rms_m']:.1f} m"
         )
     failed = [k for k, v in o["checks"].items() if not v]

@@ -27,6 +27,7 @@ __all__ = [
 
 _LOST = TrackStatus.LOST.code
 _TRACKING = TrackStatus.TRACKING.code
+_COASTING = TrackStatus.COASTING.code
 
 
 def _f(x: float) -> float | None:
@@ -161,16 +162,21 @@ def street_section(log, footprints: np.ndarray, radius: float, band: float = 0.0
     ``uav_pos``); footprints: :func:`building_footprints` of its world; radius: R [m].
     Returns the section's start and end [s] (first and last sample with the target among
     the buildings), its length [s] (samples among them, not the span), the fraction of
-    those samples ``tracking``, the horizontal estimate error RMS [m] over them, and the
-    standoff RMS [m] over those from the vehicle's first entry into the +-``band`` R ring
-    on (the approach from far out is not standoff keeping), with the number of samples it
-    is over; ``None`` figures where there are none.
+    those samples ``tracking`` and the fraction ``tracking`` or ``coasting`` (held: the
+    track predicted through a short occlusion), the fraction with the line of sight to the
+    target clear (``target_los``, the truth a tracker cannot beat; None without the
+    column), the horizontal estimate error RMS [m] over
+    them, and the standoff RMS [m] over those from the vehicle's first entry into the
+    +-``band`` R ring on (the approach from far out is not standoff keeping), with the
+    number of samples it is over; ``None`` figures where there are none.
     """
     t = np.asarray(log.t, dtype=float)
     tp = np.asarray(log.target_pos, dtype=float)
     inside = among_buildings(tp, footprints)
     out = {"street_start_s": None, "street_end_s": None, "street_s": 0.0,
-           "street_tracked_fraction": None, "street_estimate_rms_m": None,
+           "street_tracked_fraction": None, "street_held_fraction": None,
+           "street_visible_fraction": None,
+           "street_estimate_rms_m": None,
            "street_standoff_rms_m": None, "street_standoff_samples": 0}  # fmt: skip
     if not inside.any():
         return out
@@ -182,11 +188,16 @@ def street_section(log, footprints: np.ndarray, radius: float, band: float = 0.0
     ring = np.flatnonzero(np.abs(d - radius) <= band * radius)
     keep = inside & (t >= t[ring[0]]) if ring.size else np.zeros(len(t), bool)
     ok = inside & np.isfinite(e)
+    status = np.asarray(log.track_status)
+    los = getattr(log, "target_los", None)  # the search camera's truth column, if logged
+    visible = float(np.mean(np.asarray(los)[inside] > 0.5)) if los is not None else None
     out.update(
         street_start_s=float(t[inside][0]),
         street_end_s=float(t[inside][-1]),
         street_s=float(inside.sum() * dt),
-        street_tracked_fraction=float(np.mean(np.asarray(log.track_status)[inside] == _TRACKING)),
+        street_tracked_fraction=float(np.mean(status[inside] == _TRACKING)),
+        street_held_fraction=float(np.mean(np.isin(status[inside], (_TRACKING, _COASTING)))),
+        street_visible_fraction=visible,
         street_estimate_rms_m=float(np.sqrt(np.mean(e[ok] ** 2))) if ok.any() else None,
         street_standoff_rms_m=(
             float(np.sqrt(np.mean((d[keep] - radius) ** 2))) if keep.any() else None
