@@ -81,3 +81,40 @@ def test_a_parked_chain_is_not_taken_for_driving():
         g._frame = frames[-1]
         z_t = 0.04 * frames[-1]
         assert g._moving(chain, (4.0 * z_t, 3.0), z_t) is want, gap
+
+
+def test_the_search_grows_at_the_target_classs_top_speed():
+    # Unset, search.grow_m_s is initiation.max_speed_m_s (one figure for the class); set,
+    # it is its own.
+    from standoff_mj.guidance.search import SearchParams
+
+    assert SearchParams().resolved(6.0).grow_m_s == 6.0
+    assert SearchParams(grow_m_s=4.0).resolved(10.0).grow_m_s == 4.0
+
+
+def test_a_target_faster_than_its_class_is_named_at_load(scenario):
+    from standoff_mj.config.scenario import ScenarioWarning
+
+    with pytest.warns(ScenarioWarning, match=r"target: it reaches 8 m/s, faster than initiation"):
+        scenario("occluded-street", "target.velocity=[8.0, 0.0, 0.0]")
+
+
+def test_an_8_m_s_target_is_found_and_kept_with_its_class_speed(scenario):
+    # The vision audit's 8 m/s car (model detector): with the search region growing at the
+    # old fixed 4 m/s, seed 1 found the target only at 110 s, on a look-alike driving the
+    # other way, and kept it (3.9 km off at the end); growing at the class's 10 m/s it is
+    # tracked from 4.5 s and to the end.
+    import numpy as np
+
+    import standoff_mj
+
+    s = scenario("occluded-street", "target.velocity=[8.0, 0.0, 0.0]",
+                 "initiation.max_speed_m_s=10.0", "seed=1")  # fmt: skip
+    log = standoff_mj.run(s).log
+    t, st = np.asarray(log.t), np.asarray(log.track_status)
+    e = np.hypot(*(np.asarray(log.target_est_pos)[:, :2] - np.asarray(log.target_pos)[:, :2]).T)
+    assert t[st == 1][0] < 10.0
+    final = t >= t[-1] - 60.0
+    # On the target at the end: tracking in 90 % of the final minute, within 4 m (the
+    # look-alikes' lanes are >= 6 m away).
+    assert np.mean(st[final] == 1) >= 0.9 and np.sqrt(np.mean(e[final] ** 2)) <= 4.0

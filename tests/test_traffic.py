@@ -263,9 +263,8 @@ TERRACOTTA = (0.78, 0.36, 0.22)  # the audit's repaint: brick of the target's hu
 
 
 def test_building_colors_paint_every_building_in_turn_and_round_trip(scenario):
-    s = sc.apply_overrides(
-        scenario("occluded-street"), [f"world.building_colors=[{list(TERRACOTTA)}, [0.2, 0.2, 0.2]]"]
-    )
+    paint = f"world.building_colors=[{list(TERRACOTTA)}, [0.2, 0.2, 0.2]]"
+    s = sc.apply_overrides(scenario("occluded-street"), [paint])
     assert sc.parse_toml(sc.to_toml(s)) == s
     m = scenario_world(s)
     m0 = scenario_world(scenario("occluded-street"))

@@ -483,6 +483,7 @@ def _check(s: Scenario) -> None:
         )
     _warn_unmodelled_pose(s)
     _warn_envelope(s)
+    _warn_target_class(s)
     if s.search.enabled and s.search.max_radius_m < s.guidance.radius:
         _fail(
             "search.max_radius_m",
@@ -502,6 +503,35 @@ def _check(s: Scenario) -> None:
     if s.uav.position[2] <= 0:
         _fail(
             "uav.position", f"the UAV must start above the ground (z > 0), got {s.uav.position!r}"
+        )
+
+
+def _warn_target_class(s: Scenario) -> None:
+    """A ScenarioWarning when the target drives faster than the class's top speed the loss
+    handling assumes (``initiation.max_speed_m_s``; the search's growth unless
+    ``search.grow_m_s`` is set): the initiation refuses its chains as too fast and the
+    search region grows slower than it drives (the vision audit's 8 m/s car, lost)."""
+    if not (s.initiation.enabled or s.search.enabled):
+        return
+    vt = s.target.max_speed(s.duration)
+    top = s.initiation.max_speed_m_s
+    grow = s.search.grow_m_s
+    slow = []
+    if s.initiation.enabled and vt > top:
+        slow.append(f"initiation.max_speed_m_s = {top!r}")
+    if s.search.enabled and vt > (top if grow is None else grow):
+        slow.append(f"the search's growth ({top if grow is None else grow!r} m/s)")
+    if slow:
+        fix = (
+            "raise initiation.max_speed_m_s to the target class's top speed"
+            if s.initiation.enabled and vt > top
+            else "raise search.grow_m_s (unset, it follows initiation.max_speed_m_s)"
+        )
+        warnings.warn(
+            f"target: it reaches {vt:.3g} m/s, faster than {' and '.join(slow)}: a lost track "
+            f"is not found again; {fix}",
+            ScenarioWarning,
+            stacklevel=3,
         )
 
 
