@@ -88,23 +88,24 @@ class TargetState:
     yaw: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class NavErrorModel:
     """A navigator's error e = truth - estimate as a linear model between two instants.
 
     t: time of this model [s]. t_prev: time of the previous model from the same navigator
-    [s] (NaN: none). n: number of error states. covariance: cov(e(t)), row-major n x n.
-    transition: A with e(t) = A e(t_prev) + w, w independent of e(t_prev), row-major
-    n x n (so cov(w) = covariance - A cov(e(t_prev)) A^T). position_index,
-    attitude_index: first of the 3 position [m, world] and 3 attitude [rad, world,
-    R_true = Exp(e) R_est] error components.
+    [s] (NaN: none). n: number of error states. covariance: cov(e(t)), (n, n).
+    transition: A with e(t) = A e(t_prev) + w, w independent of e(t_prev), (n, n) (so
+    cov(w) = covariance - A cov(e(t_prev)) A^T). Both are read-only float64 arrays (the
+    529 numbers of a 23-state navigator cost ~50 us a frame as tuples, out and back); the
+    model compares by identity. position_index, attitude_index: first of the 3 position
+    [m, world] and 3 attitude [rad, world, R_true = Exp(e) R_est] error components.
     """
 
     t: float
     t_prev: float
     n: int
-    covariance: tuple[float, ...]
-    transition: tuple[float, ...]
+    covariance: np.ndarray
+    transition: np.ndarray
     position_index: int = 0
     attitude_index: int = 6
 

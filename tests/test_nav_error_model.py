@@ -33,8 +33,7 @@ def _chain(seed: int):
         A = 0.995 * np.eye(N) + 0.002 * rng.standard_normal((N, N))
         G = np.diag(sd) * 0.05 * rng.standard_normal((N, N))
         C = A @ state["C"] @ A.T + G @ G.T
-        m = NavErrorModel(det.t_capture, state["t"], N, tuple(C.ravel().tolist()),
-                          tuple(A.ravel().tolist()), POS, ATT)  # fmt: skip
+        m = NavErrorModel(det.t_capture, state["t"], N, C.copy(), A.copy(), POS, ATT)
         state.update(C=C, t=det.t_capture, A=A, C_prev=state["C"])
         return replace(det, nav_error=m)
 
@@ -343,3 +342,22 @@ def test_every_blob_of_a_frame_carries_the_frames_pose_error_model():
         (o,) = det.others
         assert det.nav_error is not None and o.nav_error is det.nav_error
         assert det.pose_cov is not None and o.pose_cov == det.pose_cov
+
+
+def test_the_error_model_is_read_only_and_the_navigators_own():
+    # The arrays a detection carries are the navigator's at that instant: read-only, and
+    # not the filter's live P (it goes on changing) nor the next interval's A.
+    import standoff_mj
+
+    ro = standoff_mj.build_rollout(
+        standoff_mj.load_scenario("paper-2d-moving-real", ["duration=1"])
+    )
+    ro.run()
+    nav = ro.chains[0].navigator
+    m = nav.take_error_model()
+    for a in (m.covariance, m.transition):
+        assert a.shape == (m.n, m.n) and not a.flags.writeable
+    assert m.covariance is not nav.P and m.transition is not nav._A
+    P0 = m.covariance.copy()
+    nav.update(nav._t + 0.004)
+    assert np.array_equal(m.covariance, P0)

@@ -264,8 +264,11 @@ class InsGnssNavigator:
         states) can so follow the navigator's error exactly instead of guessing its
         correlation time. Call once per consumer step: the mark moves to now.
         """
-        m = NavErrorModel(self._t, self._mark_t, N_STATES, tuple(self.P.ravel().tolist()),
-                          tuple(self._A.ravel().tolist()), P, TH)  # fmt: skip
+        cov = self.P.copy()  # the filter goes on writing P in place; A is replaced below
+        cov.flags.writeable = False
+        A = self._A
+        A.flags.writeable = False
+        m = NavErrorModel(self._t, self._mark_t, N_STATES, cov, A, P, TH)
         self._A = np.eye(N_STATES)
         self._mark_t = self._t
         return m
