@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: readme-images scenario-keys docs demo test validate validate-vision validate-coop-street validate-fleet bench lint format clean
+.PHONY: readme-images scenario-keys docs demo test validate validate-vision validate-audit validate-coop-street validate-fleet bench lint format clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -31,7 +31,8 @@ test: $(STAMP)
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
 # issue #15 rendered-detector runs (validate-vision), issue #26's street presets on 20 seeds
-# (model detector), then issue #23's coop-street-real on
+# (model detector), the vision audit's seven cases (validate-audit), then issue #23's
+# coop-street-real on
 # three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile -m validate || status=1; \
@@ -40,6 +41,7 @@ validate: $(STAMP)
 	done; \
 	$(BIN)/python validation/vision.py || status=1; \
 	$(BIN)/python validation/street_seeds.py --seeds 20 || status=1; \
+	$(BIN)/python validation/audit_cases.py || status=1; \
 	$(BIN)/python validation/coop_street.py || status=1; \
 	$(BIN)/python validation/faults.py --seeds 3 || status=1; \
 	$(BIN)/python validation/power.py || status=1; \
@@ -57,6 +59,10 @@ validate-coop-street: $(STAMP)
 # checked (converged, standoff RMS, reacquisition, no look-alike); ~5 min on 2 cores.
 validate-vision: $(STAMP)
 	$(BIN)/python validation/vision.py
+
+# Issue #26: the vision audit's seven cases flown to the end, rendered (~10 min on 2 cores).
+validate-audit: $(STAMP)
+	$(BIN)/python validation/audit_cases.py
 
 # The README's images are copies of make demo's files (tools/readme_images.py maps each).
 readme-images: $(STAMP)

@@ -83,33 +83,27 @@ def test_a_parked_chain_is_not_taken_for_driving():
         assert g._moving(chain, (4.0 * z_t, 3.0), z_t) is want, gap
 
 
-def test_the_search_grows_at_the_target_classs_top_speed():
-    # Unset, search.grow_m_s is initiation.max_speed_m_s (one figure for the class); set,
-    # it is its own.
-    from standoff_mj.guidance.search import SearchParams
-
-    assert SearchParams().resolved(6.0).grow_m_s == 6.0
-    assert SearchParams(grow_m_s=4.0).resolved(10.0).grow_m_s == 4.0
-
-
 def test_a_target_faster_than_its_class_is_named_at_load(scenario):
     from standoff_mj.config.scenario import ScenarioWarning
 
     with pytest.warns(ScenarioWarning, match=r"target: it reaches 8 m/s, faster than initiation"):
         scenario("occluded-street", "target.velocity=[8.0, 0.0, 0.0]")
+    with pytest.warns(ScenarioWarning, match=r"faster than search\.grow_m_s = 4\.0"):
+        scenario("occluded-street", "target.velocity=[8.0, 0.0, 0.0]",
+                 "initiation.max_speed_m_s=10.0")  # fmt: skip
 
 
-def test_an_8_m_s_target_is_found_and_kept_with_its_class_speed(scenario):
+def test_an_8_m_s_target_is_found_and_kept_with_its_speed_figures_raised(scenario):
     # The vision audit's 8 m/s car (model detector): with the search region growing at the
-    # old fixed 4 m/s, seed 1 found the target only at 110 s, on a look-alike driving the
-    # other way, and kept it (3.9 km off at the end); growing at the class's 10 m/s it is
-    # tracked from 4.5 s and to the end.
+    # default 4 m/s, seed 1 found the target only at 110 s, on a look-alike driving the
+    # other way, and kept it (3.9 km off at the end); with both speed figures at 10 m/s (what
+    # the load-time warning asks) it is tracked from 4.5 s and to the end.
     import numpy as np
 
     import standoff_mj
 
     s = scenario("occluded-street", "target.velocity=[8.0, 0.0, 0.0]",
-                 "initiation.max_speed_m_s=10.0", "seed=1")  # fmt: skip
+                 "initiation.max_speed_m_s=10.0", "search.grow_m_s=10.0", "seed=1")  # fmt: skip
     log = standoff_mj.run(s).log
     t, st = np.asarray(log.t), np.asarray(log.track_status)
     e = np.hypot(*(np.asarray(log.target_est_pos)[:, :2] - np.asarray(log.target_pos)[:, :2]).T)

@@ -23,7 +23,8 @@ The cases (the audit's words, then what they are here):
   shot noise, 0.7 px defocus, 10 ms exposure with 5 % body-rate leak, 4x multisampling,
   exposure and white-balance variation);
 * ``terracotta``: every building repainted terracotta (``world.building_colors``);
-* ``fast-target``: the target at 8 m/s (``initiation.max_speed_m_s`` 10);
+* ``fast-target``: the target at 8 m/s (``initiation.max_speed_m_s`` and ``search.grow_m_s``
+  10 m/s, as the load-time warning asks);
 * ``low-res``: a 160x120 render.
 
 Prints one line per run and exits 1 if any check failed, 2 on a bad argument. Results:
@@ -74,7 +75,8 @@ CASES: dict[str, tuple[str, list[str]]] = {
     "noise-blur": ("occluded-street", _IMAGE),
     "terracotta": ("occluded-street", ["world.building_colors=[[0.78, 0.36, 0.22]]"]),
     "fast-target": ("occluded-street", ["target.velocity=[8.0, 0.0, 0.0]",
-                                        "initiation.max_speed_m_s=10.0"]),
+                                        "initiation.max_speed_m_s=10.0",
+                                        "search.grow_m_s=10.0"]),
     "low-res": ("occluded-street", ["camera.render_width=160", "camera.render_height=120"]),
 }  # fmt: skip
 RENDERED = ['camera.detector="rendered"']

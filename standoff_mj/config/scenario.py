@@ -507,29 +507,25 @@ def _check(s: Scenario) -> None:
 
 
 def _warn_target_class(s: Scenario) -> None:
-    """A ScenarioWarning when the target drives faster than the class's top speed the loss
-    handling assumes (``initiation.max_speed_m_s``; the search's growth unless
-    ``search.grow_m_s`` is set): the initiation refuses its chains as too fast and the
-    search region grows slower than it drives (the vision audit's 8 m/s car, lost)."""
+    """A ScenarioWarning when the target drives faster than the loss handling's speed
+    figures: ``initiation.max_speed_m_s`` (the fastest plausible target: the initiation
+    refuses its chains as too fast) and ``search.grow_m_s`` (the search region's growth: it
+    is outrun). The vision audit's 8 m/s car was lost for good on the defaults (6 and 4
+    m/s) with no word. Growing the search at the class's top speed by default was measured
+    and not taken: on lost-and-found (4 m/s) it slowed the reacquisition from ~13 to ~43 s
+    (a spiral over a region growing 1.5x faster) and lost 2 of 20 seeds."""
     if not (s.initiation.enabled or s.search.enabled):
         return
     vt = s.target.max_speed(s.duration)
-    top = s.initiation.max_speed_m_s
-    grow = s.search.grow_m_s
     slow = []
-    if s.initiation.enabled and vt > top:
-        slow.append(f"initiation.max_speed_m_s = {top!r}")
-    if s.search.enabled and vt > (top if grow is None else grow):
-        slow.append(f"the search's growth ({top if grow is None else grow!r} m/s)")
+    if s.initiation.enabled and vt > s.initiation.max_speed_m_s:
+        slow.append(f"initiation.max_speed_m_s = {s.initiation.max_speed_m_s!r}")
+    if s.search.enabled and vt > s.search.grow_m_s:
+        slow.append(f"search.grow_m_s = {s.search.grow_m_s!r}")
     if slow:
-        fix = (
-            "raise initiation.max_speed_m_s to the target class's top speed"
-            if s.initiation.enabled and vt > top
-            else "raise search.grow_m_s (unset, it follows initiation.max_speed_m_s)"
-        )
         warnings.warn(
             f"target: it reaches {vt:.3g} m/s, faster than {' and '.join(slow)}: a lost track "
-            f"is not found again; {fix}",
+            "is not found again; raise them to the target's top speed",
             ScenarioWarning,
             stacklevel=3,
         )

@@ -52,9 +52,8 @@ class SearchParams:
 
     enabled: wrap guidance in :class:`SearchGuidance` and the camera in
     :class:`ScanningSensor`. hold_std_m: largest horizontal 1-sigma [m] > 0 at which the UAV
-    keeps orbiting the prediction. k_sigma [-] > 0 and grow_m_s [m/s] >= 0 (None: the
-    target class's top speed, :meth:`resolved`): the scanned region's radius at and after
-    the start of the search; max_region_m [m] > 0 caps it.
+    keeps orbiting the prediction. k_sigma [-] > 0 and grow_m_s [m/s] >= 0: the scanned
+    region's radius at and after the start of the search; max_region_m [m] > 0 caps it.
     expand_m_s [m/s] >= 0: growth of the orbit radius while searching; max_radius_m [m]
     caps it (>= guidance.radius). scan_spacing_m [m] > 0: spiral ring spacing (about half
     the camera's ground footprint across). scan_speed_m_s [m/s] > 0: speed of the aim point
@@ -71,12 +70,12 @@ class SearchParams:
     k_sigma: float = field(
         default=3.0, metadata=key("-", "scanned region radius at the search start, in 1-sigma")
     )
-    grow_m_s: float | None = field(
-        default=None,
+    grow_m_s: float = field(
+        default=4.0,
         metadata=key(
             "m/s",
-            "growth of the scanned region (and of the cue's sigma); unset: the target class's "
-            "top speed, initiation.max_speed_m_s",
+            "growth of the scanned region (and of the cue's sigma); below the target's speed "
+            "it is outrun (named at load)",
         ),
     )
     max_region_m: float = field(default=250.0, metadata=key("m", "largest scanned region radius"))
@@ -98,19 +97,8 @@ class SearchParams:
         for name in ("hold_std_m", "k_sigma", "max_region_m", "max_radius_m",
                      "scan_spacing_m", "scan_speed_m_s"):  # fmt: skip
             positive(own, name, getattr(self, name))
-        if self.grow_m_s is not None:
-            non_negative(own, "grow_m_s", self.grow_m_s)
-        non_negative(own, "expand_m_s", self.expand_m_s)
-
-    def resolved(self, class_speed_m_s: float) -> SearchParams:
-        """These parameters with ``grow_m_s`` set: its own value, or (unset) the target
-        class's top speed ``class_speed_m_s`` [m/s] (``initiation.max_speed_m_s``): the
-        region a target of that class can have reached grows at that speed, and a slower
-        growth loses one that drives faster (an 8 m/s car searched at 4 m/s, the vision
-        audit's case)."""
-        if self.grow_m_s is not None:
-            return self
-        return replace(self, grow_m_s=float(class_speed_m_s))
+        for name in ("grow_m_s", "expand_m_s"):
+            non_negative(own, name, getattr(self, name))
 
 
 class SearchGuidance:
@@ -124,8 +112,6 @@ class SearchGuidance:
     log_columns = {"search_phase": ()}
 
     def __init__(self, law: GuidanceLaw, estimator: Any, params: SearchParams) -> None:
-        if params.grow_m_s is None:
-            raise ValueError("SearchGuidance: params.grow_m_s is unset (SearchParams.resolved)")
         if params.max_radius_m < law.params.radius:
             raise ValueError(
                 f"search.max_radius_m must be >= guidance.radius = {law.params.radius!r} m, "

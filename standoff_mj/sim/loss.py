@@ -31,13 +31,12 @@ def wrap_loss_handling(scenario, sim, guidance, estimator, sensor, *, ours: set[
     if s.initiation.enabled and "estimator" in ours and isinstance(estimator, TargetEKF):
         estimator = GatedInitiation(estimator, s.initiation)
     if s.search.enabled and "guidance" in ours and isinstance(guidance, GuidanceLaw):
-        sp = s.search.resolved(s.initiation.max_speed_m_s)
-        guidance = SearchGuidance(guidance, estimator, sp)
+        guidance = SearchGuidance(guidance, estimator, s.search)
         if "sensor" in ours and sensor is not None:
             # The rays leave from this vehicle's camera: its own body is not an obstacle.
             los = LineOfSight(sim.model, sim.data, vehicle_body=sim.vehicle_body)
             dz = sim.target_center_offset[2]
-            sensor = ScanningSensor(sensor, guidance, sp, line_of_sight=los, center_dz=dz)
+            sensor = ScanningSensor(sensor, guidance, s.search, line_of_sight=los, center_dz=dz)
     return guidance, estimator, sensor
 
 
