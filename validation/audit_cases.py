@@ -34,13 +34,12 @@ docs/vision.md, "The audit's cases".
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import multiprocessing
 import sys
 import time
 
 import numpy as np
+import rendered_runs
 
 import standoff_mj
 from standoff_mj.signals import TrackStatus
@@ -132,29 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", help="also write every run's figures to this file")
     a = ap.parse_args(argv)
-    cases = [x.strip() for x in a.cases.split(",") if x.strip()]
-    for x in cases:
-        if x not in CASES:
-            ap.error(f"--cases: unknown case {x!r} (cases: {', '.join(CASES)})")
-    try:
-        seeds = [int(x) for x in a.seeds.split(",")]
-    except ValueError:
-        ap.error(f"--seeds: comma-separated integers, got {a.seeds!r}")
-    if a.workers < 1:
-        ap.error(f"--workers must be >= 1, got {a.workers!r}")
+    cases = rendered_runs.choices(ap, "--cases", a.cases, list(CASES))
+    seeds = rendered_runs.seeds(ap, a.seeds, a.workers)
     jobs = [(c, k) for c in cases for k in seeds]
-    # spawn: each worker makes its own EGL context (none is inherited through fork)
-    with multiprocessing.get_context("spawn").Pool(a.workers) as pool:
-        rows = []
-        for o in pool.imap(one, jobs):
-            rows.append(o)
-            print(_line(o), flush=True)
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(rows, f, indent=1, default=float)
-    n_ok = sum(o["ok"] for o in rows)
-    print(f"{n_ok}/{len(rows)} runs passed")
-    return 0 if n_ok == len(rows) else 1
+    return rendered_runs.finish(rendered_runs.fly(one, jobs, a.workers, _line), a.json)
 
 
 if __name__ == "__main__":

@@ -29,10 +29,10 @@ exits 1 if any check failed, 2 on a bad argument. Results: docs/vision.md.
 from __future__ import annotations
 
 import argparse
-import json
-import multiprocessing
 import sys
 import time
+
+import rendered_runs
 
 import standoff_mj
 from standoff_mj.app.estimate import estimate_errors
@@ -161,34 +161,10 @@ def main(argv: list[str] | None = None) -> int:
         help="a scenario override for every run (e.g. camera.window_px=64)",
     )
     a = ap.parse_args(argv)
-    runs = [x.strip() for x in a.runs.split(",") if x.strip()]
-    for x in runs:
-        if x not in RUNS:
-            ap.error(f"--runs: unknown run {x!r} (runs: {', '.join(RUNS)})")
-    try:
-        seeds = [int(x) for x in a.seeds.split(",")]
-    except ValueError:
-        ap.error(f"--seeds: comma-separated integers, got {a.seeds!r}")
-    if a.workers < 1:
-        ap.error(f"--workers must be >= 1, got {a.workers!r}")
+    runs = rendered_runs.choices(ap, "--runs", a.runs, RUNS)
+    seeds = rendered_runs.seeds(ap, a.seeds, a.workers)
     jobs = [(p, k, tuple(a.set)) for p in runs for k in seeds]
-    if a.workers == 1:
-        rows = []
-        for j in jobs:
-            rows.append(one(j))
-            print(_line(rows[-1]), flush=True)
-    else:
-        # spawn: each worker makes its own EGL context (none is inherited through fork)
-        with multiprocessing.get_context("spawn").Pool(a.workers) as pool:
-            rows = pool.map(one, jobs)
-        for o in rows:
-            print(_line(o))
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(rows, f, indent=1, default=float)
-    n_ok = sum(o["ok"] for o in rows)
-    print(f"{n_ok}/{len(rows)} runs passed")
-    return 0 if n_ok == len(rows) else 1
+    return rendered_runs.finish(rendered_runs.fly(one, jobs, a.workers, _line), a.json)
 
 
 if __name__ == "__main__":
