@@ -1,14 +1,14 @@
-"""The street scored on its own (sim/track_metrics.py: building_footprints, among_buildings,
-street_section): the section read from the world's MJCF, and its figures on a made-up log
-whose answers are known."""
+"""The street scored on its own (world/scenes.py building_footprints; sim/track_metrics.py
+among_buildings, street_section): the section read from the world's MJCF, and its figures
+on a made-up log whose answers are known."""
 
 from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 
-from standoff_mj.sim.track_metrics import among_buildings, building_footprints, street_section
-from standoff_mj.world.scenes import models_dir
+from standoff_mj.sim.track_metrics import among_buildings, street_section
+from standoff_mj.world.scenes import building_footprints, models_dir
 
 
 def test_the_street_section_is_read_from_the_mjcf():

@@ -38,10 +38,9 @@ from standoff_mj.signals import TrackStatus
 from standoff_mj.sim.track_metrics import (
     accepted_look_alikes,
     among_buildings,
-    building_footprints,
     vehicle_events,
 )
-from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
+from standoff_mj.world.scenes import building_footprints, scenario_look_alikes, scenario_world
 
 PRESET = "coop-street-real"
 STANDOFF_FRACTION = 0.02  # of R, per vehicle, final window (the figure)

@@ -38,11 +38,10 @@ import standoff_mj
 from standoff_mj.app.estimate import estimate_errors
 from standoff_mj.sim.track_metrics import (
     accepted_look_alikes,
-    building_footprints,
     street_section,
     track_losses,
 )
-from standoff_mj.world.scenes import scenario_look_alikes, scenario_world
+from standoff_mj.world.scenes import building_footprints, scenario_look_alikes, scenario_world
 
 RUNS = ("occluded-street", "lost-and-found", "paper-2d-moving")
 RENDERED = ['camera.detector="rendered"']  # the EKF takes the detector's measured noise

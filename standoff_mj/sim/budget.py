@@ -49,6 +49,8 @@ FLEET_COLUMNS = 3 + 3 + 1 + 1 + 3  # per vehicle: fleet_pos, _vel, _phase, _spee
 STACKED_SERIES_COLUMNS = 4 + 2
 # The further vehicles' detection events: fleet_detections (7) and fleet_det_ground (3).
 FLEET_EVENT_COLUMNS = 7 + 3
+# A fleet's wind at every vehicle (fleet_wind, world.wind.WindField), per vehicle.
+FLEET_WIND_COLUMNS = 3
 # The wind series (3 columns) and the Dryden draws it is made from, per wind sample.
 WIND_SAMPLE_BYTES = 96
 # The kinematic models' full-rate record (positions, velocities, the target table, as
@@ -108,6 +110,8 @@ def footprint(s: Scenario) -> Footprint:
             blocks += POWER_COLUMNS
         # Vehicle 0's own columns, and in a fleet every vehicle's again, stacked.
         columns += blocks + ((blocks + STACKED_SERIES_COLUMNS) * v if v > 1 else 0)
+        if v > 1 and s.wind.varies:
+            columns += FLEET_WIND_COLUMNS * v  # the wind field's fleet_wind
         events = math.ceil(s.duration * s.camera.rate_hz) + 2
         if s.wind.varies:
             extra = (math.ceil(s.duration * s.wind.update_hz) + 2) * WIND_SAMPLE_BYTES

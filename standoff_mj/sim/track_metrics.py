@@ -20,7 +20,6 @@ from standoff_mj.signals import TrackStatus
 __all__ = [
     "track_losses",
     "accepted_look_alikes",
-    "building_footprints",
     "among_buildings",
     "street_section",
 ]
@@ -120,32 +119,14 @@ def vehicle_events(log, i: int):
     return SimpleNamespace(detections=fd[rows, 1:], det_ground=fg[rows])
 
 
-# A world-body box whose top is above a car's roof hides a car behind it (a building, the
-# carport); "among the buildings" is within this distance of one's footprint: the street's
-# 6 m half road plus its 3 m kerb to the facades, and the 12.5 m half gap between two blocks.
-OCCLUDER_TOP_M = 3.0
+# "Among the buildings" is within this distance of one's footprint: the street's 6 m half
+# road plus its 3 m kerb to the facades, and the 12.5 m half gap between two blocks.
 AMONG_M = 15.0
-
-
-def building_footprints(model) -> np.ndarray:
-    """(K, 4) footprints [m, world ENU] of the world's buildings: x_min, x_max, y_min, y_max
-    of every box geom on the world body whose top is above ``OCCLUDER_TOP_M`` (axis-aligned:
-    the scenes' buildings are; a rotated box gets its unrotated half sizes)."""
-    import mujoco
-
-    rows = []
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] != 0 or model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
-            continue
-        (x, y, z), (hx, hy, hz) = model.geom_pos[g], model.geom_size[g]
-        if z + hz > OCCLUDER_TOP_M:
-            rows.append((x - hx, x + hx, y - hy, y + hy))
-    return np.array(rows, dtype=float).reshape(-1, 4)
 
 
 def among_buildings(points_w, footprints: np.ndarray, within_m: float = AMONG_M) -> np.ndarray:
     """(N,) True where a point (N, >= 2) [m, world ENU] lies within ``within_m`` of a
-    footprint (:func:`building_footprints`)."""
+    footprint (:func:`standoff_mj.world.scenes.building_footprints`)."""
     p = np.asarray(points_w, dtype=float)
     if len(footprints) == 0:
         return np.zeros(len(p), bool)
@@ -159,7 +140,8 @@ def street_section(log, footprints: np.ndarray, radius: float, band: float = 0.0
     """What a run did while its target was among the buildings (issue #26's street score).
 
     log: a vehicle-0 log (``t``, ``target_pos``, ``target_est_pos``, ``track_status``,
-    ``uav_pos``); footprints: :func:`building_footprints` of its world; radius: R [m].
+    ``uav_pos``); footprints: :func:`standoff_mj.world.scenes.building_footprints` of
+    its world; radius: R [m].
     Returns the section's start and end [s] (first and last sample with the target among
     the buildings), its length [s] (samples among them, not the span), the fraction of
     those samples ``tracking`` and the fraction ``tracking`` or ``coasting`` (held: the

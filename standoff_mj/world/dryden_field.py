@@ -197,7 +197,8 @@ class DrydenField:
         self._out = np.zeros(3)
 
     def velocity(self, x: float, y: float, z: float, t: float) -> tuple[float, float, float]:
-        """The turbulence at one point (x, y, z) [m, world ENU] and time t [s] [m/s]."""
+        """The turbulence [m/s, world ENU] at the point (x, y, z) [m, world ENU] at time t
+        [s]."""
         a = self.advection_w
         self._fn(x - a[0] * t, y - a[1] * t, z, t, *self._args, self._out)
         o = self._out

@@ -22,6 +22,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 from standoff_mj.world.target import ConstantVelocity, Stationary
 
 __all__ = [
@@ -37,6 +39,9 @@ __all__ = [
     "look_alikes",
     "scenario_world",
     "scenario_look_alikes",
+    "OCCLUDER_TOP_M",
+    "building_footprints",
+    "paint_buildings",
 ]
 
 SCENES = {"default": "scene.xml", "street": "street.xml"}
@@ -155,13 +160,32 @@ def load_world(
         raise ValueError(f"world {scene!r} with traffic failed to compile: {exc}") from exc
 
 
+# A world-body box whose top is above a car's roof hides a car behind it (a building, the
+# carport): what the street's scoring and its paint call a building.
+OCCLUDER_TOP_M = 3.0
+
+
+def building_footprints(model) -> np.ndarray:
+    """(K, 4) footprints [m, world ENU] of the world's buildings: x_min, x_max, y_min, y_max
+    of every box geom on the world body whose top is above ``OCCLUDER_TOP_M`` (axis-aligned:
+    the scenes' buildings are; a rotated box gets its unrotated half sizes)."""
+    import mujoco
+
+    rows = []
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != 0 or model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+            continue
+        (x, y, z), (hx, hy, hz) = model.geom_pos[g], model.geom_size[g]
+        if z + hz > OCCLUDER_TOP_M:
+            rows.append((x - hx, x + hx, y - hy, y + hy))
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
 def paint_buildings(spec, colors) -> int:
     """Give the buildings of ``spec`` (a ``mujoco.MjSpec``; the world-body boxes whose top is
-    above a car's, :data:`standoff_mj.sim.track_metrics.OCCLUDER_TOP_M`) the RGB ``colors``
+    above a car's, :data:`OCCLUDER_TOP_M`) the RGB ``colors``
     [0-1] in turn, in the file's order, each through a material of its own
     (``building_paint{k}``, no texture); returns how many were painted."""
-    from standoff_mj.sim.track_metrics import OCCLUDER_TOP_M
-
     colors = [tuple(float(v) for v in c) for c in colors]
     mats = []
     for k, c in enumerate(colors):
