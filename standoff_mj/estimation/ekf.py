@@ -40,6 +40,14 @@ COASTING = TrackStatus.COASTING
 LOST = TrackStatus.LOST
 
 
+# Identities and the log's (6, 6) index of the target states, built once (np.eye and
+# np.ix_ cost ~1-2 us a call; the log row is made at every log sample).
+_EYE = {n: np.eye(n) for n in (2, 3, 4, 6)}
+_EYE[2].flags.writeable = _EYE[3].flags.writeable = False
+_EYE[4].flags.writeable = _EYE[6].flags.writeable = False
+_LOG_IX = {3: np.ix_([0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5]), 2: np.ix_([0, 1, 3, 4], [0, 1, 3, 4])}
+
+
 def _chi2_cdf(x: float, dof: int) -> float:
     """Chi-square CDF for 1 to 4 degrees of freedom (closed forms, no scipy)."""
     if x <= 0.0:
@@ -299,16 +307,16 @@ class TargetEKF:
         else:
             h = max(t - self._t, 0.0)
             q = self.params.accel_intensity
-            F = np.eye(nt)
-            F[:d, d:] = np.eye(d) * h
+            eye = _EYE[d]
+            F = _EYE[nt].copy()
+            F[:d, d:] = eye * h
             Q = np.zeros((nt, nt))
-            Q[:d, :d] = np.eye(d) * q * h**3 / 3.0
-            Q[:d, d:] = Q[d:, :d] = np.eye(d) * q * h * h / 2.0
-            Q[d:, d:] = np.eye(d) * q * h
+            Q[:d, :d] = eye * q * h**3 / 3.0
+            Q[:d, d:] = Q[d:, :d] = eye * q * h * h / 2.0
+            Q[d:, d:] = eye * q * h
             P = F @ self._kf.P[:nt, :nt] @ F.T + Q
         out = np.zeros((6, 6))
-        idx = [0, 1, 2, 3, 4, 5] if d == 3 else [0, 1, 3, 4]
-        out[np.ix_(idx, idx)] = P
+        out[_LOG_IX[d]] = P
         return tuple(out.ravel().tolist())
 
     # ---------------------------------------------------------------- predict

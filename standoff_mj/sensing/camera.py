@@ -414,14 +414,18 @@ def rotation_pan_tilt(pan: float, tilt: float) -> Mat3:
     return (sa, -se * ca, -ce * ca, -ca, -se * sa, -ce * sa, 0.0, ce, -se)
 
 
+_EYE3 = np.eye(3)  # read-only: _rotvec_mat adds to it, never writes it
+_EYE3.flags.writeable = False
+
+
 def _rotvec_mat(r) -> np.ndarray:
     """Rotation matrix (3, 3) of the rotation vector ``r`` [rad] (Rodrigues)."""
     r = np.asarray(r, dtype=float)
     a = float(np.linalg.norm(r))
     k = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
     if a < 1e-12:
-        return np.eye(3) + k
-    return np.eye(3) + math.sin(a) / a * k + (1.0 - math.cos(a)) / (a * a) * (k @ k)
+        return _EYE3 + k
+    return _EYE3 + math.sin(a) / a * k + (1.0 - math.cos(a)) / (a * a) * (k @ k)
 
 
 class CameraPose:
