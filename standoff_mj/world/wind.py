@@ -234,7 +234,6 @@ class WindField:
                 self.turbulence_w[:, 2] = w
         self._wind = sim.model.opt.wind
         self._qpos = sim.data.qpos
-        self._z = sim._qadr + 2
         self._adr = [v._qadr for v in self.vehicles]
         if n_veh > 1:
             self.log_columns = {"wind": (3,), "fleet_wind": (n_veh, 3)}
