@@ -238,3 +238,26 @@ def test_a_delayed_link_ages_its_messages_and_past_the_timeout_goes_silent():
             assert c.heard[1][1][0] == pytest.approx(3.0 - 0.2, abs=1e-9)
     with pytest.raises(ValueError, match="latency_s applies to link_degraded"):
         FaultSpec("link_lost", latency_s=0.1)
+
+
+def test_a_gust_on_top_of_turbulence_is_in_the_wind_at_every_wind_tick():
+    # The wind field rewrites option/wind at 100 Hz; the gust ticked at 50 Hz, so every other
+    # 10 ms the vehicle flew without it. Now it ticks at the field's rate: after every wind
+    # tick option/wind is the field's wind plus the gust (to the rounding of one sum).
+    from standoff_mj.faults.inject import GustFault
+    from standoff_mj.sim.build import build_rollout
+    from standoff_mj.world.wind import WindField
+
+    fault = 'faults=[{kind="wind_gust", start=1.0, duration=1.5, magnitude=6.0}]'
+    s = smj.load_scenario("paper-2d-moving", ["duration=3.0", 'wind.turbulence="light"', fault])
+    ro = build_rollout(s)
+    wf = next(b for b in ro.world if isinstance(b, WindField))
+    gust = next(b for b in ro.world if isinstance(b, GustFault))
+    ro.start()
+    wind = ro.sim.model.opt.wind
+    peak = 0.0
+    for _ in range(300):  # 10 ms at a time: each chunk ends after a wind tick
+        ro.advance(10)
+        peak = max(peak, float(np.abs(gust._applied).max()))
+        np.testing.assert_allclose(wind, np.add(wf.wind_w, gust._applied), rtol=0, atol=1e-12)
+    assert peak > 5.9  # the gust did blow (6 m/s peak at 1.75 s)
