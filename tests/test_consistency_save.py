@@ -45,7 +45,9 @@ def test_save_from_a_real_run_matches_the_printed_summary(tmp_path, capsys):
     p = tmp_path / "run.npz"
     rc = mc.main(["paper-2d-static-real", "--seeds", "2", "--first-seed", "3", "--duration", "2",
                   "--workers", "1", "--save", str(p)])  # fmt: skip
-    assert rc in (0, 1)
+    out = capsys.readouterr().out
+    # 2 s cannot converge: a consistent filter on unconverged runs is no pass.
+    assert rc == 1 and "0/2 ok" in out.splitlines()[-1], out
     z = np.load(p)
     assert z["seeds"].tolist() == [3, 4]
     assert z["target_states"].tolist() == ["x", "y", "vx", "vy"]
@@ -53,7 +55,6 @@ def test_save_from_a_real_run_matches_the_printed_summary(tmp_path, capsys):
     nees = z["target_nees"].astype(float)
     have = ~np.isnan(nees).any(axis=0)
     med = np.median(nees[:, have].mean(axis=0))
-    out = capsys.readouterr().out
     assert f"median {med:.2f}" in out.splitlines()[0], out
     # (e/sigma)^2 per state and NEES: for a diagonal covariance they would be equal; the
     # full covariance makes them differ, but both are finite where a track exists.
@@ -96,3 +97,24 @@ def test_windows_judge_each_10_s_and_find_an_overconfident_one():
     assert w["starts"][0] == 20.0 and len(w["starts"]) == 7
     assert w["high"] == 1 / 7 and w["in_band"] == 6 / 7 and w["low"] == 0.0
     assert w["worst"][0] == 60.0 and 5.5 < w["worst"][1] < 6.5
+
+
+def test_without_duration_each_preset_flies_its_own(monkeypatch):
+    # paper-3d-real's height settles at ~440 s of its 600: judged at a fixed 400 s (the old
+    # default) it failed every seed.
+    import standoff_mj
+
+    seen = []
+
+    def fake_run(s):
+        seen.append(s.duration)
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(standoff_mj, "run", fake_run)
+    for preset, want in (("paper-3d-real", 600.0), ("paper-2d-static-real", 200.0)):
+        with pytest.raises(RuntimeError, match="stop here"):
+            mc.run_seed((preset, 0, None, ()))
+        assert seen[-1] == want
+    with pytest.raises(RuntimeError):
+        mc.run_seed(("paper-3d-real", 0, 5.0, ()))
+    assert seen[-1] == 5.0
