@@ -42,6 +42,13 @@ REAL: dict[str, tuple[object, str]] = {
         "scenario's (MIL-HDBK-1797's own, 7.7 m/s at 20 ft and 12.1 m/s at 100 m on the "
         "log profile, is not)",
     ),
+    "ekf.lost_below_fraction": (
+        0.2,
+        "a track that took under a fifth of its last 50 detections (2 s at 25 Hz) has left its "
+        "target and gates out the target's own boxes: declared lost, the next box starts it "
+        "again (paper-3d-real without magnetometer errors, seed 0: 123 of 1421 taken in 60 s "
+        "and 3.7 km off at 200 s; with it 1.0 m)",
+    ),
     "wind.turbulence_model": (
         "field",
         "one frozen Dryden field carried by the mean wind, sampled where each vehicle is: "

@@ -20,6 +20,7 @@ Built on ``filterpy.kalman.ExtendedKalmanFilter`` (its predict and Joseph-form u
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -234,6 +235,8 @@ class TargetEKF:
         self.last_nis = math.nan
         self.n_accepted = 0
         self.n_rejected = 0
+        self.n_window_losses = 0  # tracks declared lost by lost_below_fraction
+        self._window: deque[bool] = deque(maxlen=self.params.lost_window)
         self._nis_sum = 0.0
         self._est: TargetEstimate | None = None
 
@@ -404,12 +407,15 @@ class TargetEKF:
             ok = self._ground_model(detection, age)
         if not ok:
             self.n_rejected += 1
+            self._take(False)
             return False
         nis = self._kf.gated_update(self._z, self._H, self._hx, self._R, self._gate)
         self.last_nis = nis
         if nis > self._gate:
             self.n_rejected += 1
+            self._take(False)
             return False
+        self._take(True)
         self.n_accepted += 1
         self._nis_sum += nis
         self._t_accept = self._t
@@ -419,6 +425,21 @@ class TargetEKF:
         if self.params.ground_height_std_m > 0.0 and self.params.dim == 3:
             self._ground_update()
         return True
+
+    def _take(self, accepted: bool) -> None:
+        """Count a held track's detection; declare it lost when it took fewer than
+        ``lost_below_fraction`` of its last ``lost_window`` (a track whose state has left
+        its target gates out the target's own boxes, and a rare accept keeps it coasting:
+        paper-3d-real without magnetometer errors, seed 0, took 123 of 1421 in 60 s)."""
+        f = self.params.lost_below_fraction
+        if f <= 0.0:
+            return
+        w = self._window
+        w.append(accepted)
+        if len(w) == w.maxlen and sum(w) < f * w.maxlen:
+            self.status = LOST
+            self.n_window_losses += 1
+            w.clear()
 
     def _follow_detection_pose(self, detection: Detection) -> None:
         """The pose block follows the detection's reported pose error: the navigator's
@@ -564,6 +585,7 @@ class TargetEKF:
         return self._initialise(detection, age, (v, Pv))
 
     def _initialise(self, det: Detection, age: float, velocity=None) -> bool:
+        self._window.clear()  # a new track: its own detections from here
         meas = self._pseudo_position(det)
         if meas is None:
             return False

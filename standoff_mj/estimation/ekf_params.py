@@ -97,6 +97,17 @@ class EKFParams:
     coast_after_s: float = field(
         default=0.25, metadata=key("s", "status 'coasting' after this long without an update")
     )
+    lost_below_fraction: float = field(
+        default=0.0,
+        metadata=key(
+            "-",
+            "track declared lost when it took fewer than this fraction of its last "
+            "lost_window detections (0: never; a track locked out of its own detections)",
+        ),
+    )
+    lost_window: int = field(
+        default=50, metadata=key("detections", "the window of lost_below_fraction")
+    )
     pixel_noise_px: float | None = field(
         default=None,
         metadata=key("px", "measurement noise the filter assumes, centre (unset: the detector's)"),
@@ -221,6 +232,12 @@ class EKFParams:
         g = self.gate_probability
         if not isinstance(g, (int, float)) or not (0.0 < g < 1.0):
             raise ValueError(f"{own}.gate_probability must be in (0, 1), got {g!r}")
+        f = self.lost_below_fraction
+        if not isinstance(f, (int, float)) or isinstance(f, bool) or not (0.0 <= f < 1.0):
+            raise ValueError(f"{own}.lost_below_fraction must be in [0, 1), got {f!r}")
+        w = self.lost_window
+        if isinstance(w, bool) or not isinstance(w, int) or w < 1:
+            raise ValueError(f"{own}.lost_window must be an integer >= 1, got {w!r}")
         if self.coast_after_s > self.lost_after_s:
             raise ValueError(
                 f"{own}.coast_after_s must be <= lost_after_s = {self.lost_after_s!r}, "
