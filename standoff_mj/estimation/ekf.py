@@ -436,7 +436,8 @@ class TargetEKF:
             return
         w = self._window
         w.append(accepted)
-        if len(w) == w.maxlen and sum(w) < f * w.maxlen:
+        # Judged on a rejection only: on an accept the update goes on to mark the track held.
+        if not accepted and len(w) == w.maxlen and sum(w) < f * w.maxlen:
             self.status = LOST
             self.n_window_losses += 1
             w.clear()
