@@ -2,8 +2,6 @@
 each fleet vehicle's drag and rotors take its own wind, and a fleet in the Dryden field
 feels turbulence correlated by separation."""
 
-import math
-
 import mujoco
 import numpy as np
 import pytest
@@ -130,7 +128,8 @@ def test_a_fleet_in_the_field_feels_its_own_turbulence():
     from standoff_mj.config import scenario as sc
 
     field = sc.apply_overrides(sc.load("coop-2d-moving"), [*sets, 'wind.turbulence_model="field"'])
-    a = run(field).log.arrays
+    ro = build_rollout(field)
+    a = ro.run().log.arrays
     b = run(field).log.arrays
     assert np.array_equal(a["fleet_wind"], b["fleet_wind"])
     fw = a["fleet_wind"]
@@ -139,12 +138,9 @@ def test_a_fleet_in_the_field_feels_its_own_turbulence():
     series = sc.apply_overrides(sc.load("coop-2d-moving"), sets)
     fs = run(series).log.arrays["fleet_wind"]
     assert np.array_equal(fs[:, 1], fs[:, 0]) and np.array_equal(fs[:, 2], fs[:, 0])
-    # Each controller's ideal wind estimate is its own vehicle's wind.
-    ro = build_rollout(field)
-    ro.run()
+    # Each controller's ideal wind estimate is its own vehicle's wind (the first run's).
     wf = next(w for w in ro.world if isinstance(w, WindField))
     for k, ch in enumerate(ro.chains):
         assert ch.controller.velocity.wind_estimate_w == wf.vehicle_wind[k]
     assert len({tuple(w) for w in wf.vehicle_wind}) == 3
     assert isinstance(ro.world[-1], FleetAir)
-    assert math.isfinite(float(np.sum(fw)))

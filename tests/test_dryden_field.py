@@ -13,10 +13,10 @@ import pytest
 import scipy.signal
 
 from standoff_mj.config import scenario as sc
-from standoff_mj.world.dryden_field import DrydenField, IsotropicModes, dryden_wavenumbers
+from standoff_mj.world.dryden_field import DrydenField, dryden_wavenumbers
 from standoff_mj.world.wind import dryden_low_altitude, dryden_psd
 
-L, SIG = 260.0, 1.1  # [m], [m/s]: the light scales at ~100 m
+L = 263.0  # [m]: L_u of the light scales at 100 m
 
 
 def _mean_and_bound(x: np.ndarray) -> tuple[float, float]:
@@ -27,7 +27,8 @@ def _mean_and_bound(x: np.ndarray) -> tuple[float, float]:
 def test_wavenumbers_follow_drydens_energy_spectrum():
     # theta = atan(L k) has density sin^4 on [0, pi/2]: E[sin^2 theta] = (5/16)/(3/8) = 5/6
     # (the moments of sin^4 and sin^6 over the quarter period). Stratified quantiles make
-    # the sample mean exact to O(1/n^2) apart from the 1 m cut (k_max L = 1630).
+    # the sample mean exact to O(1/n^2); the 1 m cut (k_max L = 1652) takes the top 6e-4 rad
+    # of theta, ~1e-3 of the mass where sin^2 ~ 1, and moves the mean by ~2e-4.
     k = dryden_wavenumbers(4096, L, np.random.default_rng(0), 2.0 * math.pi)
     s2 = np.mean(np.sin(np.arctan(L * k)) ** 2)
     assert abs(s2 - 5.0 / 6.0) < 2e-3, s2
@@ -35,25 +36,29 @@ def test_wavenumbers_follow_drydens_energy_spectrum():
 
 
 def test_correlations_by_separation_are_drydens():
-    # Isotropic field with Dryden's E(k): along the separation f(r) = exp(-r/L), across it
-    # g(r) = (1 - r/(2L)) exp(-r/L); at r = 0 both are the variance.
+    # The field the runs sample (DrydenField, its compiled kernel): its horizontal
+    # components are an isotropic field with Dryden's E(k) at L_u, so along the separation
+    # f(r) = exp(-r/L_u), across it g(r) = (1 - r/(2 L_u)) exp(-r/L_u); at r = 0 both are
+    # the variance.
+    scales = dryden_low_altitude(100.0, "light")
+    lu, su = scales.length_m[0], scales.sigma[0]
     r = np.array([0.0, 50.0, 130.0, 260.0, 520.0])
     lon, tra = [], []
     for m in range(120):
-        f = IsotropicModes(L, SIG, np.random.default_rng(m), 128, sweeping=False)
+        f = DrydenField(scales, (0.0, 0.0, 0.0), np.random.default_rng(m), sweeping=False)
         x = np.random.default_rng(10_000 + m).uniform(-1e4, 1e4, (16, 3))
-        u0 = f.velocity(x, 0.0)
+        u0 = f.at(x, 0.0)
         lo, tr = [], []
         for d in r:
-            ur = f.velocity(x + (d, 0.0, 0.0), 0.0)
+            ur = f.at(x + (d, 0.0, 0.0), 0.0)
             lo.append(np.mean(u0[:, 0] * ur[:, 0]))
             tr.append(np.mean(u0[:, 1] * ur[:, 1]))
         lon.append(lo)
         tra.append(tr)
-    lon, tra = np.array(lon) / SIG**2, np.array(tra) / SIG**2
+    lon, tra = np.array(lon) / su**2, np.array(tra) / su**2
     for j, d in enumerate(r):
-        for got, ref in ((lon[:, j], math.exp(-d / L)),
-                         (tra[:, j], (1.0 - d / (2.0 * L)) * math.exp(-d / L))):  # fmt: skip
+        for got, ref in ((lon[:, j], math.exp(-d / lu)),
+                         (tra[:, j], (1.0 - d / (2.0 * lu)) * math.exp(-d / lu))):  # fmt: skip
             mean, bound = _mean_and_bound(got)
             assert abs(mean - ref) < bound, (d, mean, ref, bound)
 
@@ -83,7 +88,9 @@ def test_a_path_at_airspeed_sees_the_handbooks_spectra():
     for axis in range(3):
         for j in range(len(bands)):
             mean, bound = _mean_and_bound(ratios[:, axis, j])
-            # Welch's Hann window leaks ~2 % across a band edge where the spectrum is steep.
+            # + 0.03: Welch's window and the 2 Hz sampling, measured on the exact Dryden
+            # series (world.wind.DrydenGenerator, 400 x 68 min, the same Welch and bands):
+            # band ratios 0.993-1.010 below 0.1 Hz, 1.024-1.026 in the top band.
             assert abs(mean - 1.0) < bound + 0.03, ("uvw"[axis], bands[j], mean, bound)
 
 

@@ -141,8 +141,7 @@ class _Est:
 def test_search_guidance_tracks_holds_then_searches_a_frozen_expanding_orbit():
     est = _Est()
     law = GuidanceLaw(GuidanceParams(radius=200.0))
-    prm = SearchParams(enabled=True, hold_std_m=15.0, expand_m_s=2.0, grow_m_s=4.0)
-    sg = SearchGuidance(law, est, prm)
+    sg = SearchGuidance(law, est, SearchParams(enabled=True, hold_std_m=15.0, expand_m_s=2.0))
     uav = (300.0, 0.0, 100.0)
     est.set(0.0, TrackStatus.TRACKING, 1.0)
     assert sg.update(uav, (10.0, 0.0, 0.0), (4.0, 0.0, 0.0)) == law.update(
@@ -175,9 +174,8 @@ def test_the_scanning_camera_equals_the_camera_outside_the_search():
 
     est = _Est()
     est.set(0.0, TrackStatus.TRACKING, 1.0)
-    prm = SearchParams(enabled=True, grow_m_s=4.0)
-    sg = SearchGuidance(GuidanceLaw(GuidanceParams()), est, prm)
-    a, b = cam(), ScanningSensor(cam(), sg, prm)
+    sg = SearchGuidance(GuidanceLaw(GuidanceParams()), est, SearchParams(enabled=True))
+    a, b = cam(), ScanningSensor(cam(), sg, SearchParams(enabled=True))
     st = VehicleState(0.0, CAM_W, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     for k in range(40):
         t = k * 0.04

@@ -28,8 +28,8 @@ def _final_error(*extra: str) -> tuple[float, int]:
 
 
 def test_a_locked_out_track_is_restarted_and_tracks_to_the_end():
-    # The preset's own setting (0.1 of 50 detections): measured 0.96 m RMS over the last
-    # 100 s. 5 m: the 3-D estimate at ~300 m of range on the real navigator
+    # The preset's own setting (0.1 of 50 detections): measured 0.96 m at 200 s, 4659 of
+    # 4736 detections taken. 5 m: the 3-D estimate at ~300 m of range on the real navigator
     # (the 30-seed campaign's target RMSE is ~1-2 m).
     err, taken = _final_error()
     assert err < 5.0, err

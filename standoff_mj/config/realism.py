@@ -47,8 +47,8 @@ REAL: dict[str, tuple[object, str]] = {
         "a track that took under a tenth of its last 50 detections (2 s at 25 Hz) has left its "
         "target and gates out the target's own boxes: declared lost, the next box starts it "
         "again (paper-3d-real without magnetometer errors, seed 0: 123 of 1421 taken in 60 s "
-        "and 3.7 km off at 200 s; with it 1.0 m). 0.2 also restarted good tracks in rejection "
-        "bursts (the zero-GNSS-error variants)",
+        "and 3.7 km off at 200 s; with it 0.96 m, 4659 of 4736 taken). 0.2 also restarted "
+        "good tracks in rejection bursts (the zero-GNSS-error variants)",
     ),
     "wind.turbulence_model": (
         "field",

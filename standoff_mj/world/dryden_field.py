@@ -82,9 +82,8 @@ class IsotropicModes:
     """One isotropic Dryden field of length ``length_m`` [m] and intensity ``sigma`` [m/s]
     per component, as ``n_modes`` random Fourier modes (module docstring).
 
-    ``velocity(x, t)``: x (M, 3) points [m], t [s] -> (M, 3) [m/s].
     Attributes: ``k`` (N, 3) wave vectors [rad/m], ``p``, ``q`` (N, 3) the cos and sin
-    amplitudes [m/s], ``omega`` (N,) phase rates [rad/s].
+    amplitudes [m/s], ``omega`` (N,) phase rates [rad/s]; :func:`field_velocity` sums them.
     """
 
     def __init__(
@@ -110,10 +109,6 @@ class IsotropicModes:
         self.q = c * np.cross(rng.standard_normal((n, 3)), d)
         self.omega = sigma * kmag * rng.standard_normal(n) if sweeping else np.zeros(n)
         self.length_m, self.sigma = float(length_m), float(sigma)
-
-    def velocity(self, x: np.ndarray, t: float) -> np.ndarray:
-        ph = x @ self.k.T + self.omega * t
-        return np.cos(ph) @ self.p + np.sin(ph) @ self.q
 
 
 def field_velocity(
