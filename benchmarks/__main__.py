@@ -368,7 +368,7 @@ def render_figures(quality: str = "auto") -> dict | None:
     return benchmark_render(width=640, height=480, n=20, quality=quality)
 
 
-def _vision_one(w: int, h: int, n: int) -> tuple[float, float]:
+def _vision_one(w: int, h: int, n: int, finder: str = "colour") -> tuple[float, float]:
     import math
 
     from standoff_mj.sensing.camera import CameraIntrinsics, CameraParams
@@ -378,7 +378,7 @@ def _vision_one(w: int, h: int, n: int) -> tuple[float, float]:
     sim = Simulation()
     intr = CameraIntrinsics.from_model(sim.model)
     mount = tuple(float(v) for v in sim.model.cam_pos[sim.camera_id])
-    p = CameraParams(detector="rendered", render_width=w, render_height=h)
+    p = CameraParams(detector="rendered", render_width=w, render_height=h, finder=finder)
     cam = RenderedCamera(intr, p, mount, sim.target_radius, np.random.default_rng(0),
                          sim.model, sim.data)  # fmt: skip
     try:
@@ -389,6 +389,8 @@ def _vision_one(w: int, h: int, n: int) -> tuple[float, float]:
         rot = cam.gimbal.rotation_wc()
         img = cam.frames.render(pos, rot)
         t_r = median_time(lambda: cam.frames.render(pos, rot, out=img), n)
+        if cam.detector.detect(img, (w / 2, h / 2), cam.gimbal.tilt) is None:
+            raise RuntimeError(f"vision figures: the {finder} finder missed the car at {w}x{h}")
         t_d = median_time(lambda: cam.detector.detect(img, (w / 2, h / 2), cam.gimbal.tilt), n)
     finally:
         cam.close()
@@ -396,9 +398,11 @@ def _vision_one(w: int, h: int, n: int) -> tuple[float, float]:
 
 
 def vision_figures(n: int = 20) -> dict:
-    """Rendered camera: median ms per frame to render and to detect, per render size
-    (default scene, target at 316 m slant range, as paper-2d-moving's standoff)."""
-    return {f"{w}x{h}": _vision_one(w, h, n) for w, h in ((320, 240), (640, 480))}
+    """Rendered camera: median ms per frame to render and to detect, per render size and
+    finder (default scene, target at 316 m slant range, as paper-2d-moving's standoff; each
+    finder must find it)."""
+    return {f"{w}x{h}, {f}": _vision_one(w, h, n, f) for w, h in ((320, 240), (640, 480))
+            for f in ("colour", "learned")}  # fmt: skip
 
 
 def rotorpy_rtf(python: str | None) -> dict | None:
@@ -605,6 +609,13 @@ def main(argv=None) -> int:
     if "vision" not in skip:
         for size, (t_r, t_d) in vision_figures().items():
             add(f"rendered camera {size}: render / detect [ms per frame]", f"{t_r:.1f} / {t_d:.1f}")
+        rend = ('camera.detector="rendered"',)
+        for f in ("colour", "learned"):
+            lk = closed_loop_lockstep("paper-2d-moving", 20.0,
+                                      overrides=(*rend, f'camera.finder="{f}"'))  # fmt: skip
+            add(f"lockstep (20 s): paper-2d-moving, rendered 320x240, {f} finder / bare",
+                f"{lk['ratio']:.4f} (RTF {lk['rtf']:.1f}; "
+                f"bare {lk['bare_us']:.2f} us/step)")  # fmt: skip
     if "rotorpy" not in skip:
         rp = rotorpy_rtf(a.rotorpy_python)
         if rp is None:

@@ -367,7 +367,11 @@ def test_the_filter_takes_the_detectors_measured_noise_unless_told():
     sizes, constant beyond); keys set in [ekf] win; a filter without a scenario, 1 px."""
     from standoff_mj.config import scenario as sc
     from standoff_mj.estimation.ekf_params import EKFParams
-    from standoff_mj.sensing.detector_noise import RENDERED_NOISE, measurement_noise
+    from standoff_mj.sensing.detector_noise import (
+        LEARNED_NOISE,
+        RENDERED_NOISE,
+        measurement_noise,
+    )
 
     base = sc.load("paper-2d-moving")
     assert (base.ekf.pixel_noise_px, base.ekf.size_noise_px) == (None, None)
@@ -377,6 +381,10 @@ def test_the_filter_takes_the_detectors_measured_noise_unless_told():
     assert (noisy.ekf_params().pixel_noise_px, noisy.ekf_params().size_noise_px) == (2.5, 1.5)
     for h, (pix, size) in RENDERED_NOISE.items():
         r = sc.apply_overrides(base, ['camera.detector="rendered"',
+                                      f"camera.render_height={h}"])  # fmt: skip
+        assert (r.ekf_params().pixel_noise_px, r.ekf_params().size_noise_px) == (pix, size)
+    for h, (pix, size) in LEARNED_NOISE.items():  # the learned finder's own figures
+        r = sc.apply_overrides(base, ['camera.detector="rendered"', 'camera.finder="learned"',
                                       f"camera.render_height={h}"])  # fmt: skip
         assert (r.ekf_params().pixel_noise_px, r.ekf_params().size_noise_px) == (pix, size)
     mid = measurement_noise(replace(CameraParams(), detector="rendered", render_height=339))

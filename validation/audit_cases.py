@@ -2,8 +2,9 @@
 end on the rendered detector (long: ~2-3 min wall per street run here).
 
 ``python validation/audit_cases.py [--cases overtake,convoy,...] [--seeds 0] [--workers 2]
-[--json FILE]`` flies each case with ``camera.detector = "rendered"`` (the EKF on the
-detector's measured noise) and checks that it is **tracked to the end on the true target**:
+[--finders colour,learned] [--json FILE]`` flies each case with ``camera.detector =
+"rendered"`` and each ``camera.finder`` asked for (the EKF on the detector's measured
+noise) and checks that it is **tracked to the end on the true target**:
 
 * the run converged (status ok);
 * no look-alike detection accepted (``validation/vision.py``'s rule: an accepted detection
@@ -81,11 +82,12 @@ CASES: dict[str, tuple[str, list[str]]] = {
 RENDERED = ['camera.detector="rendered"']
 
 
-def one(job: tuple[str, int]) -> dict:
-    """Fly one case on one seed; its figures and checks."""
-    case, seed = job
+def one(job: tuple[str, int, str]) -> dict:
+    """Fly one case on one seed with one finder; its figures and checks."""
+    case, seed, finder = job
     preset, sets = CASES[case]
-    s = standoff_mj.load_scenario(preset, [*RENDERED, f"seed={seed}", *sets])
+    s = standoff_mj.load_scenario(preset, [*RENDERED, f'camera.finder="{finder}"',
+                                           f"seed={seed}", *sets])  # fmt: skip
     w = time.perf_counter()
     r = standoff_mj.run(s)
     wall = time.perf_counter() - w
@@ -105,7 +107,7 @@ def one(job: tuple[str, int]) -> dict:
         "on_target_at_end": err <= ERROR_M,
     }
     return {
-        "case": case, "preset": preset, "seed": seed, "status": str(r.status),
+        "case": case, "preset": preset, "seed": seed, "finder": finder, "status": str(r.status),
         "standoff_rms_m": r.metrics.standoff_rms, "final_tracked": float(np.mean(tracking)),
         "final_error_rms_m": err, "look_alike_accepted": bad, "worst_miss_m": worst,
         "detections": len(log.detections), "sim_s": float(t[-1]), "wall_s": round(wall, 1),
@@ -116,7 +118,8 @@ def one(job: tuple[str, int]) -> dict:
 def _line(o: dict) -> str:
     failed = [k for k, v in o["checks"].items() if not v]
     return (
-        f"{o['case']:12s} seed {o['seed']}: {'PASS' if o['ok'] else 'FAIL ' + ','.join(failed)}"
+        f"{o['case']:12s} {o['finder']:7s} seed {o['seed']}: "
+        f"{'PASS' if o['ok'] else 'FAIL ' + ','.join(failed)}"
         f" | {o['status']}, standoff RMS {o['standoff_rms_m']:.2f} m | final 60 s: tracked "
         f"{o['final_tracked']:.2f}, estimate error RMS {o['final_error_rms_m']:.2f} m | "
         f"look-alike accepted {o['look_alike_accepted']} | {o['detections']} detections | "
@@ -129,11 +132,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {list(CASES)}")
     ap.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--finders", default="colour",
+                    help="comma-separated camera.finder values, of colour, learned")  # fmt: skip
     ap.add_argument("--json", help="also write every run's figures to this file")
     a = ap.parse_args(argv)
     cases = rendered_runs.choices(ap, "--cases", a.cases, list(CASES))
     seeds = rendered_runs.seeds(ap, a.seeds, a.workers)
-    jobs = [(c, k) for c in cases for k in seeds]
+    finders = rendered_runs.choices(ap, "--finders", a.finders, ["colour", "learned"])
+    jobs = [(c, k, f) for c in cases for k in seeds for f in finders]
     return rendered_runs.finish(rendered_runs.fly(one, jobs, a.workers, _line), a.json)
 
 

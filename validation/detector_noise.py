@@ -1,14 +1,14 @@
 """Measure the rendered detector's box noise in flight (issue #26: "measured per detector").
 
 ``python validation/detector_noise.py [--sizes 160x120,320x240,640x480] [--duration 240]
-[--after 120] [--seed 0]`` flies ``paper-2d-moving`` (ideal sensors: the logged camera pose
-is the true one) with ``camera.detector = "rendered"`` at each render size and compares
-every box captured on the orbit (after ``--after`` s: the approach's ranges are not the
-orbit's) and not flagged as an outlier with the projection of the true target centre and
-its bounding size at the capture's pose. The flight's filter assumes 0.6 / 2.0 px (fixed,
-so the measurement does not depend on the table it makes). Prints per size the centre's
-mean / std (u, v) and the size's mean / std and lag-1 correlations, in model-camera
-pixels: the table of
+[--after 120] [--seed 0] [--finder colour|learned]`` flies ``paper-2d-moving`` (ideal
+sensors: the logged camera pose is the true one) with ``camera.detector = "rendered"`` and
+the given finder at each render size and compares every box captured on the orbit (after
+``--after`` s: the approach's ranges are not the orbit's) and not flagged as an outlier
+with the projection of the true target centre and its bounding size at the capture's pose.
+The flight's filter assumes 0.6 / 2.0 px (fixed, so the measurement does not depend on the
+table it makes). Prints per size the centre's mean / std (u, v) and the size's mean / std
+and lag-1 correlations, in model-camera pixels: the tables of
 ``standoff_mj/sensing/detector_noise.py``, which the target EKF takes as its measurement
 noise unless ``ekf.pixel_noise_px`` / ``size_noise_px`` are set. Exit 2 on a bad argument.
 """
@@ -45,9 +45,12 @@ def box_errors(ro, log) -> np.ndarray:
     return np.array(rows).reshape(-1, 5)
 
 
-def measure(width: int, height: int, duration: float, seed: int, after: float) -> dict:
+def measure(
+    width: int, height: int, duration: float, seed: int, after: float, finder: str = "colour"
+) -> dict:
     s = standoff_mj.load_scenario("paper-2d-moving", [
         f"duration={duration}", f"seed={seed}", 'camera.detector="rendered"',
+        f'camera.finder="{finder}"',
         f"camera.render_width={width}", f"camera.render_height={height}",
         "ekf.pixel_noise_px=0.6", "ekf.size_noise_px=2.0",
     ])  # fmt: skip
@@ -71,6 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=240.0)
     ap.add_argument("--after", type=float, default=120.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--finder", default="colour", choices=("colour", "learned"))
     a = ap.parse_args(argv)
     try:
         sizes = [tuple(int(x) for x in wh.split("x")) for wh in a.sizes.split(",")]
@@ -80,7 +84,7 @@ def main(argv=None) -> int:
     if not 0 <= a.after < a.duration:
         ap.error(f"--after {a.after!r} / --duration {a.duration!r}: need 0 <= after < duration")
     for w, h in sizes:
-        m = measure(w, h, a.duration, a.seed, a.after)
+        m = measure(w, h, a.duration, a.seed, a.after, a.finder)
         print(f"{w}x{h}: {m['n']} boxes; centre u mean {m['u'][0]:+.2f} std {m['u'][1]:.2f} "
               f"(lag-1 {m['u'][2]:.2f}), v mean {m['v'][0]:+.2f} std {m['v'][1]:.2f} "
               f"(lag-1 {m['v'][2]:.2f}); size mean {m['size'][0]:+.2f} std {m['size'][1]:.2f} "

@@ -1,4 +1,5 @@
-"""Command line: ``standoff-mj run | scenarios | show | sweep | demo | replay | export``.
+"""Command line: ``standoff-mj run | scenarios | show | sweep | demo | replay | export |
+train-detector``.
 
 This module assembles the parser from :mod:`standoff_mj.app.commands` and maps errors to
 exit codes: a command's own code (sim/status.py: 0 ok, 1 not converged, 3 crashed,
@@ -14,7 +15,7 @@ import os
 import sys
 
 from standoff_mj.app.artifacts import VIDEO_FILE
-from standoff_mj.app.commands import catalog, demo, export, replay, run, sweep
+from standoff_mj.app.commands import catalog, demo, export, replay, run, sweep, train
 from standoff_mj.app.commands.demo import DEMO_PRESETS
 from standoff_mj.app.inputs import PROG
 from standoff_mj.app.text import one_line
@@ -107,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_parser(sub, common)
     replay.add_parser(sub, common)
     export.add_parser(sub, common)
+    train.add_parser(sub, common)
     return p
 
 

@@ -475,6 +475,8 @@ def _check(s: Scenario) -> None:
         _fail(
             "camera.detector", "'rendered' needs model = '6dof' (the kinematic model has no camera)"
         )
+    if s.camera.detector == "rendered" and s.camera.finder == "learned":
+        _check_finder(s.camera)
     if s.ekf.pose_model == "navigator" and s.navigation.source != "estimate":
         _fail(
             "ekf.pose_model",
@@ -554,6 +556,24 @@ def _warn_envelope(s: Scenario) -> None:
             "it will fly slower than the guidance assumes",
             ScenarioWarning,
             stacklevel=3,
+        )
+
+
+def _check_finder(camera) -> None:
+    """The learned finder's weights exist and its runtime imports (bad input, not a crash
+    half-way into a run)."""
+    import importlib.util
+    from pathlib import Path
+
+    from standoff_mj.sensing.learned import default_weights
+
+    path = Path(camera.finder_weights) if camera.finder_weights else default_weights()
+    if not path.is_file():
+        _fail("camera.finder_weights", f"no such ONNX file: {str(path)!r}")
+    if importlib.util.find_spec("onnxruntime") is None:
+        _fail(
+            "camera.finder",
+            "'learned' needs onnxruntime (pip install onnxruntime, or the 'learned' extra)",
         )
 
 

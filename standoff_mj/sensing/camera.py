@@ -39,6 +39,7 @@ __all__ = [
 ]
 
 DETECTORS = ("model", "rendered")
+FINDERS = ("colour", "learned")
 
 # Random numbers are drawn for this many frames at once (one Generator call per block).
 _RNG_BLOCK = 256
@@ -208,6 +209,12 @@ class CameraParams:
     anti-aliasing, gains, JPEG; the rendered detector only, all off by default). errors:
     ``[camera.errors]``, the model detector's box errors the filter does not model
     (:class:`BoxErrorParams`: size-proportional, correlated, biased; off by default).
+    finder: the rendered detector's car finder, ``"colour"`` (the target's paint and glass,
+    :mod:`standoff_mj.sensing.detector`; fast, blind to any other paint, fooled by clutter of
+    the paint's hue) or ``"learned"`` (cars of any paint as a class,
+    :mod:`standoff_mj.sensing.learned`; needs onnxruntime). finder_weights: the learned
+    finder's ONNX file ("": ``models/detector/cars.onnx``). finder_threshold: its heat-map
+    score a car needs, in (0, 1).
     window_px: the rendered detector's window [render px]: 0 (the default) renders every
     frame whole; otherwise, while the last frame found a box, only a square of this side
     around the aim's image is rendered and searched (an integer in [16, min(render_width,
@@ -252,6 +259,18 @@ class CameraParams:
     )
     image: ImageModelParams = field(default_factory=ImageModelParams)
     errors: BoxErrorParams = field(default_factory=BoxErrorParams)
+    finder: str = field(
+        default="colour",
+        metadata=key(
+            "", "rendered detector's car finder: 'colour' (the target's paint) or 'learned'"
+        ),
+    )
+    finder_weights: str = field(
+        default="", metadata=key("", "learned finder's ONNX file ('': the shipped one)")
+    )
+    finder_threshold: float = field(
+        default=0.5, metadata=key("-", "learned finder's heat-map score a car needs, (0, 1)")
+    )
     window_px: int = field(
         default=0,
         metadata=key("px", "while tracking, render only a window of this side (0: whole frames)"),
@@ -266,6 +285,16 @@ class CameraParams:
             raise ValueError(
                 f"{own}.detector must be one of {', '.join(DETECTORS)}, got {self.detector!r}"
             )
+        if self.finder not in FINDERS:
+            raise ValueError(
+                f"{own}.finder must be one of {', '.join(FINDERS)}, got {self.finder!r}"
+            )
+        if not isinstance(self.finder_weights, str):
+            raise ValueError(f"{own}.finder_weights must be a path string, got "
+                             f"{self.finder_weights!r}")  # fmt: skip
+        th = self.finder_threshold
+        if isinstance(th, bool) or not isinstance(th, (int, float)) or not 0.0 < th < 1.0:
+            raise ValueError(f"{own}.finder_threshold must be in (0, 1), got {th!r}")
         for name in ("render_width", "render_height"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not (16 <= v <= 4096):

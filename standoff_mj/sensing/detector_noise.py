@@ -18,19 +18,40 @@ height), constant beyond. Measured (2026-12-24):
 
 The errors are correlated frame to frame (lag-1 up to 0.9 at 160x120): a white filter is
 overconfident on them (docs/sensors-and-navigation.md, "Camera box errors").
+
+The learned finder's (``camera.finder = "learned"``, ``models/detector/cars.onnx``), the
+same flight and rule (``--finder learned``; a 160x120 frame is searched enlarged to
+320x240), measured 2026-12-24:
+
+| render | centre mean / std u, v [px] | size mean / std [px] | lag-1 corr u, v, size (25 Hz) |
+|---|---|---|---|
+| 160x120 | +0.16 / 1.03, -0.27 / 0.87 | +3.29 / 3.87 | 0.71, 0.91, 0.81 |
+| 320x240 | +0.17 / 0.65, -0.22 / 0.83 | +2.50 / 2.74 | 0.72, 0.98, 0.71 |
+| 640x480 | +0.01 / 0.45, +0.08 / 0.32 | +2.28 / 1.81 | 0.96, 0.95, 0.54 |
+
+Its boxes are ~2.5 px (7 %) large on average (the net's size regression; the colour
+finder's are unbiased) and its centre errors more correlated (lag-1 0.7-0.98: a slowly
+drifting offset, not frame noise). Its 1-sigma are larger than the colour finder's by
+1.0-1.4x (centre) and 1.4-1.7x (size).
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["RENDERED_NOISE", "measurement_noise"]
+__all__ = ["RENDERED_NOISE", "LEARNED_NOISE", "measurement_noise"]
 
 # render height [px] -> (centre 1-sigma, size 1-sigma) [model px], from the table above.
 RENDERED_NOISE: dict[int, tuple[float, float]] = {
     120: (1.05, 3.75),
     240: (0.58, 2.38),
     480: (0.42, 1.67),
+}
+# The learned finder's, from its table above (centre: the larger std; size: the RMS).
+LEARNED_NOISE: dict[int, tuple[float, float]] = {
+    120: (1.03, 5.08),
+    240: (0.83, 3.71),
+    480: (0.45, 2.91),
 }
 
 
@@ -50,8 +71,10 @@ def _interp(h: float, table: dict[int, tuple[float, float]], j: int) -> float:
 def measurement_noise(camera) -> tuple[float, float]:
     """``(centre, size)`` 1-sigma [px, model camera] of the boxes ``camera``
     (:class:`~standoff_mj.sensing.camera.CameraParams`) delivers: the model detector's own
-    keys, or the rendered detector's measured figures at its ``render_height``."""
+    keys, or the rendered detector's measured figures for its finder at its
+    ``render_height``."""
     if camera.detector == "rendered":
         h = float(camera.render_height)
-        return _interp(h, RENDERED_NOISE, 0), _interp(h, RENDERED_NOISE, 1)
+        table = LEARNED_NOISE if camera.finder == "learned" else RENDERED_NOISE
+        return _interp(h, table, 0), _interp(h, table, 1)
     return float(camera.pixel_noise_px), float(camera.size_noise_px)

@@ -2,8 +2,10 @@
 
 :class:`RenderedCamera` is a :class:`standoff_mj.sensing.camera.Camera` (same gimbal pointing,
 mount offset, latency buffer, ``gimbal`` log column) whose detector is not the pinhole model
-of the truth but :class:`standoff_mj.sensing.detector.BlobDetector` run on the RGB frame that
-MuJoCo renders (EGL, as the videos) from the gimbal pose at the camera's rate and at
+of the truth but a car finder run on the RGB frame that MuJoCo renders (``camera.finder``:
+:class:`standoff_mj.sensing.detector.BlobDetector`, the target's colours, or
+:class:`standoff_mj.sensing.learned.LearnedDetector`, cars of any paint), rendered with
+EGL as the videos are, from the gimbal pose at the camera's rate and at
 ``camera.render_width x render_height``. The view is rendered from a private ``MjData`` of a
 private copy of the model, filled from the world's state (vehicle, target, distractors) and
 posed like the onboard view of the videos (``cam_xpos``/``cam_xmat`` overwritten after
@@ -162,7 +164,14 @@ class RenderedCamera(Camera):
         if params.image.enabled:
             (child,) = rng.spawn(1)  # a child: the camera's own stream is not shifted
             self.image_model = ImageModel(params.image, self.render_intrinsics.f_px, child)
-        self.detector = BlobDetector(blob or BlobParams(), CarModel.from_model(model))
+        car = CarModel.from_model(model)
+        if params.finder == "learned":
+            from standoff_mj.sensing.learned import LearnedDetector
+
+            self.detector = LearnedDetector(car, params.finder_weights or None,
+                                            threshold=params.finder_threshold)  # fmt: skip
+        else:
+            self.detector = BlobDetector(blob or BlobParams(), car)
         self._img = np.empty((h, w, 3), np.uint8)
         self._side = params.window_px
         self._win_img = np.empty((self._side, self._side, 3), np.uint8) if self._side else None
