@@ -78,12 +78,13 @@ def test_shipped_weights_find_cars_on_frames_the_training_never_saw():
                          for g in ign):  # fmt: skip
                 fp += 1  # (on a car of under 10 visible pixels: unlabelled, neither way)
     prec, rec = tp / max(tp + fp, 1), tp / max(n, 1)
-    # Measured on 1000 held-out frames (validation/learned_detector.py, seed 1, 935 cars):
-    # precision 0.940, recall 0.825. Bounds: 3 binomial standard errors below each at this
-    # sample's size (~50 cars: ~0.10 and ~0.16).
+    # Measured on 1000 held-out frames (validation/learned_detector.py, seed 1, 950 cars):
+    # precision 0.947, recall 0.904. Bounds: 3 binomial standard errors below each at this
+    # sample's size (47 cars: ~0.10 and ~0.13).
     assert n >= 30, n
-    assert prec >= 0.940 - 3 * math.sqrt(0.940 * 0.060 / max(tp + fp, 1)), (prec, tp, fp)
-    assert rec >= 0.825 - 3 * math.sqrt(0.825 * 0.175 / n), (rec, tp, n)
+    print(f"precision {prec:.3f} ({tp} / {tp + fp}), recall {rec:.3f} ({tp} / {n})")
+    assert prec >= 0.947 - 3 * math.sqrt(0.947 * 0.053 / max(tp + fp, 1)), (prec, tp, fp)
+    assert rec >= 0.904 - 3 * math.sqrt(0.904 * 0.096 / n), (rec, tp, n)
 
 
 @pytest.mark.slow

@@ -3,7 +3,7 @@
 :func:`labelled_frames` builds random street scenes (``world.scene = "street"`` without its
 shipped look-alikes, plus 4-14 cars of ``[[traffic]]`` parked on the roads, the field and
 the side streets at random yaws, sizes and paints), renders them with the rendered camera's
-own :class:`~standoff_mj.sensing.rendered.FrameRenderer` from random gimbal poses (30-1300 m
+own :class:`~standoff_mj.sensing.rendered.FrameRenderer` from random gimbal poses (30-800 m
 from a car or a random point, 8-75 deg look-down) and labels every car from MuJoCo's
 segmentation render: a car's box is the bounding box of its *visible* pixels (a car half
 behind a building is labelled by the half that shows). Domain randomisation, of what the
@@ -186,7 +186,7 @@ def labelled_frames(
             pts = [(tx, ty)] * 3 + [p[:2] for p in others]
             lx, ly = pts[int(rng.integers(len(pts)))] if rng.random() < 0.85 else (
                 rng.uniform(-200.0, 900.0), rng.uniform(-150.0, 200.0))  # fmt: skip
-            rng_m = math.exp(rng.uniform(math.log(30.0), math.log(1300.0)))
+            rng_m = math.exp(rng.uniform(math.log(30.0), math.log(800.0)))
             elev = math.radians(rng.uniform(8.0, 75.0))
             az = rng.uniform(-math.pi, math.pi)
             cam = np.array([lx + rng_m * math.cos(elev) * math.cos(az),

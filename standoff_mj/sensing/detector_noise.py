@@ -25,14 +25,14 @@ same flight and rule (``--finder learned``; a 160x120 frame is searched enlarged
 
 | render | centre mean / std u, v [px] | size mean / std [px] | lag-1 corr u, v, size (25 Hz) |
 |---|---|---|---|
-| 160x120 | +0.16 / 1.03, -0.27 / 0.87 | +3.29 / 3.87 | 0.71, 0.91, 0.81 |
-| 320x240 | +0.17 / 0.65, -0.22 / 0.83 | +2.50 / 2.74 | 0.72, 0.98, 0.71 |
-| 640x480 | +0.01 / 0.45, +0.08 / 0.32 | +2.28 / 1.81 | 0.96, 0.95, 0.54 |
+| 160x120 | -0.04 / 0.83, +0.44 / 1.33 | +2.70 / 3.97 | 0.76, 0.93, 0.77 |
+| 320x240 | -0.07 / 0.60, +0.54 / 1.06 | +2.20 / 2.53 | 0.81, 0.85, 0.50 |
+| 640x480 | -0.21 / 0.35, +0.10 / 0.30 | +0.99 / 2.04 | 0.94, 0.94, 0.75 |
 
-Its boxes are ~2.5 px (7 %) large on average (the net's size regression; the colour
-finder's are unbiased) and its centre errors more correlated (lag-1 0.7-0.98: a slowly
-drifting offset, not frame noise). Its 1-sigma are larger than the colour finder's by
-1.0-1.4x (centre) and 1.4-1.7x (size).
+Its boxes are 1-2.7 px (3-8 %) large on average (the net's size regression; the colour
+finder's are unbiased), its centre ~0.5 px low at the two smaller sizes, and its errors
+more correlated (lag-1 0.76-0.94: a slowly drifting offset, not frame noise). Its 1-sigma
+are 0.8-1.8x the colour finder's (centre) and 1.3-1.4x (size).
 """
 
 from __future__ import annotations
@@ -49,9 +49,9 @@ RENDERED_NOISE: dict[int, tuple[float, float]] = {
 }
 # The learned finder's, from its table above (centre: the larger std; size: the RMS).
 LEARNED_NOISE: dict[int, tuple[float, float]] = {
-    120: (1.03, 5.08),
-    240: (0.83, 3.71),
-    480: (0.45, 2.91),
+    120: (1.33, 4.80),
+    240: (1.06, 3.35),
+    480: (0.35, 2.27),
 }
 
 

@@ -1,6 +1,6 @@
 """Train the learned car detector from the simulator's own labelled frames (torch, CPU).
 
-``standoff-mj train-detector [--scenes 150] [--frames 40] [--steps 6000] [--batch 48]
+``standoff-mj train-detector [--scenes 200] [--frames 40] [--steps 8000] [--batch 48]
 [--seed 0] [--out models/detector/cars.onnx]`` renders ``scenes x frames`` labelled frames
 (:func:`standoff_mj.sensing.car_frames.labelled_frames`, seed ``--seed``), trains the
 heat-map net of :func:`build_net` on random 112 x 112 crops of them (a frame under 240 rows

@@ -16,7 +16,7 @@ from pathlib import Path
 from standoff_mj.sim.status import EXIT_BAD_INPUT
 
 # The shipped weights' recipe (models/detector/README.md): these defaults.
-SCENES, FRAMES, STEPS, BATCH, SEED = 150, 40, 6000, 48, 0
+SCENES, FRAMES, STEPS, BATCH, SEED = 200, 40, 8000, 48, 0
 
 
 def add_parser(sub, common) -> None:
@@ -27,7 +27,7 @@ def add_parser(sub, common) -> None:
         help="train the learned car finder (camera.finder = 'learned') on rendered frames",
         description="Render SCENES x FRAMES labelled frames (seed SEED), train the heat-map "
         "car detector on them (torch, CPU: pip install -e .[train]) and write its ONNX file. "
-        "The defaults are the shipped weights' recipe (~3 min of frames, ~6 min of training "
+        "The defaults are the shipped weights' recipe (~3 min of frames, ~9 min of training "
         "on 2 cores).",
     )
     t.add_argument("--scenes", type=int, default=SCENES, help=f"random scenes (default {SCENES})")
