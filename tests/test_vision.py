@@ -239,3 +239,32 @@ def test_white_and_bright_roofs_are_not_glass():
     _, silhouette = det.masks(img)
     assert not silhouette[:3].any(), silhouette[:3]
     assert silhouette[3].all()  # the glass itself still is
+
+
+def test_a_box_too_large_for_a_car_on_the_ground_is_refused():
+    # A box on the ray to a car 316 m away (paper-2d-moving's standoff) is ~35 px (model
+    # pixels) across; the learned finder's worst false alarm in noise-blur/terracotta was 281
+    # px there (a facade, 52 m off). max_box_ratio = 2: a van of 1.35x and the finder's
+    # +8 % size bias pass, 2.5x does not.
+    from standoff_mj.sensing.detector import Blob
+
+    sim = Simulation(load_model())
+    cam = _cam(sim, w=320, h=240)
+    try:
+        det = _look(sim, cam, (300.0, 0.0, 100.0), 30.0, aim=CENTER)
+        assert det is not None
+        ri, mi = cam.render_intrinsics, cam.intrinsics
+        s_true = 2.0 * mi.f_px * sim.target_radius / math.dist(det.cam_pos_w, CENTER)
+        k = ri.f_px / mi.f_px  # model px -> render px
+        u, v, _ = mi.project(CENTER, det.cam_pos_w, det.R_wc)
+        ur, vr = ri.cx + (u - mi.cx) * k, ri.cy + (v - mi.cy) * k
+
+        def box(ratio):
+            b = Blob(ur, vr, ratio * s_true * k, 1.0, 1.0, 1, 0.0, 1, ur, vr)
+            return cam._box(0.0, det.cam_pos_w, det.R_wc, CENTER, b)
+
+        assert box(1.0) is not None and box(1.9) is not None
+        n = cam.n_oversize
+        assert box(2.5) is None and cam.n_oversize == n + 1
+    finally:
+        cam.close()

@@ -214,7 +214,10 @@ class CameraParams:
     the paint's hue) or ``"learned"`` (cars of any paint as a class,
     :mod:`standoff_mj.sensing.learned`; needs onnxruntime). finder_weights: the learned
     finder's ONNX file ("": ``models/detector/cars.onnx``). finder_threshold: its heat-map
-    score a car needs, in (0, 1).
+    score a car needs, in (0, 1). max_box_ratio: a rendered detector's box larger than this
+    many times the size the target car would have standing on the ground where the box's
+    ray meets it is not a car (a facade, a roof, a car merged with one); 0 or >= 1 (0: no
+    check; 2 leaves room for a van of 1.35x and the learned finder's +8 % size bias).
     window_px: the rendered detector's window [render px]: 0 (the default) renders every
     frame whole; otherwise, while the last frame found a box, only a square of this side
     around the aim's image is rendered and searched (an integer in [16, min(render_width,
@@ -271,6 +274,10 @@ class CameraParams:
     finder_threshold: float = field(
         default=0.5, metadata=key("-", "learned finder's heat-map score a car needs, (0, 1)")
     )
+    max_box_ratio: float = field(
+        default=2.0,
+        metadata=key("-", "rendered box over this times a ground car's size on its ray: none"),
+    )
     window_px: int = field(
         default=0,
         metadata=key("px", "while tracking, render only a window of this side (0: whole frames)"),
@@ -292,6 +299,9 @@ class CameraParams:
         if not isinstance(self.finder_weights, str):
             raise ValueError(f"{own}.finder_weights must be a path string, got "
                              f"{self.finder_weights!r}")  # fmt: skip
+        r = self.max_box_ratio
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (r == 0 or r >= 1.0):
+            raise ValueError(f"{own}.max_box_ratio must be 0 (no check) or >= 1, got {r!r}")
         th = self.finder_threshold
         if isinstance(th, bool) or not isinstance(th, (int, float)) or not 0.0 < th < 1.0:
             raise ValueError(f"{own}.finder_threshold must be in (0, 1), got {th!r}")

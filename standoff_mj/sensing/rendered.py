@@ -179,7 +179,11 @@ class RenderedCamera(Camera):
         self.n_window_frames = 0  # frames searched in a window only
         self.n_window_fallbacks = 0  # windows whose search found no box inside: rendered whole
         self.n_candidates_max = 0
+        self.n_oversize = 0  # boxes refused by max_box_ratio
         self.last_blob = None
+        # Height [m] of the target's centre above its ground (the box check's plane): the
+        # site's height in the target body, which stands on the ground (z = 0).
+        self._centre_z = float(model.site("target_center").pos[2])
 
     def close(self) -> None:
         """Free the GL context."""
@@ -294,7 +298,7 @@ class RenderedCamera(Camera):
 
     def _box(self, t: float, cam: Vec3, R, target: Vec3, blob):
         """(Detection, blob) of one blob in the model camera's pixels, or None if it is too
-        small or beyond the camera's range."""
+        small, beyond the camera's range or too large for a car (``max_box_ratio``)."""
         p = self.params
         ri, mi = self.render_intrinsics, self.intrinsics
         scale = mi.f_px / ri.f_px
@@ -307,6 +311,17 @@ class RenderedCamera(Camera):
         rng_m = 2.0 * mi.f_px * self.target_radius_m / size
         if rng_m > p.max_range_m:
             return None
+        if p.max_box_ratio > 0.0:
+            # Where the box's ray meets the ground (at the car centre's height), a car would
+            # be 2 f r / range across: a box many times that is a facade or a roof.
+            d = mi.ray_w(u, v, R)
+            if d[2] < 0.0:
+                s = (self._centre_z - cam[2]) / d[2]
+                if s > 0.0:
+                    ground_m = s * math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                    if size > p.max_box_ratio * 2.0 * mi.f_px * self.target_radius_m / ground_m:
+                        self.n_oversize += 1
+                        return None
         tu, tv, depth = mi.project(target, cam, R)
         far = not (depth > 0.0 and math.hypot(u - tu, v - tv) <= max(size, 2.0 * scale))
         return Detection(t, u, v, size, cam, R, far), blob
