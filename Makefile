@@ -31,7 +31,7 @@ test: $(STAMP)
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
 # issue #15 rendered-detector runs (validate-vision), issue #26's street presets on 20 seeds
-# (model detector), the vision audit's seven cases (validate-audit), then issue #23's
+# (model detector), the vision audit's seven cases on both finders (validate-audit), then issue #23's
 # coop-street-real on
 # three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
 validate: $(STAMP)
@@ -41,7 +41,8 @@ validate: $(STAMP)
 	done; \
 	$(BIN)/python validation/vision.py || status=1; \
 	$(BIN)/python validation/street_seeds.py --seeds 20 || status=1; \
-	$(BIN)/python validation/audit_cases.py || status=1; \
+	$(BIN)/python validation/audit_cases.py --finders colour,learned || status=1; \
+	$(BIN)/python validation/learned_detector.py || status=1; \
 	$(BIN)/python validation/coop_street.py || status=1; \
 	$(BIN)/python validation/faults.py --seeds 3 || status=1; \
 	$(BIN)/python validation/power.py || status=1; \
@@ -60,9 +61,11 @@ validate-coop-street: $(STAMP)
 validate-vision: $(STAMP)
 	$(BIN)/python validation/vision.py
 
-# Issue #26: the vision audit's seven cases flown to the end, rendered (~10 min on 2 cores).
+# Issue #26: the vision audit's seven cases flown to the end, rendered, on the colour and the
+# learned finder (~15 min on 2 cores), and the learned finder's held-out precision / recall.
 validate-audit: $(STAMP)
-	$(BIN)/python validation/audit_cases.py
+	$(BIN)/python validation/audit_cases.py --finders colour,learned
+	$(BIN)/python validation/learned_detector.py
 
 # The README's images are copies of make demo's files (tools/readme_images.py maps each).
 readme-images: $(STAMP)

@@ -8,12 +8,14 @@ on each and matches its boxes to the labelled cars greedily by IoU (highest scor
 IoU >= ``--iou``); a box on a car of under 10 visible pixels (unlabelled) counts neither
 way. Prints precision, recall and F1 overall and per labelled box size, the
 target car's recall, the box centre and size errors of the matches, and the per-frame
-time. Exit 2 on a bad argument.
+time. On the defaults and the shipped weights, exits 1 if precision or recall falls more than
+3 binomial standard errors below the recorded figures (0.947, 0.904); 2 on a bad argument.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
@@ -24,6 +26,7 @@ from standoff_mj.sensing.detector import CarModel
 from standoff_mj.sensing.learned import LearnedDetector
 
 BINS = ((0, 8), (8, 16), (16, 32), (32, 1e9))  # the labelled box's larger side [px]
+PRECISION, RECALL = 0.947, 0.904  # recorded for the shipped weights on the defaults
 
 
 def iou(a, b) -> float:
@@ -127,7 +130,20 @@ def main(argv: list[str] | None = None) -> int:
     r = evaluate(frames, det, a.iou)
     for k, v in r.items():
         print(f"{k}: {v}")
-    return 0
+    if a.weights or (a.seed, a.scenes, a.frames, a.iou, a.threshold) != (1, 25, 40, 0.5, 0.5):
+        return 0  # no recorded figures to hold another set-up to
+    # The shipped weights' recorded figures (models/detector/README.md) less 3 binomial
+    # standard errors at this sample's size: below that, the weights or the frames changed.
+    fails = []
+    for name, rec, n in (
+        ("precision", PRECISION, r["tp"] + r["fp"]),
+        ("recall", RECALL, r["cars"]),
+    ):
+        floor = rec - 3.0 * math.sqrt(rec * (1.0 - rec) / max(n, 1))
+        if r[name] < floor:
+            fails.append(f"{name} {r[name]:.3f} < {floor:.3f}")
+    print("FAIL: " + "; ".join(fails) if fails else "PASS: the recorded figures hold")
+    return 1 if fails else 0
 
 
 if __name__ == "__main__":
