@@ -48,15 +48,6 @@ def test_a_box_inside_a_stronger_one_is_the_same_car():
     assert [(round(b[0]), round(b[1])) for b in out] == [(40, 40), (8, 8)]
 
 
-def _iou(a, b):
-    w = min(a[2], b[2]) - max(a[0], b[0])
-    h = min(a[3], b[3]) - max(a[1], b[1])
-    if w <= 0 or h <= 0:
-        return 0.0
-    i = w * h
-    return i / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - i)
-
-
 @pytest.mark.slow
 def test_shipped_weights_find_cars_on_frames_the_training_never_saw():
     # Seed 11: other scenes, paints, palettes and image models than training's seed 0.
@@ -69,7 +60,7 @@ def test_shipped_weights_find_cars_on_frames_the_training_never_saw():
         for b in det.detect_all(img, -0.5):
             p = (b.box_u_px - b.width_px / 2, b.box_v_px - b.height_px / 2,
                  b.box_u_px + b.width_px / 2, b.box_v_px + b.height_px / 2)  # fmt: skip
-            o = [(_iou(p, g), i) for i, g in enumerate(boxes) if i not in used]
+            o = [(learned.box_iou(p, g), i) for i, g in enumerate(boxes) if i not in used]
             best = max(o, default=(0.0, -1))
             if best[0] >= 0.5:
                 tp += 1
@@ -191,3 +182,9 @@ def test_a_small_frame_is_enlarged_so_a_far_car_is_still_found():
         assert math.hypot(d.u_px - u, d.v_px - v) <= 8.0, (d, u, v)
     finally:
         cam.close()
+
+
+def test_box_iou():
+    assert learned.box_iou((0, 0, 4, 4), (0, 0, 4, 4)) == 1.0
+    assert learned.box_iou((0, 0, 4, 4), (4, 0, 8, 4)) == 0.0  # touching: no overlap
+    assert learned.box_iou((0, 0, 4, 4), (2, 0, 6, 4)) == pytest.approx(8.0 / 24.0)

@@ -23,20 +23,10 @@ import numpy as np
 
 from standoff_mj.sensing.car_frames import labelled_frames
 from standoff_mj.sensing.detector import CarModel
-from standoff_mj.sensing.learned import LearnedDetector
+from standoff_mj.sensing.learned import LearnedDetector, box_iou
 
 BINS = ((0, 8), (8, 16), (16, 32), (32, 1e9))  # the labelled box's larger side [px]
 PRECISION, RECALL = 0.947, 0.904  # recorded for the shipped weights on the defaults
-
-
-def iou(a, b) -> float:
-    """IoU of two [u0, v0, u1, v1] boxes."""
-    w = min(a[2], b[2]) - max(a[0], b[0])
-    h = min(a[3], b[3]) - max(a[1], b[1])
-    if w <= 0 or h <= 0:
-        return 0.0
-    inter = w * h
-    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
 def evaluate(frames, det: LearnedDetector, thr_iou: float) -> dict:
@@ -64,7 +54,7 @@ def evaluate(frames, det: LearnedDetector, thr_iou: float) -> dict:
             for i, g in enumerate(boxes):
                 if i in used:
                     continue
-                o = iou(p, g)
+                o = box_iou(p, g)
                 if o >= best:
                     best, bi = o, i
             if bi < 0:

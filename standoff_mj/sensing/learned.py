@@ -28,7 +28,7 @@ import numpy as np
 
 from standoff_mj.sensing.detector import Blob, BlobDetector, BlobParams, CarModel
 
-__all__ = ["LearnedDetector", "default_weights", "decode"]
+__all__ = ["LearnedDetector", "default_weights", "decode", "box_iou"]
 
 STRIDE = 4  # the net's output grid [px per cell] (train_detector.STRIDE)
 
@@ -38,6 +38,16 @@ def default_weights() -> Path:
     from standoff_mj.world.scenes import models_dir
 
     return models_dir() / "detector" / "cars.onnx"
+
+
+def box_iou(a, b) -> float:
+    """Intersection over union of two ``[u0, v0, u1, v1]`` boxes [px] (0 if disjoint)."""
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    if w <= 0 or h <= 0:
+        return 0.0
+    inter = w * h
+    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
 def decode(maps: np.ndarray, threshold: float) -> list[tuple[float, float, float, float, float]]:
