@@ -58,10 +58,13 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_a_6dof_preset(tmp_path):
     env["MUJOCO_GL"] = "egl"
     probe = subprocess.run(
         [str(py), "-c", "import standoff_mj, standoff_mj.world.physics as p; "
-         "print(standoff_mj.__file__); print(p.models_dir())"],
+         "import standoff_mj.sensing.learned as L; "
+         "print(standoff_mj.__file__); print(p.models_dir()); print(L.default_weights()); "
+         "assert L.default_weights().is_file()"],
         cwd=elsewhere, env=env, check=True, capture_output=True, text=True,
     ).stdout.split()  # fmt: skip
-    assert all(str(site) in line for line in probe), probe  # the wheel's copy, not ROOT
+    # The wheel's copy, not ROOT, of the package, the MJCF and the learned finder's weights.
+    assert len(probe) == 3 and all(str(site) in line for line in probe), probe
     out = elsewhere / "run"
     res = subprocess.run(
         [str(py), "-m", "standoff_mj", "run", "paper-2d-static", "--set", "duration=3",
