@@ -23,7 +23,6 @@ rendered = pytest.importorskip("standoff_mj.sensing.rendered")
 
 
 def test_training_targets_decode_back_to_their_boxes():
-    assert learned.STRIDE == train_detector.STRIDE
     boxes = np.array([[10.3, 20.7, 42.1, 37.9], [70.0, 5.0, 80.5, 11.0], [3.0, 90.0, 7.0, 96.0]],
                      np.float32)  # fmt: skip
     heat, reg, mask = train_detector.targets(boxes, 112, 112)
@@ -107,10 +106,12 @@ def test_a_blue_car_is_found_where_the_colour_finder_sees_nothing():
             assert d is not None and not d.is_outlier, (r, az, yaw, d)
             u, v, _ = intr.project(centre, d.cam_pos_w, d.R_wc)
             s_true = 2.0 * intr.f_px * sim.target_radius / math.dist(d.cam_pos_w, centre)
-            # Within a quarter of the car's bounding size (model px): the net's box is placed
-            # to a cell's fraction (4 render px = 8 model px) and sized within ~9 px RMS on
-            # held-out frames; a car 30-50 model px across here.
-            assert math.hypot(d.u_px - u, d.v_px - v) <= 0.25 * s_true, (r, d, u, v, s_true)
+            # 4 sigma of the finder's in-flight centre noise (detector_noise: 1.06 px on a
+            # 35 px box at 320x240), scaled with the box (39-61 px here): 0.12 of its size.
+            # Measured 0.008-0.042.
+            assert math.hypot(d.u_px - u, d.v_px - v) <= 0.12 * s_true, (r, d, u, v, s_true)
+            # In flight the size is +2.2 +- 2.5 px on 35 px: +6 % +- 4 sigma (29 %) is 0.35
+            # of the size on either side. Measured +2 to +7 %.
             assert abs(d.size_px / s_true - 1.0) <= 0.35, (r, d.size_px, s_true)
     finally:
         for c in cams.values():
@@ -178,8 +179,10 @@ def test_a_small_frame_is_enlarged_so_a_far_car_is_still_found():
         assert cam.detector.last_maps.shape[1:] == (60, 80)  # searched at 320 x 240
         assert d is not None and not d.is_outlier, d
         u, v, _ = intr.project(centre, d.cam_pos_w, d.R_wc)
-        # A render pixel is 4 model pixels here; the box is placed to about one of them.
-        assert math.hypot(d.u_px - u, d.v_px - v) <= 8.0, (d, u, v)
+        # 4 sigma of the in-flight centre noise at 160x120 (1.33 px, detector_noise; not
+        # scaled down with this ~15 px box, which a render pixel of 4 model px quantises).
+        # Measured 1.4 px.
+        assert math.hypot(d.u_px - u, d.v_px - v) <= 4 * 1.33, (d, u, v)
     finally:
         cam.close()
 

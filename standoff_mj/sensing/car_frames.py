@@ -135,14 +135,16 @@ def labelled_frames(
     docstring). progress: called with (scene index, scenes) after each scene, or None."""
     import mujoco
 
+    from standoff_mj.sensing.detector import CarModel
     from standoff_mj.sensing.image_model import ImageModel
     from standoff_mj.sensing.rendered import FrameRenderer
     from standoff_mj.world.scenes import load_world
 
+    # The target's paint from the MJCF, at its file's decimals (MuJoCo holds float32).
+    base = tuple(round(c, 6) for c in CarModel.from_model(load_world("default")).paint_rgb)
     images, boxes, targets, ignores = [], [], [], []
     for s in range(scenes):
         cars = random_cars(rng, int(rng.integers(4, 15)))
-        base = (1.0, 0.45, 0.0)
         model = load_world("street", traffic=cars, scene_cars=False,
                            building_colors=_palette(rng, base))  # fmt: skip
         data = mujoco.MjData(model)
@@ -155,18 +157,17 @@ def labelled_frames(
         mats = []
         for b in bodies:
             paint, glass = set(), set()
-            for g in range(m.ngeom):
-                if m.geom_bodyid[g] != b or m.geom_matid[g] < 0:
-                    continue
-                name = m.material(int(m.geom_matid[g])).name
-                (glass if "glass" in name else paint).add(int(m.geom_matid[g]))
-                if "tyre" in name:
-                    paint.discard(int(m.geom_matid[g]))
+            for g in np.flatnonzero((m.geom_bodyid == b) & (m.geom_matid >= 0)):
+                j = int(m.geom_matid[g])
+                name = m.material(j).name
+                if "glass" in name:
+                    glass.add(j)
+                elif "tyre" not in name:
+                    paint.add(j)
             mats.append((sorted(paint), sorted(glass)))
         geom_body = np.asarray(m.geom_bodyid)
         mid = int(m.body_mocapid[target_b])
-        cam_id = fr.cam_id
-        f_px = 0.5 * h / math.tan(math.radians(float(m.cam_fovy[cam_id])) / 2)
+        f_px = 0.5 * h / math.tan(math.radians(float(m.cam_fovy[fr.cam_id])) / 2)
         spec = _image_params(rng)
         im = ImageModel(spec, f_px, rng.spawn(1)[0]) if spec is not None else None
         others = [c.position for c in cars]

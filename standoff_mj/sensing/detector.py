@@ -36,7 +36,7 @@ from scipy import ndimage
 
 from standoff_mj.validate import positive
 
-__all__ = ["BlobParams", "Blob", "BlobDetector", "CarModel", "rgb_to_hsv"]
+__all__ = ["BlobParams", "Blob", "BlobDetector", "CarModel", "rgb_to_hsv", "nearest_blob"]
 
 _EIGHT = np.ones((3, 3), bool)
 _PSI = np.radians(np.arange(0.0, 360.0, 1.0))
@@ -133,6 +133,14 @@ class CarModel:
         return cls(np.concatenate(corners), rgb[0], rgb[1], float(model.site_size[sid, 0]))
 
 
+def nearest_blob(blobs: list[Blob], expected_uv: tuple[float, float]) -> Blob | None:
+    """The blob whose bounding-box centre is nearest ``expected_uv`` [px], or None."""
+    if not blobs:
+        return None
+    eu, ev = expected_uv
+    return min(blobs, key=lambda b: (b.box_u_px - eu) ** 2 + (b.box_v_px - ev) ** 2)
+
+
 def rgb_to_hsv(img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hue [deg, 0-360), saturation [0, 1], value [0, 1] of an (H, W, 3) RGB image in [0, 1]."""
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
@@ -225,12 +233,7 @@ class BlobDetector:
         tilt_rad: the camera's elevation (negative: looking down) [rad], for the box model.
         Nearest by the bounding-box centre; the others are counted in ``n_candidates``.
         """
-        blobs = self.detect_all(img, tilt_rad)
-        if not blobs:
-            return None
-        eu, ev = expected_uv
-        best = min(blobs, key=lambda b: (b.box_u_px - eu) ** 2 + (b.box_v_px - ev) ** 2)
-        return best
+        return nearest_blob(self.detect_all(img, tilt_rad), expected_uv)
 
     def detect_all(self, img: np.ndarray, tilt_rad: float) -> list[Blob]:
         """Every car-like blob in ``img`` (H, W, 3 uint8), in label order (top to bottom).
@@ -264,6 +267,13 @@ class BlobDetector:
                 continue
             cu, cv = 0.5 * (xs.start + xs.stop) + x0, 0.5 * (ys.start + ys.stop) + y0
             boxes.append((cu, cv, w, hgt, int(areas[i])))
+        return self.fit_boxes(boxes, tilt_rad)
+
+    def fit_boxes(self, boxes, tilt_rad: float) -> list[Blob]:
+        """The box model fitted to each bounding box ``(centre u, centre v, width, height
+        [px], area [px])`` at the camera's elevation ``tilt_rad`` [rad]: the site centre,
+        bounding size and yaw of each (module docstring); ``n_candidates`` = their count.
+        Any finder's boxes (the learned one's too) become the same measurement so."""
         if not boxes:
             return []
         self._extents(tilt_rad)

@@ -14,9 +14,11 @@ the same quantity whichever finder made it.
 Cost: one onnxruntime call on one thread per frame (BENCHMARKS.md). The frame is padded at
 its right and bottom edges to a multiple of 8 px (the net's stride) by repeating the edge.
 A whole frame under ``upscale_below_px`` rows is first enlarged by an integer factor (pixel
-repetition) to at least that height: the stride-4 net needs a car of ~5 px, which at 160 x
-120 is a car within ~400 m (0.34 heat at 500 m), at 320 x 240 within ~600 m; enlarged, a
-160 x 120 frame sees as far as a 320 x 240 one, at its cost.
+repetition) to at least that height, in training as in flight (:func:`enlarge`): the
+stride-4 net needs a car of a few pixels, and a 160 x 120 frame's car is half a 320 x 240
+one's. The shipped net finds a lone car on open ground from 100 m up out to ~800 m at 320 x
+240 (heat 0.57) and ~700 m at 160 x 120 enlarged (0.67; 0.52 at 800 m), at 320 x 240's
+cost.
 """
 
 from __future__ import annotations
@@ -26,11 +28,23 @@ from pathlib import Path
 
 import numpy as np
 
-from standoff_mj.sensing.detector import Blob, BlobDetector, BlobParams, CarModel
+from standoff_mj.sensing.detector import Blob, BlobDetector, BlobParams, CarModel, nearest_blob
 
-__all__ = ["LearnedDetector", "default_weights", "decode", "box_iou"]
+__all__ = ["LearnedDetector", "default_weights", "decode", "box_iou", "enlarge", "STRIDE"]
 
-STRIDE = 4  # the net's output grid [px per cell] (train_detector.STRIDE)
+STRIDE = 4  # the net's output grid [px per cell]
+UPSCALE_BELOW_PX = 240  # a frame of fewer rows is searched enlarged (module docstring)
+
+
+def enlarge(img: np.ndarray, below_px: int = UPSCALE_BELOW_PX) -> tuple[np.ndarray, int]:
+    """``(frame, k)``: ``img`` (H, W, 3) enlarged by the integer k (pixel repetition) to at
+    least ``below_px`` rows when it has fewer, else itself with k = 1. Pixel i of the frame
+    covers [k i, k i + k) of the enlarged one, so coordinates scale by k exactly."""
+    h = img.shape[0]
+    if not 0 < h < below_px:
+        return img, 1
+    k = -(-below_px // h)
+    return np.repeat(np.repeat(img, k, axis=0), k, axis=1), k
 
 
 def default_weights() -> Path:
@@ -92,7 +106,7 @@ class LearnedDetector:
 
     def __init__(
         self, car: CarModel, weights: str | Path | None = None, threshold: float = 0.5,
-        min_side_px: float = 1.0, upscale_below_px: int = 240,
+        min_side_px: float = 1.0, upscale_below_px: int = UPSCALE_BELOW_PX,
     ) -> None:  # fmt: skip
         try:
             import onnxruntime as ort
@@ -116,7 +130,7 @@ class LearnedDetector:
         self.min_side_px = float(min_side_px)
         self.upscale_below_px = int(upscale_below_px)
         self.car = car
-        # The box model's fit, shared with the colour finder (no colour is read).
+        # The box model's fit, the colour finder's own (its colour tests are never run).
         self._fit = BlobDetector(BlobParams(), car)
         self.last_maps: np.ndarray | None = None
 
@@ -135,9 +149,8 @@ class LearnedDetector:
         model at the camera's elevation ``tilt_rad`` [rad]; ``n_candidates`` = the count."""
         h, w = img.shape[:2]
         k = 1
-        if 64 < h < self.upscale_below_px:
-            k = -(-self.upscale_below_px // h)
-            img = np.repeat(np.repeat(img, k, axis=0), k, axis=1)
+        if h > 64:  # a window (64 px or less) is searched as it is
+            img, k = enlarge(img, self.upscale_below_px)
         m = self.last_maps = self.maps(img)
         boxes = []
         for cu, cv, bw, bh, _score in decode(m, self.threshold):
@@ -145,18 +158,10 @@ class LearnedDetector:
             if cu >= w or cv >= h or min(bw, bh) < self.min_side_px:
                 continue  # in the padding, or a speck
             boxes.append((cu, cv, bw, bh, max(int(round(bw * bh)), 1)))
-        if not boxes:
-            return []
-        f = self._fit
-        f._extents(tilt_rad)
-        return [f._fit(b, len(boxes)) for b in boxes]
+        return self._fit.fit_boxes(boxes, tilt_rad)
 
     def detect(
         self, img: np.ndarray, expected_uv: tuple[float, float], tilt_rad: float
     ) -> Blob | None:
         """The car nearest ``expected_uv`` [px] (by its box centre), or None."""
-        blobs = self.detect_all(img, tilt_rad)
-        if not blobs:
-            return None
-        eu, ev = expected_uv
-        return min(blobs, key=lambda b: (b.box_u_px - eu) ** 2 + (b.box_v_px - ev) ** 2)
+        return nearest_blob(self.detect_all(img, tilt_rad), expected_uv)

@@ -31,7 +31,12 @@ from typing import Any
 import numpy as np
 
 from standoff_mj.frames import Vec3, quat_to_mat
-from standoff_mj.sensing.camera import Camera, CameraIntrinsics, CameraParams
+from standoff_mj.sensing.camera import (
+    Camera,
+    CameraIntrinsics,
+    CameraParams,
+    back_project_to_plane,
+)
 from standoff_mj.sensing.detector import BlobDetector, BlobParams, CarModel
 from standoff_mj.sensing.image_model import ImageModel, camera_rate_c
 from standoff_mj.signals import Detection, VehicleState
@@ -311,17 +316,16 @@ class RenderedCamera(Camera):
         rng_m = 2.0 * mi.f_px * self.target_radius_m / size
         if rng_m > p.max_range_m:
             return None
+        tu, tv, depth = mi.project(target, cam, R)
+        far = not (depth > 0.0 and math.hypot(u - tu, v - tv) <= max(size, 2.0 * scale))
+        det = Detection(t, u, v, size, cam, R, far)
         if p.max_box_ratio > 0.0:
             # Where the box's ray meets the ground (at the car centre's height), a car would
             # be 2 f r / range across: a box many times that is a facade or a roof.
-            d = mi.ray_w(u, v, R)
-            if d[2] < 0.0:
-                s = (self._centre_z - cam[2]) / d[2]
-                if s > 0.0:
-                    ground_m = s * math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-                    if size > p.max_box_ratio * 2.0 * mi.f_px * self.target_radius_m / ground_m:
-                        self.n_oversize += 1
-                        return None
-        tu, tv, depth = mi.project(target, cam, R)
-        far = not (depth > 0.0 and math.hypot(u - tu, v - tv) <= max(size, 2.0 * scale))
-        return Detection(t, u, v, size, cam, R, far), blob
+            g = back_project_to_plane(det, mi, self._centre_z)
+            if g is not None:
+                limit = p.max_box_ratio * 2.0 * mi.f_px * self.target_radius_m / math.dist(cam, g)
+                if size > limit:
+                    self.n_oversize += 1
+                    return None
+        return det, blob

@@ -25,9 +25,10 @@ import time
 
 import numpy as np
 
+from standoff_mj.sensing.learned import STRIDE, enlarge
+
 __all__ = ["STRIDE", "CROP", "build_net", "targets", "train", "export_onnx"]
 
-STRIDE = 4  # the output grid [px per cell]
 CROP = 112  # training crop side [px] (a multiple of 8; fits a 160 x 120 frame)
 
 
@@ -91,16 +92,14 @@ def targets(boxes: np.ndarray, h: int, w: int) -> tuple[np.ndarray, np.ndarray, 
     return heat, reg, mask
 
 
-def _crop(rng, img, boxes, upscale_below_px: int = 240):
+def _crop(rng, img, boxes):
     """A random CROP x CROP crop (on a car in 70 % of the crops that can have one) and its
-    boxes (centre inside, clipped to the crop). A frame under ``upscale_below_px`` rows is
-    first enlarged as :class:`~standoff_mj.sensing.learned.LearnedDetector` enlarges it."""
-    h, w = img.shape[:2]
-    if h < upscale_below_px:
-        k = -(-upscale_below_px // h)
-        img = np.repeat(np.repeat(img, k, axis=0), k, axis=1)
+    boxes (centre inside, clipped to the crop). A small frame is first enlarged as the
+    finder enlarges it (:func:`standoff_mj.sensing.learned.enlarge`)."""
+    img, k = enlarge(img)
+    if k > 1:
         boxes = np.asarray(boxes, np.float32) * k
-        h, w = img.shape[:2]
+    h, w = img.shape[:2]
     if len(boxes) and rng.random() < 0.7:
         u0, v0, u1, v1 = boxes[int(rng.integers(len(boxes)))]
         cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
