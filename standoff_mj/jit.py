@@ -159,10 +159,13 @@ def kernel_sets() -> tuple[KernelSet, ...]:
 KERNEL_MODULES = (
     "standoff_mj.control.inner_kernel",
     "standoff_mj.control.velocity",
+    "standoff_mj.estimation.ekf_kernel",
     "standoff_mj.estimation.kalman_kernel",
     "standoff_mj.estimation.nav_kernel",
     "standoff_mj.estimation.wind",
     "standoff_mj.guidance.law",
+    "standoff_mj.sensing.noise",
+    "standoff_mj.sensing.pose_kernel",
     "standoff_mj.world.air",
     "standoff_mj.world.dryden_field",
     "standoff_mj.world.rotor_kernel",

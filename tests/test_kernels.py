@@ -213,18 +213,21 @@ KERNEL_MODULES = (
     "standoff_mj.world.rotor_kernel",
     "standoff_mj.control.velocity",
     "standoff_mj.control.inner_kernel",
+    "standoff_mj.estimation.ekf_kernel",
     "standoff_mj.estimation.kalman_kernel",
     "standoff_mj.estimation.nav_kernel",
     "standoff_mj.estimation.wind",
     "standoff_mj.guidance.law",
     "standoff_mj.world.air",
     "standoff_mj.world.dryden_field",
+    "standoff_mj.sensing.noise",
+    "standoff_mj.sensing.pose_kernel",
 )
 
 
 def test_every_kernel_module_declares_its_set_with_jit_kernel_set():
     """One mechanism: no module but jit.py calls compile_kernels or keeps a build cache of its
-    own, and the nine kernel modules' ``compiled`` are the package's only kernel sets."""
+    own, and the twelve kernel modules' ``compiled`` are the package's only kernel sets."""
     root = Path(standoff_mj.__file__).parent
     for path in root.rglob("*.py"):
         if path.name != "jit.py":

@@ -25,7 +25,7 @@ from collections import deque
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from standoff_mj.estimation import kalman_kernel
+from standoff_mj.estimation import ekf_kernel, kalman_kernel
 from standoff_mj.estimation.ekf_params import EKFParams  # noqa: F401  (re-exported)
 from standoff_mj.frames import Vec3
 from standoff_mj.sensing.camera import CameraIntrinsics
@@ -175,6 +175,8 @@ class TargetEKF:
         m = 3 if params.measurement == "camera" else d
         self._m = m
         self._pose = params.pose_states
+        self._k = ekf_kernel.compiled()  # the pose block's steps, the log's carry
+        self._log_out = np.zeros((6, 6))
         # "navigator": the pose block is the navigator's own error states (their number
         # comes with the first detection's NavErrorModel); else 6 Gauss-Markov states.
         self._nav = self._pose and params.pose_model == "navigator"
@@ -305,21 +307,14 @@ class TargetEKF:
         """The target covariance carried to the log time ``t`` [s] (constant-velocity
         prediction), as a (6, 6) in the order x y z vx vy vz (2-D: z rows zero)."""
         d, nt = self.params.dim, self._nt
+        out = self._log_out
         if self.status == SEARCHING or self._t is None:
-            P = self._searching_cov
+            out.fill(0.0)
+            out[_LOG_IX[d]] = self._searching_cov
         else:
-            h = max(t - self._t, 0.0)
-            q = self.params.accel_intensity
-            eye = _EYE[d]
-            F = _EYE[nt].copy()
-            F[:d, d:] = eye * h
-            Q = np.zeros((nt, nt))
-            Q[:d, :d] = eye * q * h**3 / 3.0
-            Q[:d, d:] = Q[d:, :d] = eye * q * h * h / 2.0
-            Q[d:, d:] = eye * q * h
-            P = F @ self._kf.P[:nt, :nt] @ F.T + Q
-        out = np.zeros((6, 6))
-        out[_LOG_IX[d]] = P
+            # F P F^T + Q of the white-noise-acceleration model (ekf_kernel.carry_cv)
+            self._k.carry_cv(self._kf.P[:nt, :nt].copy(), d, max(t - self._t, 0.0),
+                             self.params.accel_intensity, out)  # fmt: skip
         return tuple(out.ravel().tolist())
 
     # ---------------------------------------------------------------- predict
@@ -511,14 +506,10 @@ class TargetEKF:
             kf.P[b : b + nb, b : b + nb] += np.diag(np.maximum(s2 - a * a * s1, 0.0))
             kf.x[b : b + nb, 0] *= a
             return
-        A = np.reshape(ne.transition, (nb, nb))
-        Qw = C - A @ prev @ A.T
-        T = np.eye(self._n)
-        T[b : b + nb, b : b + nb] = A
-        P = T @ kf.P @ T.T
-        P[b : b + nb, b : b + nb] += 0.5 * (Qw + Qw.T)
+        # P <- T P T^T + cov(w), x_b <- A x_b (ekf_kernel.follow_nav, compiled)
+        P = np.empty((self._n, self._n))
+        self._k.follow_nav(kf.P, kf.x, np.reshape(ne.transition, (nb, nb)), C, prev, b, P)
         kf.P = P
-        kf.x[b : b + nb] = A @ kf.x[b : b + nb]
 
     def _scalar_update(self, H: np.ndarray, y: float, r: float) -> bool:
         """Joseph-form scalar update, gated at the 1-dof gate; True if accepted."""
@@ -760,18 +751,9 @@ class TargetEKF:
             # The seen point d' = d + b_c + phi x d (phi = b_phi + R_wc s): dh/db_c = Hp =
             # dh/dd' (at d'); dh/dp = Hp (I + [phi]x); dh/db_phi = Hp (-[d]x), d = p - c (no
             # bias); dh/ds = dh/db_phi R_wc.
-            nt = self._nt
-            Hp = np.array(((ux, uy, uz), (vx, vy, vz), (sx, sy, sz)))
-            Hpos = Hp @ np.array(((1.0, -f2, f1), (f2, 1.0, -f0), (-f1, f0, 1.0)))
-            k = self.params.dim
-            self._H[:, :k] = Hpos[:, :k]
-            self._H[:, k:nt] = g * Hpos[:, :k]
-            self._H[:, ic : ic + 3] = Hp
-            neg_skew = np.array(((0.0, rz, -ry), (-rz, 0.0, rx), (ry, -rx, 0.0)))
-            Hphi = Hp @ neg_skew
-            self._H[:, ia : ia + 3] = Hphi
-            if self._nm:
-                self._H[:, i_s : i_s + 3] = Hphi @ np.reshape(R, (3, 3))
+            self._k.pose_jacobian((ux, uy, uz, vx, vy, vz, sx, sy, sz), f0, f1, f2, rx, ry, rz,
+                                  tuple(R), self.params.dim, g, ic, ia,
+                                  i_s if self._nm else -1, self._H)  # fmt: skip
         var = det.pointing_var_rad2
         if var > 0.0 or self._pose:
             extra = f * f * var

@@ -27,25 +27,22 @@ def predict(
     F: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray, xo: np.ndarray, Po: np.ndarray
 ) -> None:
     """``xo = F x`` and ``Po = F P F^T + Q`` (outputs passed in: numba's boxing of a returned
-    array costs ~1 us, an ``np.empty`` ~0.2 us)."""
+    array costs ~1 us, an ``np.empty`` ~0.2 us). F's zero entries are skipped (:func:`mul`):
+    a transition that is the identity but for its ``dt`` terms costs O(n^2), not O(n^3)."""
     n = x.shape[0]
-    FP = np.empty((n, n))
     for i in range(n):
         s = 0.0
         for k in range(n):
-            s += F[i, k] * x[k, 0]
+            f = F[i, k]
+            if f != 0.0:
+                s += f * x[k, 0]
         xo[i, 0] = s
-        for j in range(n):
-            s = 0.0
-            for k in range(n):
-                s += F[i, k] * P[k, j]
-            FP[i, j] = s
+    FP = np.empty((n, n))
+    mul(F, P, FP)
+    mul_t(FP, F, Po)
     for i in range(n):
         for j in range(n):
-            s = 0.0
-            for k in range(n):
-                s += FP[i, k] * F[j, k]
-            Po[i, j] = s + Q[i, j]
+            Po[i, j] += Q[i, j]
 
 
 def inverse(S: np.ndarray) -> np.ndarray:
@@ -80,23 +77,32 @@ def inverse(S: np.ndarray) -> np.ndarray:
 
 
 def mul(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """``out = A @ B``, summed in index order."""
+    """``out = A @ B``, each entry summed in index order, the terms with ``A[i, k] == 0``
+    skipped. Skipping them gives the same bits as adding them: the sum starts at +0.0, so
+    adding an exact zero leaves it unchanged (only a non-finite ``B[k, j]``, whose product
+    with 0 is NaN, would differ). The filters' F, H and I - K H are mostly zeros."""
     for i in range(A.shape[0]):
         for j in range(B.shape[1]):
-            s = 0.0
-            for k in range(A.shape[1]):
-                s += A[i, k] * B[k, j]
-            out[i, j] = s
+            out[i, j] = 0.0
+        for k in range(A.shape[1]):
+            a = A[i, k]
+            if a != 0.0:
+                for j in range(B.shape[1]):
+                    out[i, j] += a * B[k, j]
 
 
 def mul_t(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """``out = A @ B^T``, summed in index order."""
+    """``out = A @ B^T``, each entry summed in index order, the terms with ``B[j, k] == 0``
+    skipped (the same bits, as in :func:`mul`)."""
     for i in range(A.shape[0]):
         for j in range(B.shape[0]):
-            s = 0.0
-            for k in range(A.shape[1]):
-                s += A[i, k] * B[j, k]
-            out[i, j] = s
+            out[i, j] = 0.0
+    for j in range(B.shape[0]):
+        for k in range(A.shape[1]):
+            b = B[j, k]
+            if b != 0.0:
+                for i in range(A.shape[0]):
+                    out[i, j] += A[i, k] * b
 
 
 def gated_update(

@@ -18,6 +18,7 @@ import numpy as np
 
 from standoff_mj.frames import Mat3, Vec3, quat_to_mat, wrap_angle
 from standoff_mj.params import key
+from standoff_mj.sensing import pose_kernel
 from standoff_mj.sensing.geometry import ray_plane_distance
 from standoff_mj.sensing.image_model import ImageModelParams
 from standoff_mj.signals import Detection, VehicleState
@@ -453,6 +454,7 @@ def rotation_pan_tilt(pan: float, tilt: float) -> Mat3:
     return (sa, -se * ca, -ce * ca, -ca, -se * sa, -ce * sa, 0.0, ce, -se)
 
 
+_I9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 _EYE3 = np.eye(3)  # read-only: _rotvec_mat adds to it, never writes it
 _EYE3.flags.writeable = False
 
@@ -498,6 +500,8 @@ class CameraPose:
         m = rng.standard_normal(3) * gimbal.misalignment_rad
         # None for an exact mount: the error-free path then gives the ideal camera's bits.
         self.R_mis = _rotvec_mat(m) if gimbal.misalignment_rad > 0.0 else None
+        self._R_mis_t = None if self.R_mis is None else tuple(self.R_mis.ravel().tolist())
+        self._k = pose_kernel.compiled()
         q = gimbal.encoder_resolution_rad
         self.white_var = gimbal.encoder_noise_rad**2 + q * q / 12.0
         self.reset()
@@ -531,25 +535,17 @@ class CameraPose:
 
     def true_rotation(self, pan: float, tilt: float, vehicle: VehicleState,
                       est: VehicleState) -> Mat3:  # fmt: skip
-        """The camera's true R_wc (see the class docstring)."""
+        """The camera's true R_wc (see the class docstring;
+        :func:`standoff_mj.sensing.pose_kernel.true_rotation`, compiled)."""
         lag = self.spec.stabilisation_lag_s
         exact_att = est.quat_wb == vehicle.quat_wb
-        if self.R_mis is None and lag <= 0.0 and exact_att:
+        mis = self._R_mis_t
+        if mis is None and lag <= 0.0 and exact_att:
             return rotation_pan_tilt(pan, tilt)
-        R = np.array(rotation_pan_tilt(pan, tilt)).reshape(3, 3)
-        if self.R_mis is not None:
-            R = R @ self.R_mis
-        R_true = np.array(quat_to_mat(vehicle.quat_wb)).reshape(3, 3)
-        rot = np.zeros(3)
-        if lag > 0.0:
-            rot -= R_true @ np.array(vehicle.rate_b) * lag
-        if not exact_att:
-            R_est = np.array(quat_to_mat(est.quat_wb)).reshape(3, 3)
-            e = R_true @ R_est.T  # Exp(dtheta)
-            R = e @ _rotvec_mat(rot) @ R
-        elif lag > 0.0:
-            R = _rotvec_mat(rot) @ R
-        return tuple(R.ravel().tolist())  # type: ignore[return-value]
+        has_mis = mis is not None
+        return self._k.true_rotation(rotation_pan_tilt(pan, tilt), mis if has_mis else _I9,
+                                     has_mis, tuple(vehicle.quat_wb), tuple(vehicle.rate_b),
+                                     lag, tuple(est.quat_wb), exact_att)  # fmt: skip
 
     def reported(self, pan: float, tilt: float, cam_est: Vec3, est: VehicleState,
                  vehicle: VehicleState | None = None):  # fmt: skip
@@ -569,9 +565,7 @@ class CameraPose:
         R = rotation_pan_tilt(pe, te)
         lag = g.stabilisation_lag_s
         if lag > 0.0 and vehicle is not None:
-            R_b = np.array(quat_to_mat(vehicle.quat_wb)).reshape(3, 3)
-            rot = -(R_b @ np.array(vehicle.rate_b)) * lag
-            R = tuple((_rotvec_mat(rot) @ np.array(R).reshape(3, 3)).ravel().tolist())
+            R = self._k.reported_rotation(R, tuple(vehicle.quat_wb), tuple(vehicle.rate_b), lag)
         return cam, R, self.white_var
 
     def pose_covariance(self) -> tuple[float, ...] | None:

@@ -25,6 +25,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from standoff_mj.jit import kernel_set
 from standoff_mj.params import key
 from standoff_mj.validate import non_negative, positive
 
@@ -33,6 +34,29 @@ __all__ = ["ErrorSpec", "ImuErrorSpec", "ErrorProcess", "GM_STD_PER_B", "allan_d
 # Gauss-Markov std per unit bias instability B: its Allan peak 0.6171 sigma equals 0.6643 B.
 GM_STD_PER_B = 0.6643 / 0.6171
 _BLOCK = 256
+
+
+def gauss_markov(z: np.ndarray, drive: float, phi: float, state: np.ndarray,
+                 out: np.ndarray) -> None:  # fmt: skip
+    """First-order Gauss-Markov samples ``out[k] = drive z[k] + phi out[k - 1]``, per axis
+    (``z``, ``out``: (n, axes)), as scipy's ``lfilter([drive], [1, -phi], z, axis=0,
+    zi=state)`` computes them, bit for bit: ``y = z drive + s; s = y phi`` with ``s``
+    starting at ``state`` (axes,), which holds the filter's final state after the call.
+    Here instead of lfilter: importing scipy.signal took 0.7 s of the first realistic run."""
+    for a in range(z.shape[1]):
+        s = state[a]
+        for k in range(z.shape[0]):
+            y = z[k, a] * drive + s
+            out[k, a] = y
+            s = y * phi
+        state[a] = s
+
+
+@kernel_set
+def compiled(numba) -> dict:
+    """:func:`gauss_markov` compiled by numba (once per process; :mod:`standoff_mj.jit`)."""
+    f, c = numba.float64, numba.float64[:, ::1]
+    return {gauss_markov: numba.void(c, f, f, numba.float64[::1], c)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,12 +205,11 @@ class ErrorProcess:
 
     def record(self, n: int) -> np.ndarray:
         """``n`` consecutive error samples, (n, axes)."""
-        from scipy.signal import lfilter  # imported on first use: scipy.signal is slow to load
-
         z = self._rng.standard_normal((3, n, self.axes))
-        gm, zi = lfilter([self._gm_drive], [1.0, -self._phi], z[0], axis=0,
-                         zi=(self._phi * self._gm)[None, :])  # fmt: skip
-        self._gm = zi[0] / self._phi if self._phi > 0 else gm[-1]
+        gm = np.empty((n, self.axes))
+        zi = self._phi * self._gm
+        compiled().gauss_markov(z[0], self._gm_drive, self._phi, zi, gm)
+        self._gm = zi / self._phi if self._phi > 0 else gm[-1]
         rw = self._rw + np.cumsum(self._rw_step * z[1], axis=0)
         self._rw = rw[-1].copy()
         bias = self.turn_on + gm + rw
