@@ -31,9 +31,9 @@ test: $(STAMP)
 
 # Issue #12 consistency: 30 seeds per realistic preset (long: ~1 h on 2 cores), then the
 # issue #15 rendered-detector runs (validate-vision), issue #26's street presets on 20 seeds
-# (model detector), the vision audit's seven cases on both finders (validate-audit), then issue #23's
-# coop-street-real on
-# three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
+# (model detector; again with each seed drawing its own street, starts and traffic), the
+# vision audit's seven cases on both finders (validate-audit), then issue #23's
+# coop-street-real on three seeds (validate-coop-street), then issue #27's fault campaign (validate-faults).
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile -m validate || status=1; \
 	for p in paper-2d-static-real paper-2d-moving-real paper-3d-real; do \
@@ -41,6 +41,7 @@ validate: $(STAMP)
 	done; \
 	$(BIN)/python validation/vision.py || status=1; \
 	$(BIN)/python validation/street_seeds.py --seeds 20 || status=1; \
+	$(BIN)/python validation/street_seeds.py --seeds 20 --geometry || status=1; \
 	$(BIN)/python validation/audit_cases.py --finders colour,learned || status=1; \
 	$(BIN)/python validation/learned_detector.py || status=1; \
 	$(BIN)/python validation/coop_street.py || status=1; \

@@ -112,3 +112,30 @@ def test_an_8_m_s_target_is_found_and_kept_with_its_speed_figures_raised(scenari
     # On the target at the end: tracking in 90 % of the final minute, within 4 m (the
     # look-alikes' lanes are >= 6 m away).
     assert np.mean(st[final] == 1) >= 0.9 and np.sqrt(np.mean(e[final] ** 2)) <= 4.0
+
+
+def test_the_geometry_sweep_varies_the_street_the_starts_and_the_traffic():
+    """``--geometry``: seed k's overrides load, the same k gives the same ones, and two seeds
+    differ in the drawn buildings, the target's start and speed, the vehicle's start and the
+    oncoming car; lost-and-found still stops under the carport (x = 315 m)."""
+    from standoff_mj.config import scenario as sc
+
+    mod = _script()
+    seen = set()
+    for k in range(4):
+        for preset in mod.RUNS:
+            sets = mod.geometry(preset, k)
+            assert sets == mod.geometry(preset, k)
+            s = sc.apply_overrides(sc.load(preset), sets)
+            assert s.world.street.seed == k and len(s.traffic) == 1
+            m = s.target.motion
+            if preset == "lost-and-found":
+                assert m.position[0] + m.stop_distance == pytest.approx(315.0)
+                speed = m.speed
+            else:
+                speed = m.velocity[0]
+            assert 3.0 <= speed <= 5.5 and -40.0 <= m.position[0] <= 40.0
+            u = s.uav.position
+            assert 400.0 <= ((u[0] - m.position[0]) ** 2 + (u[1] - 3.0) ** 2) ** 0.5 <= 700.0
+            seen.add((preset, m.position[0], u[0], s.traffic[0].position[0]))
+    assert len(seen) == 8  # every seed its own starts and traffic

@@ -1,12 +1,21 @@
 """Issue #26: the street presets on the model detector over many seeds (~1 min for 20 here).
 
 ``python validation/street_seeds.py [--seeds 20] [--workers 2] [--runs lost-and-found,
-occluded-street]`` flies each preset (its own detector, ``camera.detector = "model"``) on
-seeds 0 .. N-1 and checks each run: converged (``metrics.converged``, status ok), standoff
-RMS <= 1.5 % R over the metrics window, every loss reacquired, no look-alike detection
-accepted (``sim.track_metrics.accepted_look_alikes``, the rule of validation/vision.py).
-Prints a markdown table and the worst figures; exits 1 if a run fails a check, 2 on a bad
-argument.
+occluded-street] [--geometry]`` flies each preset (its own detector, ``camera.detector =
+"model"``) on seeds 0 .. N-1 and checks each run: converged (``metrics.converged``, status
+ok), standoff RMS <= 1.5 % R over the metrics window, every loss reacquired, no look-alike
+detection accepted (``sim.track_metrics.accepted_look_alikes``, the rule of
+validation/vision.py). Prints a markdown table with the street section's own figures
+(``sim.track_metrics.street_section``: tracked and line-of-sight fractions, standoff RMS
+while among the buildings) and the worst figures; exits 1 if a run fails a check, 2 on a
+bad argument.
+
+``--geometry``: seed k also draws the geometry (:func:`geometry`, its own generator): the
+street's buildings (``world.street.seed = k``), the target's start and speed (lost-and-found
+still stops under the carport), the vehicle's start bearing and range, and an oncoming
+look-alike's timing, so the seeds differ in what the camera looks through, not only in the
+noise. ``--vary street,starts,speed,traffic``: only those factors (each drawn as in the
+whole sweep), to see which one a failure comes from.
 """
 
 from __future__ import annotations
@@ -20,16 +29,74 @@ RMS_FRACTION = 0.015  # of R, as validation/vision.py
 MISS_M = 4.0  # validation/vision.py's: half the car's length plus the back-projected noise
 
 
-def one(job: tuple[str, int]) -> dict:
-    """One preset on one seed: its figures and checks."""
-    import standoff_mj
-    from standoff_mj.sim.track_metrics import accepted_look_alikes, track_losses
-    from standoff_mj.world.scenes import scenario_look_alikes
+FACTORS = ("street", "starts", "speed", "traffic")
 
-    preset, seed = job
-    s = standoff_mj.load_scenario(preset, [f"seed={seed}"])
+
+def geometry(preset: str, seed: int, factors=FACTORS) -> list[str]:
+    """The overrides of seed ``seed``'s geometry, drawn from ``default_rng([seed, 26])`` (the
+    same draws whichever ``factors`` are kept, so a factor alone is the same as in the
+    whole sweep):
+
+    * ``street``: ``world.street.seed = seed`` (the buildings drawn);
+    * ``starts``: the target's start x uniform in [-40, 40] m (lost-and-found's stop point
+      stays under the carport at x = 315 m) and the vehicle 400-700 m from it at a uniform
+      bearing, 100 m up, facing it;
+    * ``speed``: the target's speed uniform in [3, 5.5] m/s (under the initiation's 6 m/s
+      top speed; above the presets' 4 m/s, ``search.grow_m_s`` raised to it, as the load's
+      warning asks);
+    * ``traffic``: an oncoming look-alike on the south lane starting 500-1100 m east at
+      6-9 m/s (a ``[[traffic]]`` car besides the scene's three).
+    """
+    import math
+
+    import numpy as np
+
+    bad = set(factors) - set(FACTORS)
+    if bad:
+        raise ValueError(f"geometry: unknown factors {sorted(bad)} (factors: {FACTORS})")
+    rng = np.random.default_rng([seed, 26])
+    x0 = float(rng.uniform(-40.0, 40.0))
+    v = float(rng.uniform(3.0, 5.5))
+    bearing, rng_m = float(rng.uniform(0.0, 2.0 * math.pi)), float(rng.uniform(400.0, 700.0))
+    cx, cv = float(rng.uniform(500.0, 1100.0)), float(rng.uniform(6.0, 9.0))
+    out = []
+    if "street" in factors:
+        out.append(f"world.street.seed={seed}")
+    if "starts" in factors:
+        ux, uy = x0 + rng_m * math.cos(bearing), 3.0 + rng_m * math.sin(bearing)
+        out += [f"target.position=[{x0!r}, 3.0, 0.0]", f"uav.position=[{ux!r}, {uy!r}, 100.0]",
+                f"uav.yaw={math.atan2(3.0 - uy, x0 - ux)!r}"]  # fmt: skip
+        if preset == "lost-and-found":
+            out.append(f"target.stop_distance={315.0 - x0!r}")
+    if "speed" in factors:
+        if v > 4.0:  # the search region must grow as fast as the car drives (the load warns)
+            out.append(f"search.grow_m_s={v!r}")
+        out.append(f"target.speed={v!r}" if preset == "lost-and-found" else
+                   f"target.velocity=[{v!r}, 0.0, 0.0]")  # fmt: skip
+    if "traffic" in factors:
+        out.append(f'traffic=[{{motion = "constant_velocity", position = [{cx!r}, -3.0, 0.0], '
+                   f"velocity = [{-cv!r}, 0.0, 0.0]}}]")  # fmt: skip
+    return out
+
+
+def one(job: tuple) -> dict:
+    """One preset on one seed, ``(preset, seed)`` or ``(preset, seed, factors)`` (with
+    :func:`geometry`'s overrides of those factors): its figures and checks."""
+    import standoff_mj
+    from standoff_mj.sim.track_metrics import (
+        accepted_look_alikes,
+        street_section,
+        track_losses,
+    )
+    from standoff_mj.world.scenes import building_footprints, scenario_look_alikes, scenario_world
+
+    preset, seed, *rest = job
+    factors = rest[0] if rest else ()
+    sets = geometry(preset, seed, factors) if factors else []
+    s = standoff_mj.load_scenario(preset, [f"seed={seed}", *sets])
     r = standoff_mj.run(s)
     m, log = r.metrics, r.log
+    st = street_section(log, building_footprints(scenario_world(s)), s.guidance.radius)
     target = s.target.build(None, s.duration)
     bad, worst = accepted_look_alikes(log, target, scenario_look_alikes(s).values(), MISS_M)
     track = track_losses(log)
@@ -40,6 +107,9 @@ def one(job: tuple[str, int]) -> dict:
         "look_alikes": bad, "losses": len(track["losses"]),
         "all_reacquired": bool(track["all_reacquired"]),
         "worst_reacquire_s": max(waits) if waits else 0.0,
+        "street_tracked": st["street_tracked_fraction"],
+        "street_visible": st["street_visible_fraction"],
+        "street_rms_m": st["street_standoff_rms_m"],
     }  # fmt: skip
     o["ok"] = (o["status"] == "ok" and o["converged"] and o["all_reacquired"] and bad == 0
                and o["rms_m"] <= RMS_FRACTION * o["radius_m"])  # fmt: skip
@@ -51,6 +121,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=20, help="seeds 0 .. N-1 (default 20)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--runs", default=",".join(RUNS), help=f"comma-separated, of {RUNS}")
+    ap.add_argument(
+        "--geometry",
+        action="store_true",
+        help="each seed also draws the street, the starts, the speed and the traffic",
+    )
+    ap.add_argument("--vary", default="",
+                    help=f"comma-separated: only these geometry factors, of {FACTORS}")  # fmt: skip
     a = ap.parse_args(argv)
     runs = [x.strip() for x in a.runs.split(",") if x.strip()]
     for x in runs:
@@ -60,19 +137,35 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--seeds must be >= 1, got {a.seeds!r}")
     if a.workers < 1:
         ap.error(f"--workers must be >= 1, got {a.workers!r}")
-    jobs = [(p, k) for p in runs for k in range(a.seeds)]
+    factors = tuple(x.strip() for x in a.vary.split(",") if x.strip())
+    for x in factors:
+        if x not in FACTORS:
+            ap.error(f"--vary: unknown factor {x!r} (factors: {', '.join(FACTORS)})")
+    if a.geometry and not factors:
+        factors = FACTORS
+    jobs = [(p, k, factors) for p in runs for k in range(a.seeds)]
     if a.workers == 1:
         rows = [one(j) for j in jobs]
     else:
         with multiprocessing.get_context("spawn").Pool(a.workers) as pool:
             rows = pool.map(one, jobs)
+
+    def pct(x):
+        return "-" if x is None else f"{100 * x:.0f} %"
+
+    def num(x, f=".1f"):
+        return "-" if x is None else format(x, f)
+
     print("| preset | seed | result | settling [s] | standoff RMS [m] | losses | worst "
-          "reacquire [s] | look-alikes accepted |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+          "reacquire [s] | look-alikes accepted | street: tracked / visible | street "
+          "standoff RMS [m] |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for o in rows:
         print(f"| `{o['preset']}` | {o['seed']} | {'PASS' if o['ok'] else 'FAIL'} | "
-              f"{o['settling_s']:.1f} | {o['rms_m']:.3f} | {o['losses']} | "
-              f"{o['worst_reacquire_s']:.1f} | {o['look_alikes']} |")  # fmt: skip
+              f"{num(o['settling_s'])} | {o['rms_m']:.3f} | {o['losses']} | "
+              f"{o['worst_reacquire_s']:.1f} | {o['look_alikes']} | "
+              f"{pct(o['street_tracked'])} / {pct(o['street_visible'])} | "
+              f"{num(o['street_rms_m'])} |")  # fmt: skip
     for p in runs:
         r = [o for o in rows if o["preset"] == p]
         print(f"{p}: {sum(o['ok'] for o in r)}/{len(r)} pass, standoff RMS max "

@@ -40,6 +40,7 @@ from standoff_mj.guidance.law import GuidanceParams
 from standoff_mj.guidance.search import SearchParams
 from standoff_mj.sensing.camera import CameraParams
 from standoff_mj.sensing.profiles import SensorsSpec, profile
+from standoff_mj.world.street_layout import StreetLayout
 from standoff_mj.world.traffic import CarSpec
 from standoff_mj.world.wind_params import WindParams
 
@@ -179,6 +180,7 @@ class WorldSpec:
             "the buildings' colours, in turn over the scene's buildings (empty: the file's)",
         ),
     )
+    street: StreetLayout = field(default_factory=StreetLayout)
 
     def __post_init__(self) -> None:
         from standoff_mj.world.scenes import SCENES
@@ -190,6 +192,9 @@ class WorldSpec:
         for i, c in enumerate(self.building_colors):
             if len(c) != 3 or not all(_real(v) and 0.0 <= v <= 1.0 for v in c):
                 _fail(f"world.building_colors.{i}", f"must be 3 numbers in [0, 1], got {c!r}")
+        if self.street.active and self.scene != "street":
+            _fail("world.street.seed", f"draws the street's buildings: needs world.scene = "
+                  f"'street', got {self.scene!r}")  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -197,7 +197,7 @@ def _world_key(scenario) -> tuple:
     """What makes two scenarios' MuJoCo worlds the same."""
     s = scenario
     return (s.world.scene, s.rotors.model, s.vehicles.count, repr(s.traffic),
-            s.world.scene_cars, s.world.building_colors)  # fmt: skip
+            s.world.scene_cars, s.world.building_colors, s.world.street)  # fmt: skip
 
 
 def _generator(random) -> np.random.Generator:

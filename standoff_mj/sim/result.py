@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import time
@@ -74,6 +75,8 @@ def run_meta(scenario: Scenario, *, log_hz: float, physics_dt: float, model: str
         traffic = {"traffic": json.dumps(cars), "scene_cars": scenario.world.scene_cars}
     if scenario.world.building_colors:  # and the scene's paint
         traffic["building_colors"] = json.dumps([list(c) for c in scenario.world.building_colors])
+    if scenario.world.street.active:  # and the drawn buildings (world.street)
+        traffic["street_layout"] = json.dumps(dataclasses.asdict(scenario.world.street))
     return {
         **fleet,
         **traffic,

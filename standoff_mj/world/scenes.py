@@ -122,6 +122,7 @@ def load_world(
     traffic=(),
     scene_cars: bool = True,
     building_colors=(),
+    street=None,
 ):
     """The compiled MjModel of ``scene`` with ``n`` vehicles of ``rotor_model``: the world
     file itself for one vehicle, else :func:`standoff_mj.world.fleet.compose_fleet`.
@@ -129,15 +130,20 @@ def load_world(
     traffic: :class:`~standoff_mj.world.traffic.CarSpec` s added as mocap bodies
     ``traffic{i}`` (:func:`standoff_mj.world.traffic.add_cars`); scene_cars: False deletes
     the scene's own look-alikes (:data:`DISTRACTORS`); building_colors: RGB in [0, 1] given
-    to the scene's buildings in turn (:func:`paint_buildings`). With none of them the model
-    is compiled from the file as before (``mujoco.MjSpec`` is used only to change it)."""
+    to the scene's buildings in turn (:func:`paint_buildings`); street: a
+    :class:`~standoff_mj.world.street_layout.StreetLayout` whose seed is >= 0 replaces the street's
+    buildings by drawn ones (:func:`standoff_mj.world.street_layout.build_street`; painted after).
+    With none of them the model is compiled from the file as before (``mujoco.MjSpec`` is
+    used only to change it)."""
     import mujoco
 
     from standoff_mj.world.fleet import compose_fleet, fleet_mjcf
+    from standoff_mj.world.street_layout import build_street
     from standoff_mj.world.traffic import add_cars
 
     traffic = tuple(traffic)
-    if not traffic and scene_cars and not building_colors:
+    drawn = street is not None and street.active
+    if not traffic and scene_cars and not building_colors and not drawn:
         return compose_fleet(n, scene=scene, rotor_model=rotor_model)
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"vehicles.count must be an integer >= 1, got {n!r}")
@@ -149,6 +155,8 @@ def load_world(
     if not scene_cars:
         for name in DISTRACTORS[scene]:
             spec.delete(spec.body(name))
+    if drawn:
+        build_street(spec, street)
     if building_colors:
         paint_buildings(spec, building_colors)
     if traffic:
@@ -217,11 +225,11 @@ def look_alikes(scene: str = "default", traffic=(), scene_cars: bool = True) -> 
 
 
 def scenario_world(s):
-    """:func:`load_world` for a scenario ``s`` (its ``world``, ``rotors.model``,
-    ``vehicles.count``, ``traffic``)."""
+    """:func:`load_world` for a scenario ``s`` (its ``world`` with ``world.street``,
+    ``rotors.model``, ``vehicles.count``, ``traffic``)."""
     w = s.world
     return load_world(w.scene, s.rotors.model, s.vehicles.count, s.traffic, w.scene_cars,
-                      w.building_colors)  # fmt: skip
+                      w.building_colors, w.street)  # fmt: skip
 
 
 def scenario_look_alikes(s) -> dict:

@@ -74,11 +74,17 @@ class LogRenderer:
         traffic, scene_cars = _traffic(log.meta)
         if model is None:
             from standoff_mj.world.scenes import load_world
+            from standoff_mj.world.street_layout import StreetLayout
 
             raw = log.meta.get("building_colors")  # world.building_colors, when set
             paint = json.loads(str(raw)) if raw is not None else ()
+            raw = log.meta.get("street_layout")  # world.street, when its seed draws the buildings
+            street = None
+            if raw is not None:
+                street = StreetLayout(**{k: tuple(v) if isinstance(v, list) else v
+                                       for k, v in json.loads(str(raw)).items()})  # fmt: skip
             model = load_world(scene, traffic=traffic, scene_cars=scene_cars,
-                               building_colors=paint)  # fmt: skip
+                               building_colors=paint, street=street)  # fmt: skip
         else:
             model = copy.copy(model)  # a deep copy: the caller's model is never touched
         self.model = m = model
