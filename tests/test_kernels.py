@@ -461,3 +461,38 @@ def test_the_install_step_builds_every_kernel_set():
         mod = importlib.import_module(name)
         sets = [o for o in vars(mod).values() if isinstance(o, jit.KernelSet)]
         assert sets and all(s.built for s in sets), name
+
+
+def test_the_navigator_chains_inner_loop_is_the_compiled_tick_with_the_python_paths_bits(
+    monkeypatch,
+):
+    """With our navigator, the inner task is the compiled tick bound to the navigator's
+    live estimate views (no VehicleState, no Python cascade per tick): paper-2d-moving-real
+    over 3 s gives every log array's bits of the Python path (the views switched off), and
+    a navigator that overrides ``estimate`` is not bypassed."""
+    from standoff_mj.estimation.nav import InsGnssNavigator
+
+    s = sc.apply_overrides(sc.load("paper-2d-moving-real"), ["duration=3"])
+    ro = build_rollout(s)
+    ro.start()
+    chain = ro.chains[0]
+    assert isinstance(chain._inner_nav_fast, ik.BoundTick)
+    assert chain._inner_nav_fast.kt == ro.sim.rotor_ctrl_view()[1]
+    fast = build_rollout(s).run().log.arrays
+    monkeypatch.setattr(InsGnssNavigator, "attitude_views", lambda self: None)
+    slow_ro = build_rollout(s)
+    slow_ro.start()
+    assert slow_ro.chains[0]._inner_nav_fast is None
+    slow = build_rollout(s).run().log.arrays
+    assert fast.keys() == slow.keys()
+    for k in fast:
+        assert np.array_equal(fast[k], slow[k], equal_nan=True), k
+    monkeypatch.undo()
+
+    class Own(InsGnssNavigator):
+        def estimate(self):
+            return super().estimate()
+
+    nav = ro.chains[0].navigator
+    nav.__class__ = Own
+    assert nav.attitude_views() is None

@@ -220,6 +220,7 @@ class InsGnssNavigator:
         self._slot("v")[:] = v0
         self._slot("q")[:] = normalise(q)
         self._slot("f")[:] = (0.0, 0.0, -self._g[2])
+        self._slot("w")[:] = initial.rate_b
         self._hist[:] = 0.0
         self.P = self._p0.copy()
         self.gnss.reset()
@@ -243,6 +244,15 @@ class InsGnssNavigator:
             self._est = VehicleState(self._t, tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]),
                                      self._w)  # fmt: skip
         return self._est
+
+    def attitude_views(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Live views of the estimate's (quat_wb wxyz, rate_b [rad/s] FLU), what
+        :meth:`estimate` returns, for a compiled inner loop bound to them (read them, do not
+        write them; they follow every :meth:`update` and :meth:`reset`). ``None`` in a
+        subclass that overrides :meth:`estimate` (a binding would bypass it)."""
+        if type(self).estimate is not InsGnssNavigator.estimate:
+            return None
+        return self._slot("q"), self._slot("w")
 
     @property
     def specific_force_b(self) -> Vec3:

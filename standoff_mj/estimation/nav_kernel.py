@@ -71,11 +71,12 @@ STATE = Layout(
     "bo",  # barometer turn-on offset [m]
     ("corr", 6),  # position and velocity corrections injected since the history began
     ("f", 3),  # the latest specific force, accelerometer minus its bias [m/s^2], body FLU
+    ("w", 3),  # the latest rate, gyro minus its bias [rad/s], body FLU (the estimate's)
     "dt_acc",  # IMU time since the last covariance step [s]
     "hist_head",
     "hist_n",
 )
-(X_P, X_V, X_Q, X_BG, X_BA, X_BM, X_BN, X_BH, X_BO, X_CORR, X_F, X_DTACC, X_HEAD,
+(X_P, X_V, X_Q, X_BG, X_BA, X_BM, X_BN, X_BH, X_BO, X_CORR, X_F, X_W, X_DTACC, X_HEAD,
  X_HN) = STATE.offsets(*STATE.slots)  # fmt: skip
 
 PRM = Layout(
@@ -388,6 +389,7 @@ def step(
             X[X_V + i] = v + a * dt
         X[X_DTACC] += dt
     X[X_F], X[X_F + 1], X[X_F + 2] = f0, f1, f2
+    X[X_W], X[X_W + 1], X[X_W + 2] = w0, w1, w2
     L = hist.shape[0]
     e = int(X[X_HEAD])
     hist[e, 0] = t

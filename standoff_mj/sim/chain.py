@@ -86,6 +86,7 @@ class VehicleChain:
         self.dropped = False  # its camera failed / it left the ring (coop.drop_*)
         self.latest_det = None  # (Detection, accepted) of the newest frame with one
         self._inner_fast = None  # the controller's bind_inner, bound by start()
+        self._inner_nav_fast = None  # the same on the navigator's estimate (start())
         dt = sim.dt
         n = {
             "sensor": f"{type(sensor).__name__}.rate_hz",
@@ -165,12 +166,20 @@ class VehicleChain:
         # that is its own update_inner's: no Python signals between MuJoCo's arrays.
         bind = getattr(self.controller, "bind_inner", None)
         self._inner_fast = None
-        # Not with a navigator: the fast path reads MuJoCo's true attitude and rates.
-        if bind is not None and self.navigator is None:
-            owner = getattr(bind, "__self__", None)
-            if owner is not None and getattr(upd, "__self__", None) is owner:
+        # Not with a navigator: the fast path reads MuJoCo's true attitude and rates. With
+        # ours, the same compiled tick bound to the navigator's estimate (its live views):
+        # the inner task itself, no VehicleState or Python cascade per tick.
+        self._inner_nav_fast = None
+        owner = getattr(bind, "__self__", None)
+        ours = bind is not None and owner is not None and getattr(upd, "__self__", None) is owner
+        if ours and self.navigator is None:
+            out, kt = self.sim.rotor_ctrl_view()
+            self._inner_fast = bind(qv, wv, out, kt)
+        elif ours:
+            views = getattr(self.navigator, "attitude_views", lambda: None)()
+            if views is not None:
                 out, kt = self.sim.rotor_ctrl_view()
-                self._inner_fast = bind(qv, wv, out, kt)
+                self._inner_nav_fast = bind(views[0], views[1], out, kt)
         self._state_t = -1.0
         self.vel_sp = VelocitySetpoint((0.0, 0.0, 0.0), yaw=yaw)
         self.dropped = False
@@ -333,7 +342,7 @@ class VehicleChain:
             out.append(Task("guidance" + sfx, p["guidance"], self._task_guidance))
             out.append(Task("velocity" + sfx, p["velocity"], self._task_velocity))
         if self.navigator is not None:
-            inner = self._task_inner_nav
+            inner = self._inner_nav_fast or self._task_inner_nav
         else:
             # The compiled fast path itself when there is one (start() binds it): no Python
             # frame of ours per tick.
