@@ -4,11 +4,12 @@
 occluded-street] [--geometry]`` flies each preset (its own detector, ``camera.detector =
 "model"``) on seeds 0 .. N-1 and checks each run: converged (``metrics.converged``, status
 ok), standoff RMS <= 1.5 % R over the metrics window, every loss reacquired, no look-alike
-detection accepted (``sim.track_metrics.accepted_look_alikes``, the rule of
-validation/vision.py). Prints a markdown table with the street section's own figures
-(``sim.track_metrics.street_section``: tracked and line-of-sight fractions, standoff RMS
-while among the buildings) and the worst figures; exits 1 if a run fails a check, 2 on a
-bad argument.
+detection accepted (``sim.track_metrics.accepted_look_alikes``: a box whose ground point is
+nearer a look-alike than the target, validation/coop_street.py's nearest-car rule; the 4 m
+ground rule of validation/vision.py reported beside it, not judged). Prints a markdown table
+with the street section's own figures (``sim.track_metrics.street_section``: tracked and
+line-of-sight fractions, standoff RMS while among the buildings) and the worst figures;
+exits 1 if a run fails a check, 2 on a bad argument.
 
 ``--geometry``: seed k also draws the geometry (:func:`geometry`, its own generator): the
 street's buildings (``world.street.seed = k``), the target's start and speed (lost-and-found
@@ -21,6 +22,7 @@ whole sweep), to see which one a failure comes from.
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing
 import sys
 
@@ -98,13 +100,18 @@ def one(job: tuple) -> dict:
     m, log = r.metrics, r.log
     st = street_section(log, building_footprints(scenario_world(s)), s.guidance.radius)
     target = s.target.build(None, s.duration)
-    bad, worst = accepted_look_alikes(log, target, scenario_look_alikes(s).values(), MISS_M)
+    cars = scenario_look_alikes(s).values()
+    # Judged by the nearest-car rule (a box whose ground point is nearer a look-alike than
+    # the target: validation/coop_street.py's); the 4 m ground rule beside it, not judged: at
+    # 400-700 m and 8-14 deg of look-down the target's own boxes back-project 4-7 m off.
+    bad = accepted_look_alikes(log, target, cars, math.inf)[0]
+    ground_rule = accepted_look_alikes(log, target, cars, MISS_M)[0]
     track = track_losses(log)
     waits = [x["time_to_reacquire_s"] for x in track["losses"] if x["time_to_reacquire_s"]]
     o = {
         "preset": preset, "seed": seed, "status": r.status, "converged": bool(m.converged),
         "settling_s": m.settling_time, "rms_m": m.standoff_rms, "radius_m": s.guidance.radius,
-        "look_alikes": bad, "losses": len(track["losses"]),
+        "look_alikes": bad, "ground_rule": ground_rule, "losses": len(track["losses"]),
         "all_reacquired": bool(track["all_reacquired"]),
         "worst_reacquire_s": max(waits) if waits else 0.0,
         "street_tracked": st["street_tracked_fraction"],
@@ -157,13 +164,13 @@ def main(argv: list[str] | None = None) -> int:
         return "-" if x is None else format(x, f)
 
     print("| preset | seed | result | settling [s] | standoff RMS [m] | losses | worst "
-          "reacquire [s] | look-alikes accepted | street: tracked / visible | street "
+          "reacquire [s] | look-alikes accepted (4 m rule) | street: tracked / visible | street "
           "standoff RMS [m] |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
     for o in rows:
         print(f"| `{o['preset']}` | {o['seed']} | {'PASS' if o['ok'] else 'FAIL'} | "
               f"{num(o['settling_s'])} | {o['rms_m']:.3f} | {o['losses']} | "
-              f"{o['worst_reacquire_s']:.1f} | {o['look_alikes']} | "
+              f"{o['worst_reacquire_s']:.1f} | {o['look_alikes']} ({o['ground_rule']}) | "
               f"{pct(o['street_tracked'])} / {pct(o['street_visible'])} | "
               f"{num(o['street_rms_m'])} |")  # fmt: skip
     for p in runs:
@@ -171,7 +178,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{p}: {sum(o['ok'] for o in r)}/{len(r)} pass, standoff RMS max "
               f"{max(o['rms_m'] for o in r):.3f} m, worst reacquire "
               f"{max(o['worst_reacquire_s'] for o in r):.1f} s, look-alikes accepted "
-              f"{sum(o['look_alikes'] for o in r)}")  # fmt: skip
+              f"{sum(o['look_alikes'] for o in r)} (4 m rule "
+              f"{sum(o['ground_rule'] for o in r)})")  # fmt: skip
     return 0 if all(o["ok"] for o in rows) else 1
 
 
