@@ -114,6 +114,20 @@ def test_a_lost_track_refuses_a_parked_look_alike_and_takes_the_target_when_it_m
     assert not any(acc) and g2.n_tentative > 25 and g2.status == TrackStatus.LOST
 
 
+def test_a_clutter_point_stays_where_it_was_seen_and_a_car_driving_through_it_leaves_it():
+    """A re-sighting refreshes a clutter point's time, not its place: a car driving through
+    a parked look-alike's cell (8 m) at 4.76 m/s is refused while inside it and free once
+    out; a point that moved to each re-sighting followed the car (the geometry
+    sweep's occluded-street seed 4: 189 of the target's candidates refused as clutter from
+    77.9 to 89.4 s, and the car was not found again)."""
+    g = _gated()
+    g._add_clutter((30.0, 10.0), 0.0)
+    inside = [g._on_clutter((30.0 + 4.76 * k * 0.04, 10.0), k * 0.04) for k in range(100)]
+    # 8 m / (4.76 m/s * 0.04 s) = 42 frames inside the cell (k = 0 .. 42), then out
+    assert all(inside[:42]) and not any(inside[43:])
+    assert g.clutter_points == [(30.0, 10.0)]
+
+
 def test_initiation_params_name_the_bad_key():
     with pytest.raises(ValueError, match="initiation.confirm_m must be <= confirm_n"):
         InitiationParams(confirm_m=6, confirm_n=5)

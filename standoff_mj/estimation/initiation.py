@@ -682,7 +682,7 @@ class GatedInitiation:
         self._clutter = keep
         for c in keep:
             if math.hypot(z[0] - c[0], z[1] - c[1]) <= r:
-                c[0], c[1], c[2] = z[0], z[1], t  # seen again: still there
+                c[2] = t  # seen again: still there (where it was, not where this one is)
                 return True
         return False
 
