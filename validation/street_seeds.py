@@ -16,7 +16,8 @@ street's buildings (``world.street.seed = k``), the target's start and speed (lo
 still stops under the carport), the vehicle's start bearing and range, and an oncoming
 look-alike's timing, so the seeds differ in what the camera looks through, not only in the
 noise. ``--vary street,starts,speed,traffic``: only those factors (each drawn as in the
-whole sweep), to see which one a failure comes from.
+whole sweep), to see which one a failure comes from. ``--set KEY=VALUE`` (repeatable): an
+override for every run (after the geometry's), e.g. to try a setting over the sweep.
 """
 
 from __future__ import annotations
@@ -82,8 +83,9 @@ def geometry(preset: str, seed: int, factors=FACTORS) -> list[str]:
 
 
 def one(job: tuple) -> dict:
-    """One preset on one seed, ``(preset, seed)`` or ``(preset, seed, factors)`` (with
-    :func:`geometry`'s overrides of those factors): its figures and checks."""
+    """One preset on one seed, ``(preset, seed)``, ``(preset, seed, factors)`` (with
+    :func:`geometry`'s overrides of those factors) or ``(preset, seed, factors, sets)``
+    (``sets``: further scenario overrides, after them): its figures and checks."""
     import standoff_mj
     from standoff_mj.sim.track_metrics import (
         accepted_look_alikes,
@@ -94,8 +96,9 @@ def one(job: tuple) -> dict:
 
     preset, seed, *rest = job
     factors = rest[0] if rest else ()
+    extra = list(rest[1]) if len(rest) > 1 else []
     sets = geometry(preset, seed, factors) if factors else []
-    s = standoff_mj.load_scenario(preset, [f"seed={seed}", *sets])
+    s = standoff_mj.load_scenario(preset, [f"seed={seed}", *sets, *extra])
     r = standoff_mj.run(s)
     m, log = r.metrics, r.log
     st = street_section(log, building_footprints(scenario_world(s)), s.guidance.radius)
@@ -133,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="each seed also draws the street, the starts, the speed and the traffic",
     )
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for every run (repeatable)")  # fmt: skip
     ap.add_argument("--vary", default="",
                     help=f"comma-separated: only these geometry factors, of {FACTORS}")  # fmt: skip
     a = ap.parse_args(argv)
@@ -150,7 +155,14 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--vary: unknown factor {x!r} (factors: {', '.join(FACTORS)})")
     if a.geometry and not factors:
         factors = FACTORS
-    jobs = [(p, k, factors) for p in runs for k in range(a.seeds)]
+    import standoff_mj
+
+    for p in runs:  # a bad override: named, exit 2, before any run
+        try:
+            standoff_mj.load_scenario(p, a.set)
+        except ValueError as e:
+            ap.error(f"--set: {e}")
+    jobs = [(p, k, factors, tuple(a.set)) for p in runs for k in range(a.seeds)]
     if a.workers == 1:
         rows = [one(j) for j in jobs]
     else:
