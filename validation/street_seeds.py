@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import math
 import multiprocessing
+import statistics
 import sys
 
 RUNS = ("lost-and-found", "occluded-street")
@@ -87,8 +88,10 @@ def one(job: tuple) -> dict:
     :func:`geometry`'s overrides of those factors) or ``(preset, seed, factors, sets)``
     (``sets``: further scenario overrides, after them): its figures and checks."""
     import standoff_mj
+    from standoff_mj.sim.mot import target_mot
     from standoff_mj.sim.track_metrics import (
         accepted_look_alikes,
+        among_buildings,
         street_section,
         track_losses,
     )
@@ -101,8 +104,14 @@ def one(job: tuple) -> dict:
     s = standoff_mj.load_scenario(preset, [f"seed={seed}", *sets, *extra])
     r = standoff_mj.run(s)
     m, log = r.metrics, r.log
-    st = street_section(log, building_footprints(scenario_world(s)), s.guidance.radius)
+    fp = building_footprints(scenario_world(s))
+    st = street_section(log, fp, s.guidance.radius)
     target = s.target.build(None, s.duration)
+    # MOT scores of the track (sim/mot.py), a match within 5 % R: the whole run and the
+    # street section (the target among the buildings).
+    match = 0.05 * s.guidance.radius
+    mot = target_mot(log, target, match)
+    mot_st = target_mot(log, target, match, among_buildings(log.target_pos, fp))
     cars = scenario_look_alikes(s).values()
     # Judged by the nearest-car rule (a box whose ground point is nearer a look-alike than
     # the target: validation/coop_street.py's); the 4 m ground rule beside it, not judged: at
@@ -120,6 +129,8 @@ def one(job: tuple) -> dict:
         "street_tracked": st["street_tracked_fraction"],
         "street_visible": st["street_visible_fraction"],
         "street_rms_m": st["street_standoff_rms_m"],
+        "mota": mot["mota"], "idf1": mot["idf1"], "street_mota": mot_st["mota"],
+        "street_idf1": mot_st["idf1"], "identities": mot["identities"],
     }  # fmt: skip
     o["ok"] = (o["status"] == "ok" and o["converged"] and o["all_reacquired"] and bad == 0
                and o["rms_m"] <= RMS_FRACTION * o["radius_m"])  # fmt: skip
@@ -177,21 +188,25 @@ def main(argv: list[str] | None = None) -> int:
 
     print("| preset | seed | result | settling [s] | standoff RMS [m] | losses | worst "
           "reacquire [s] | look-alikes accepted (4 m rule) | street: tracked / visible | street "
-          "standoff RMS [m] |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "standoff RMS [m] | MOTA / IDF1 (identities) | street MOTA / IDF1 |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for o in rows:
         print(f"| `{o['preset']}` | {o['seed']} | {'PASS' if o['ok'] else 'FAIL'} | "
               f"{num(o['settling_s'])} | {o['rms_m']:.3f} | {o['losses']} | "
               f"{o['worst_reacquire_s']:.1f} | {o['look_alikes']} ({o['ground_rule']}) | "
               f"{pct(o['street_tracked'])} / {pct(o['street_visible'])} | "
-              f"{num(o['street_rms_m'])} |")  # fmt: skip
+              f"{num(o['street_rms_m'])} | {num(o['mota'], '.2f')} / {num(o['idf1'], '.2f')} "
+              f"({o['identities']}) | {num(o['street_mota'], '.2f')} / "
+              f"{num(o['street_idf1'], '.2f')} |")  # fmt: skip
     for p in runs:
         r = [o for o in rows if o["preset"] == p]
         print(f"{p}: {sum(o['ok'] for o in r)}/{len(r)} pass, standoff RMS max "
               f"{max(o['rms_m'] for o in r):.3f} m, worst reacquire "
               f"{max(o['worst_reacquire_s'] for o in r):.1f} s, look-alikes accepted "
               f"{sum(o['look_alikes'] for o in r)} (4 m rule "
-              f"{sum(o['ground_rule'] for o in r)})")  # fmt: skip
+              f"{sum(o['ground_rule'] for o in r)}), MOTA median "
+              f"{statistics.median(o['mota'] for o in r):.2f}, IDF1 median "
+              f"{statistics.median(o['idf1'] for o in r):.2f}")  # fmt: skip
     return 0 if all(o["ok"] for o in rows) else 1
 
 
