@@ -15,7 +15,7 @@ import math
 from standoff_mj.frames import quat_to_mat
 from standoff_mj.jit import kernel_set
 
-__all__ = ["compiled", "mat3_mul", "mat3_mul_t", "reported_rotation",
+__all__ = ["compiled", "mat3_mul", "mat3_mul_t", "mat3_t", "reported_rotation",
            "rotvec_mat", "true_rotation"]  # fmt: skip
 
 
@@ -34,19 +34,14 @@ def mat3_mul(A, B):
     )
 
 
+def mat3_t(A):
+    """The transpose of a row-major 3 x 3 matrix (9-tuple)."""
+    return (A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8])
+
+
 def mat3_mul_t(A, B):
     """``A @ B^T`` of two row-major 3 x 3 matrices (9-tuples)."""
-    return (
-        A[0] * B[0] + A[1] * B[1] + A[2] * B[2],
-        A[0] * B[3] + A[1] * B[4] + A[2] * B[5],
-        A[0] * B[6] + A[1] * B[7] + A[2] * B[8],
-        A[3] * B[0] + A[4] * B[1] + A[5] * B[2],
-        A[3] * B[3] + A[4] * B[4] + A[5] * B[5],
-        A[3] * B[6] + A[4] * B[7] + A[5] * B[8],
-        A[6] * B[0] + A[7] * B[1] + A[8] * B[2],
-        A[6] * B[3] + A[7] * B[4] + A[8] * B[5],
-        A[6] * B[6] + A[7] * B[7] + A[8] * B[8],
-    )
+    return mat3_mul(A, mat3_t(B))
 
 
 def rotvec_mat(r0: float, r1: float, r2: float):
@@ -107,6 +102,7 @@ def compiled(numba) -> dict:
     return {
         quat_to_mat: m(q),  # frames.quat_to_mat, compiled into this set
         mat3_mul: m(m, m),
+        mat3_t: m(m),
         mat3_mul_t: m(m, m),
         rotvec_mat: m(f, f, f),
         _lag_rotation: m(m, v, f),
