@@ -472,3 +472,46 @@ def test_in_a_fleet_a_candidate_must_agree_with_the_fleets_track_while_it_has_on
     g = _gated()
     g.fleet = _Fleet((5.0, 40.0), TrackStatus.COASTING)
     assert any(_feed(g, 0.0, 1.0, where))
+
+
+def test_the_road_sweep_runs_back_and_forth_along_the_tracks_road_inside_the_region():
+    """search.pattern = "road": the road nearest the search centre (not the parallel one),
+    clipped to the region, swept end to end and back at scan_speed_m_s; the spiral where no
+    road crosses the region; the street's roads read from its road geoms."""
+    from standoff_mj.guidance.search import ScanningSensor, nearest_road, road_chords
+    from standoff_mj.world.scenes import load_world, road_centrelines
+
+    roads = road_centrelines(load_world("street"))
+    assert roads.tolist() == [[-200.0, 0.0, 1800.0, 0.0], [-200.0, 120.0, 1800.0, 120.0]]
+    assert len(road_centrelines(load_world("default"))) == 0
+    assert [list(r) for r in nearest_road(roads.tolist(), (300.0, 20.0))] == [
+        [-200.0, 0.0, 1800.0, 0.0]
+    ]
+    # A disc of 100 m about (300, 20) cuts the street's centreline over 2 sqrt(100^2 - 20^2)
+    (c,) = road_chords(nearest_road(roads.tolist(), (300.0, 20.0)), (300.0, 20.0), 100.0)
+    half = math.sqrt(100.0**2 - 20.0**2)
+    assert c == pytest.approx((300.0 - half, 0.0, 300.0 + half, 0.0))
+    assert road_chords(roads.tolist(), (300.0, 500.0), 100.0) == []  # no road in reach
+
+    est = _Est()
+    params = SearchParams(enabled=True, pattern="road", scan_speed_m_s=100.0)
+    sg = SearchGuidance(GuidanceLaw(GuidanceParams()), est, params)
+    cam = Camera(INTR, CameraParams(), (0.0, 0.0, -0.06), 2.4, np.random.default_rng(4))
+    sc_ = ScanningSensor(cam, sg, params, roads=roads.tolist())
+    region = ((300.0, 20.0, 0.0), 100.0)
+    xs = []
+    for k in range(60):  # 100 m/s for 0.04 s: 4 m a frame, 196 m end to end
+        sc_._t_last = None if k == 0 else (k - 1) * 0.04
+        x, y, _ = sc_.scan_aim(k * 0.04, region)
+        assert y == 0.0  # on the street, never on the road 120 m north
+        xs.append(x)
+    steps = np.diff(xs)
+    # 4 m a frame but at the bounce (the frame that reaches the end and comes back)
+    turns = np.count_nonzero(np.diff(np.sign(steps)))
+    assert (steps > 0).any() and (steps < 0).any() and turns >= 1
+    assert np.count_nonzero(~np.isclose(np.abs(steps), 4.0)) <= turns
+    assert min(xs) >= 300.0 - half - 1e-9 and max(xs) <= 300.0 + half + 1e-9
+    far = sc_.scan_aim(3.0, ((300.0, 500.0, 0.0), 100.0))  # no road: the spiral's point
+    assert math.hypot(far[0] - 300.0, far[1] - 500.0) <= 100.0
+    with pytest.raises(ValueError, match="search.pattern"):
+        SearchParams(pattern="zigzag")

@@ -41,7 +41,16 @@ from standoff_mj.params import key
 from standoff_mj.signals import Detection, TrackStatus, VehicleState, VelocitySetpoint
 from standoff_mj.validate import non_negative, positive
 
-__all__ = ["SearchParams", "SearchGuidance", "ScanningSensor", "TRACK", "HOLD", "SEARCH"]
+__all__ = [
+    "SearchParams",
+    "SearchGuidance",
+    "ScanningSensor",
+    "TRACK",
+    "HOLD",
+    "SEARCH",
+    "nearest_road",
+    "road_chords",
+]
 
 TRACK, HOLD, SEARCH = 0, 1, 2
 
@@ -91,9 +100,19 @@ class SearchParams:
     scan_speed_m_s: float = field(
         default=300.0, metadata=key("m/s", "ground speed of the gimbal's aim point while scanning")
     )
+    pattern: str = field(
+        default="spiral",
+        metadata=key(
+            "",
+            "'spiral' over the region; 'road': back and forth along the scene's roads inside "
+            "it (a car is on one; the spiral where none crosses it)",
+        ),
+    )
 
     def __post_init__(self) -> None:
         own = "search"
+        if self.pattern not in ("spiral", "road"):
+            raise ValueError(f"search.pattern must be 'spiral' or 'road', got {self.pattern!r}")
         for name in ("hold_std_m", "k_sigma", "max_region_m", "max_radius_m",
                      "scan_spacing_m", "scan_speed_m_s"):  # fmt: skip
             positive(own, name, getattr(self, name))
@@ -253,8 +272,11 @@ class ScanningSensor:
         params: SearchParams,
         line_of_sight: Any = None,
         center_dz: float = 0.0,
+        roads=(),
     ) -> None:
         self.camera = camera
+        # Road centrelines (x0, y0, x1, y1) [m, world ENU] for pattern = "road".
+        self.roads = tuple(tuple(float(v) for v in r) for r in roads)
         self.search = search
         self.params = params
         self.line_of_sight = line_of_sight
@@ -274,14 +296,23 @@ class ScanningSensor:
         """The camera's reset; the spiral starts over."""
         self.camera.reset()
         self._theta = 0.0
+        self._s, self._dir = 0.0, 1.0  # the road sweep's arc length [m] and direction
         self._t_last: float | None = None
         self._los = math.nan
 
     def scan_aim(self, t: float, region) -> tuple[float, float, float]:
-        """Next aim point of the spiral over ``region`` = (centre, radius) [m, world ENU]."""
+        """Next aim point over ``region`` = (centre, radius) [m, world ENU]: along the roads
+        inside it (``pattern = "road"``, where one crosses it), else the spiral."""
         (cx, cy, cz), radius = region
         p = self.params
         dt = 0.0 if self._t_last is None else max(0.0, t - self._t_last)
+        if p.pattern == "road":
+            # The road the track was on: the one nearest the search centre (a car keeps to
+            # its road; another road in reach is where a look-alike drives).
+            chords = road_chords(nearest_road(self.roads, (cx, cy)), (cx, cy), radius)
+            if chords:
+                x, y = self._road_aim(chords, p.scan_speed_m_s * dt)
+                return (x, y, cz + self.center_dz)
         a = p.scan_spacing_m / (2.0 * math.pi)  # rho = a theta
         rho = a * self._theta
         self._theta += p.scan_speed_m_s * dt / max(rho, p.scan_spacing_m)
@@ -291,8 +322,26 @@ class ScanningSensor:
         th = self._theta
         return (cx + rho * math.cos(th), cy + rho * math.sin(th), cz + self.center_dz)
 
+    def _road_aim(self, chords, step: float) -> tuple[float, float]:
+        """The aim ``step`` [m] further along the chords (end to end, back and forth)."""
+        lengths = [math.hypot(c[2] - c[0], c[3] - c[1]) for c in chords]
+        total = sum(lengths)
+        s = self._s + self._dir * step
+        while s < 0.0 or s > total:  # bounce at either end
+            if s > total:
+                s, self._dir = 2.0 * total - s, -1.0
+            else:
+                s, self._dir = -s, 1.0
+        self._s = s
+        for c, n in zip(chords, lengths, strict=True):
+            if s <= n or c is chords[-1]:
+                f = s / n if n > 0.0 else 0.0
+                return (c[0] + f * (c[2] - c[0]), c[1] + f * (c[3] - c[1]))
+            s -= n
+        return (chords[-1][2], chords[-1][3])
+
     def capture(self, t: float, vehicle: VehicleState, aim_w, target_center_w) -> Detection | None:
-        """The camera's capture, aimed at the spiral while searching (the loop's aim else)."""
+        """The camera's capture, aimed at the scan while searching (the loop's aim else)."""
         region = self.search.search_region()
         if region is not None:
             # Look again at a candidate awaiting confirmation (the estimator's, if it has
@@ -304,6 +353,7 @@ class ScanningSensor:
                 aim_w = self.scan_aim(t, region)
         else:
             self._theta = 0.0
+            self._s, self._dir = 0.0, 1.0
         self._t_last = t
         det = self.camera.capture(t, vehicle, aim_w, target_center_w)
         los = self.line_of_sight
@@ -321,3 +371,44 @@ class ScanningSensor:
         if name == "camera":
             raise AttributeError(name)
         return getattr(self.camera, name)
+
+
+def road_chords(roads, centre, radius: float) -> list[tuple[float, float, float, float]]:
+    """The parts (x0, y0, x1, y1) [m] of the road centrelines ``roads`` inside the disc of
+    ``radius`` [m] about ``centre`` (x, y) [m, world ENU], in the roads' order, each from
+    its first end's side; none shorter than 1 m."""
+    out = []
+    cx, cy = centre
+    for x0, y0, x1, y1 in roads:
+        dx, dy = x1 - x0, y1 - y0
+        a = dx * dx + dy * dy
+        if a <= 0.0:
+            continue
+        fx, fy = x0 - cx, y0 - cy
+        b = 2.0 * (fx * dx + fy * dy)
+        c = fx * fx + fy * fy - radius * radius
+        disc = b * b - 4.0 * a * c
+        if disc <= 0.0:
+            continue
+        r = math.sqrt(disc)
+        u0, u1 = max(0.0, (-b - r) / (2.0 * a)), min(1.0, (-b + r) / (2.0 * a))
+        if (u1 - u0) * math.sqrt(a) < 1.0:
+            continue
+        out.append((x0 + u0 * dx, y0 + u0 * dy, x0 + u1 * dx, y0 + u1 * dy))
+    return out
+
+
+def nearest_road(roads, point) -> tuple:
+    """The road centreline of ``roads`` nearest ``point`` (x, y) [m], as a 1-tuple (empty
+    if there are none)."""
+    best, best_d = (), math.inf
+    px, py = point
+    for r in roads:
+        x0, y0, x1, y1 = r
+        dx, dy = x1 - x0, y1 - y0
+        a = dx * dx + dy * dy
+        u = 0.0 if a <= 0.0 else min(1.0, max(0.0, ((px - x0) * dx + (py - y0) * dy) / a))
+        d = math.hypot(px - x0 - u * dx, py - y0 - u * dy)
+        if d < best_d:
+            best, best_d = (r,), d
+    return best

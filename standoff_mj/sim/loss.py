@@ -19,6 +19,7 @@ from standoff_mj.estimation.initiation import GatedInitiation
 from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.guidance.search import ScanningSensor, SearchGuidance
 from standoff_mj.sensing.occlusion import LineOfSight
+from standoff_mj.world.scenes import road_centrelines
 
 __all__ = ["wrap_loss_handling", "search_on_shared", "SharedEstimate"]
 
@@ -36,7 +37,9 @@ def wrap_loss_handling(scenario, sim, guidance, estimator, sensor, *, ours: set[
             # The rays leave from this vehicle's camera: its own body is not an obstacle.
             los = LineOfSight(sim.model, sim.data, vehicle_body=sim.vehicle_body)
             dz = sim.target_center_offset[2]
-            sensor = ScanningSensor(sensor, guidance, s.search, line_of_sight=los, center_dz=dz)
+            roads = road_centrelines(sim.model) if s.search.pattern == "road" else ()
+            sensor = ScanningSensor(sensor, guidance, s.search, line_of_sight=los, center_dz=dz,
+                                    roads=roads)  # fmt: skip
     return guidance, estimator, sensor
 
 
