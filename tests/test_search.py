@@ -478,8 +478,9 @@ def test_the_road_sweep_runs_back_and_forth_along_the_tracks_road_inside_the_reg
     """search.pattern = "road": the road nearest the search centre (not the parallel one),
     clipped to the region, swept end to end and back at scan_speed_m_s; the spiral where no
     road crosses the region; the street's roads read from its road geoms."""
-    from standoff_mj.guidance.search import ScanningSensor, nearest_road, road_chords
-    from standoff_mj.world.scenes import load_world, road_centrelines
+    from standoff_mj.guidance.search import ScanningSensor
+    from standoff_mj.world.roads import nearest_road, road_centrelines, road_chords
+    from standoff_mj.world.scenes import load_world
 
     roads = road_centrelines(load_world("street"))
     assert roads.tolist() == [[-200.0, 0.0, 1800.0, 0.0], [-200.0, 120.0, 1800.0, 120.0]]
@@ -515,3 +516,19 @@ def test_the_road_sweep_runs_back_and_forth_along_the_tracks_road_inside_the_reg
     assert math.hypot(far[0] - 300.0, far[1] - 500.0) <= 100.0
     with pytest.raises(ValueError, match="search.pattern"):
         SearchParams(pattern="zigzag")
+
+
+def test_the_road_gate_refuses_a_candidate_off_the_tracks_road():
+    """initiation.road_gate_m: while searching, a chain 30 m off the cue's road (y = 0) is
+    refused, one on it confirmed; with the gate off (0) the off-road chain is confirmed."""
+    roads = ((-500.0, 0.0, 500.0, 0.0), (-500.0, 120.0, 500.0, 120.0))
+    for gate, off_road_confirmed in ((15.0, False), (0.0, True)):
+        g = _gated(road_gate_m=gate)
+        g.roads = roads
+        acc = _feed(g, 0.0, 1.0, lambda t: (10.0, 30.0))  # inside the cue's gate, off the road
+        assert any(acc) is off_road_confirmed
+        if gate:
+            assert g.n_gate_rejected == 25 and g.status == TrackStatus.SEARCHING
+            assert any(_feed(g, 1.0, 2.0, lambda t: (10.0, 2.0)))  # on the road: taken
+    with pytest.raises(ValueError, match="road_gate_m"):
+        InitiationParams(road_gate_m=-1.0)

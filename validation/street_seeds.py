@@ -1,12 +1,13 @@
 """Issue #26: the street presets on the model detector over many seeds (~1 min for 20 here).
 
-``python validation/street_seeds.py [--seeds 20] [--workers 2] [--runs lost-and-found,
-occluded-street] [--geometry]`` flies each preset (its own detector, ``camera.detector =
-"model"``) on seeds 0 .. N-1 and checks each run: converged (``metrics.converged``, status
-ok), standoff RMS <= 1.5 % R over the metrics window, every loss reacquired, no look-alike
-detection accepted (``sim.track_metrics.accepted_look_alikes``: a box whose ground point is
-nearer a look-alike than the target, validation/coop_street.py's nearest-car rule; the 4 m
-ground rule of validation/vision.py reported beside it, not judged). Prints a markdown table
+``python validation/street_seeds.py [--seeds 20] [--first 0] [--workers 2] [--runs
+lost-and-found,occluded-street] [--geometry]`` flies each preset (its own detector,
+``camera.detector = "model"``) on seeds first .. first + N - 1 and checks each run:
+converged (``metrics.converged``, status ok), standoff RMS <= 1.5 % R over the metrics
+window, every loss reacquired, no look-alike detection accepted
+(``sim.track_metrics.accepted_look_alikes``: a box whose ground point is nearer a
+look-alike than the target, validation/coop_street.py's nearest-car rule; the 4 m ground
+rule of validation/vision.py reported beside it, not judged). Prints a markdown table
 with the street section's own figures (``sim.track_metrics.street_section``: tracked and
 line-of-sight fractions, standoff RMS while among the buildings) and the worst figures;
 exits 1 if a run fails a check, 2 on a bad argument.
@@ -139,7 +140,8 @@ def one(job: tuple) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=20, help="seeds 0 .. N-1 (default 20)")
+    ap.add_argument("--seeds", type=int, default=20, help="N seeds (default 20)")
+    ap.add_argument("--first", type=int, default=0, help="the first seed (default 0)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--runs", default=",".join(RUNS), help=f"comma-separated, of {RUNS}")
     ap.add_argument(
@@ -173,7 +175,10 @@ def main(argv: list[str] | None = None) -> int:
             standoff_mj.load_scenario(p, a.set)
         except ValueError as e:
             ap.error(f"--set: {e}")
-    jobs = [(p, k, factors, tuple(a.set)) for p in runs for k in range(a.seeds)]
+    if a.first < 0:
+        ap.error(f"--first must be >= 0, got {a.first!r}")
+    seeds = range(a.first, a.first + a.seeds)
+    jobs = [(p, k, factors, tuple(a.set)) for p in runs for k in seeds]
     if a.workers == 1:
         rows = [one(j) for j in jobs]
     else:

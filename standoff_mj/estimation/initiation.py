@@ -61,6 +61,7 @@ from standoff_mj.estimation.ekf import TargetEKF, chi2_ppf
 from standoff_mj.estimation.initiation_params import InitiationParams  # noqa: F401  (re-exported)
 from standoff_mj.sensing.camera import back_project_to_plane
 from standoff_mj.signals import Detection, TargetEstimate, TrackStatus
+from standoff_mj.world.roads import nearest_road, road_distance
 
 __all__ = ["InitiationParams", "GatedInitiation"]
 
@@ -85,6 +86,9 @@ class GatedInitiation:
         # by the composition root: while it is tracking, a candidate must also fall inside
         # its gate (:meth:`_in_fleet_gate`). None: alone.
         self.fleet = None
+        # The world's road centrelines (x0, y0, x1, y1) [m], set by the composition root for
+        # ``road_gate_m`` (:mod:`standoff_mj.world.roads`); empty: no road gate.
+        self.roads: tuple = ()
         self._gate = chi2_ppf(params.gate_probability, 2)
         self._gate4 = chi2_ppf(params.gate_probability, 4)  # position + velocity
         self._plane_z = ekf.cue_position_w[2] + ekf.target_center_height_m
@@ -159,6 +163,9 @@ class GatedInitiation:
             return False
         t = detection.t_capture
         if not self._in_gate(z, t) or not self._in_fleet_gate(z, t):
+            self.n_gate_rejected += 1
+            return False
+        if not self._on_track_road(z):
             self.n_gate_rejected += 1
             return False
         if self._on_clutter(z, t):
@@ -467,6 +474,19 @@ class GatedInitiation:
             return True
         d2, _ = _cost(np.array([dx, dy]), np.array([[pxx, pxy], [pxy, pyy]]))
         return d2 <= self._gate
+
+    def _on_track_road(self, z: tuple[float, float]) -> bool:
+        """Within ``road_gate_m`` of the road the track was on: the road nearest the last
+        fix (lost) or the cue (searching); True without roads or with the gate off. A car
+        keeps to its road; a look-alike parked off it or on another road is not the
+        target, however near the reach set puts it."""
+        r = self.params.road_gate_m
+        if r <= 0.0 or not self.roads:
+            return True
+        f = self._last_fix
+        ref = (f[0], f[1]) if f is not None else self.ekf.cue_position_w[:2]
+        road = nearest_road(self.roads, ref)
+        return not road or road_distance(road[0], z) <= r
 
     def _near_cue(self, z: tuple[float, float]) -> bool:
         """Inside the cue's gate without its growth: ``sqrt(chi2(gate_probability, 2)

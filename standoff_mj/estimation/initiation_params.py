@@ -68,6 +68,14 @@ class InitiationParams:
     clutter_memory_s: float = field(
         default=120.0, metadata=key("s", "a clutter point is forgotten this long after last seen")
     )
+    road_gate_m: float = field(
+        default=0.0,
+        metadata=key(
+            "m",
+            "refuse a candidate farther than this from the road the track was on (the cue's "
+            "or the last fix's; the scene's road geoms); 0: off",
+        ),
+    )
     continuity_test: bool = field(
         default=True,
         metadata=key(
@@ -95,3 +103,6 @@ class InitiationParams:
         c = self.clutter_radius_m
         if not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0.0):
             raise ValueError(f"{own}.clutter_radius_m must be >= 0 m, got {c!r}")
+        c = self.road_gate_m
+        if not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0.0):
+            raise ValueError(f"{own}.road_gate_m must be >= 0 m, got {c!r}")

@@ -40,6 +40,7 @@ from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.params import key
 from standoff_mj.signals import Detection, TrackStatus, VehicleState, VelocitySetpoint
 from standoff_mj.validate import non_negative, positive
+from standoff_mj.world.roads import nearest_road, road_chords
 
 __all__ = [
     "SearchParams",
@@ -371,44 +372,3 @@ class ScanningSensor:
         if name == "camera":
             raise AttributeError(name)
         return getattr(self.camera, name)
-
-
-def road_chords(roads, centre, radius: float) -> list[tuple[float, float, float, float]]:
-    """The parts (x0, y0, x1, y1) [m] of the road centrelines ``roads`` inside the disc of
-    ``radius`` [m] about ``centre`` (x, y) [m, world ENU], in the roads' order, each from
-    its first end's side; none shorter than 1 m."""
-    out = []
-    cx, cy = centre
-    for x0, y0, x1, y1 in roads:
-        dx, dy = x1 - x0, y1 - y0
-        a = dx * dx + dy * dy
-        if a <= 0.0:
-            continue
-        fx, fy = x0 - cx, y0 - cy
-        b = 2.0 * (fx * dx + fy * dy)
-        c = fx * fx + fy * fy - radius * radius
-        disc = b * b - 4.0 * a * c
-        if disc <= 0.0:
-            continue
-        r = math.sqrt(disc)
-        u0, u1 = max(0.0, (-b - r) / (2.0 * a)), min(1.0, (-b + r) / (2.0 * a))
-        if (u1 - u0) * math.sqrt(a) < 1.0:
-            continue
-        out.append((x0 + u0 * dx, y0 + u0 * dy, x0 + u1 * dx, y0 + u1 * dy))
-    return out
-
-
-def nearest_road(roads, point) -> tuple:
-    """The road centreline of ``roads`` nearest ``point`` (x, y) [m], as a 1-tuple (empty
-    if there are none)."""
-    best, best_d = (), math.inf
-    px, py = point
-    for r in roads:
-        x0, y0, x1, y1 = r
-        dx, dy = x1 - x0, y1 - y0
-        a = dx * dx + dy * dy
-        u = 0.0 if a <= 0.0 else min(1.0, max(0.0, ((px - x0) * dx + (py - y0) * dy) / a))
-        d = math.hypot(px - x0 - u * dx, py - y0 - u * dy)
-        if d < best_d:
-            best, best_d = (r,), d
-    return best

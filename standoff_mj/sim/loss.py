@@ -19,7 +19,7 @@ from standoff_mj.estimation.initiation import GatedInitiation
 from standoff_mj.guidance.law import GuidanceLaw
 from standoff_mj.guidance.search import ScanningSensor, SearchGuidance
 from standoff_mj.sensing.occlusion import LineOfSight
-from standoff_mj.world.scenes import road_centrelines
+from standoff_mj.world.roads import road_centrelines
 
 __all__ = ["wrap_loss_handling", "search_on_shared", "SharedEstimate"]
 
@@ -31,6 +31,8 @@ def wrap_loss_handling(scenario, sim, guidance, estimator, sensor, *, ours: set[
     s = scenario
     if s.initiation.enabled and "estimator" in ours and isinstance(estimator, TargetEKF):
         estimator = GatedInitiation(estimator, s.initiation)
+        if s.initiation.road_gate_m > 0.0:
+            estimator.roads = tuple(map(tuple, road_centrelines(sim.model).tolist()))
     if s.search.enabled and "guidance" in ours and isinstance(guidance, GuidanceLaw):
         guidance = SearchGuidance(guidance, estimator, s.search)
         if "sensor" in ours and sensor is not None:

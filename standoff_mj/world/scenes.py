@@ -42,7 +42,6 @@ __all__ = [
     "OCCLUDER_TOP_M",
     "building_footprints",
     "paint_buildings",
-    "road_centrelines",
 ]
 
 SCENES = {"default": "scene.xml", "street": "street.xml"}
@@ -187,24 +186,6 @@ def building_footprints(model) -> np.ndarray:
         (x, y, z), (hx, hy, hz) = model.geom_pos[g], model.geom_size[g]
         if z + hz > OCCLUDER_TOP_M:
             rows.append((x - hx, x + hx, y - hy, y + hy))
-    return np.array(rows, dtype=float).reshape(-1, 4)
-
-
-def road_centrelines(model) -> np.ndarray:
-    """(K, 4) centrelines (x0, y0, x1, y1) [m, world ENU] of the world's roads: every box
-    geom on the world body named ``road*`` (flat, axis-aligned, as the street's are), along
-    its long axis. Empty for a world without roads."""
-    import mujoco
-
-    rows = []
-    for g in range(model.ngeom):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
-        if model.geom_bodyid[g] != 0 or not name.startswith("road"):
-            continue
-        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
-            continue
-        (x, y, _), (hx, hy, _) = model.geom_pos[g], model.geom_size[g]
-        rows.append((x - hx, y, x + hx, y) if hx >= hy else (x, y - hy, x, y + hy))
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 
