@@ -220,7 +220,8 @@ def _long_range_start_nees(params: EKFParams, n_draws: int, n_frames: int) -> np
     (cue_position_std_m per axis), a constant reported-pose error (the EKF's own pose
     figures) and the 1 px box noise per frame."""
     from standoff_mj.estimation.ekf import TargetEKF
-    from standoff_mj.sensing.camera import _rotvec_mat, rotation_pan_tilt
+    from standoff_mj.sensing.camera import rotation_pan_tilt
+    from standoff_mj.sensing.pose_kernel import rotvec_mat
     from standoff_mj.signals import Detection
     from tests.test_estimation import DZ, INTR, R_B
 
@@ -240,7 +241,11 @@ def _long_range_start_nees(params: EKFParams, n_draws: int, n_frames: int) -> np
         # R_rep).
         b_c, b_phi = rng.normal(0.0, sd_c), rng.normal(0.0, sd_phi)
         c_rep = tuple((c_true + b_c).tolist())
-        R_rep = tuple((_rotvec_mat(b_phi) @ R_true).ravel().tolist())
+        R_rep = tuple(
+            (np.reshape(rotvec_mat(*np.asarray(b_phi, float).tolist()), (3, 3)) @ R_true)
+            .ravel()
+            .tolist()
+        )
         vel = rng.normal(0.0, params.init_velocity_std, 3)
         ekf = TargetEKF(params, INTR, DZ, cue, R_B)
         for k in range(n_frames):

@@ -17,7 +17,15 @@ from standoff_mj.estimation import kalman_kernel as kk
 from standoff_mj.frames import quat_to_mat
 from standoff_mj.sensing import noise
 from standoff_mj.sensing import pose_kernel as pk
-from standoff_mj.sensing.camera import _rotvec_mat, rotation_pan_tilt
+from standoff_mj.sensing.camera import rotation_pan_tilt
+
+
+def _rotvec_mat(r) -> np.ndarray:
+    """scipy's Rodrigues, an independent reference (3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(np.asarray(r, dtype=float)).as_matrix()
+
 
 # Rounding: each entry below is a sum of at most a few dozen products of O(1) numbers (or,
 # for the covariances, of terms as large as the largest entry); numpy's BLAS sums in another

@@ -43,9 +43,6 @@ LOST = TrackStatus.LOST
 
 # Identities and the log's (6, 6) index of the target states, built once (np.eye and
 # np.ix_ cost ~1-2 us a call; the log row is made at every log sample).
-_EYE = {n: np.eye(n) for n in (2, 3, 4, 6)}
-_EYE[2].flags.writeable = _EYE[3].flags.writeable = False
-_EYE[4].flags.writeable = _EYE[6].flags.writeable = False
 _LOG_IX = {3: np.ix_([0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5]), 2: np.ix_([0, 1, 3, 4], [0, 1, 3, 4])}
 
 

@@ -1,13 +1,14 @@
 """The target EKF's pose-error steps as kernels (plain Python, compiled by numba): the
-navigator-error block's follow (:meth:`standoff_mj.estimation.ekf.TargetEKF._follow_nav`)
+navigator-error block's follow (:meth:`standoff_mj.estimation.ekf.TargetEKF._follow_nav`),
 the camera model's Jacobian columns of the pose states
 (:meth:`~standoff_mj.estimation.ekf.TargetEKF._camera_model`) and the covariance the log
 carries to its time (:meth:`~standoff_mj.estimation.ekf.TargetEKF.log_row`).
 
 Arrays are C-contiguous float64. The sums run in index order, so compiled and interpreted
-give the same bits (tests/test_ekf_kernel.py); against the numpy expressions they differ
+give the same bits (tests/test_sensor_kernels.py); against the numpy expressions they differ
 by rounding only. Per camera frame of a 23-state navigator's block (a 30-state filter) the
-follow costs ~5 us compiled against ~21 us of numpy calls.
+follow costs ~14 us compiled against ~28 us with numpy (measured in a 60 s
+``paper-2d-moving-real`` run; flop-bound at ~2 GFLOP/s on 23-wide rows).
 """
 
 from __future__ import annotations
@@ -80,11 +81,11 @@ def pose_jacobian(Hp, phi0: float, phi1: float, phi2: float, r0: float, r1: floa
                   r2: float, R, dim: int, g: float, ic: int, ia: int, i_s: int,
                   H: np.ndarray) -> None:  # fmt: skip
     """The camera model's H (3, n) with the pose states, from ``Hp`` = dh/dd' (row-major
-    9-tuple) at the
-    seen point d' = d + b_c + phi x d: dh/dp = Hp (I + [phi]x) on the first ``dim`` target
-    columns and ``g`` (= -age) times it on the velocity columns; dh/db_c = Hp at ``ic``;
-    dh/db_phi = Hp (-[d]x) at ``ia``, d = (r0, r1, r2) = p - c (no bias); and, for
-    ``i_s >= 0``, dh/ds = dh/db_phi R_wc at ``i_s`` (R: the camera's R_wc, row-major 9-tuple).
+    9-tuple) at the seen point d' = d + b_c + phi x d: dh/dp = Hp (I + [phi]x) on the first
+    ``dim`` target columns and ``g`` (= -age) times it on the velocity columns; dh/db_c = Hp
+    at ``ic``; dh/db_phi = Hp (-[d]x) at ``ia``, d = (r0, r1, r2) = p - c (no bias); and,
+    for ``i_s >= 0``, dh/ds = dh/db_phi R_wc at ``i_s`` (R: the camera's R_wc, row-major
+    9-tuple).
     phi = (phi0, phi1, phi2) [rad, world]: the total pointing error."""
     M = np.empty((3, 3))
     M[0, 0], M[0, 1], M[0, 2] = 1.0, -phi2, phi1

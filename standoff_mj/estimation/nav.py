@@ -226,7 +226,6 @@ class InsGnssNavigator:
         self.gnss.reset()
         self._k = 0
         self._f_b = (0.0, 0.0, -self._g[2])
-        self._w = tuple(initial.rate_b)
         self._t = initial.t
         self._est = None
         self.n_gnss = 0
@@ -241,8 +240,9 @@ class InsGnssNavigator:
         """The navigation solution (VehicleState; rate = gyro minus its estimated bias)."""
         if self._est is None:
             x = self._X[:10].tolist()  # p, v, q (STATE's first slots)
+            w = self._slot("w").tolist()  # the bias-corrected rate of the latest sample
             self._est = VehicleState(self._t, tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]),
-                                     self._w)  # fmt: skip
+                                     (w[0], w[1], w[2]))  # fmt: skip
         return self._est
 
     def attitude_views(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -300,7 +300,7 @@ class InsGnssNavigator:
         out = self._step(self._X, self.P, self._A, self._hist, self._prm, t, w_m, f_m, k == 0,
                          k % self._every_cov == 0, do_mag, m_b, do_baro, z, fix is not None,
                          fx)  # fmt: skip
-        self._w, self._f_b, self._t = out[0:3], out[3:6], t
+        self._f_b, self._t = out[3:6], t
         if do_mag:
             self.last_mag_nis = out[6]
             self.n_mag += 1
@@ -324,7 +324,7 @@ class InsGnssNavigator:
         if h <= 0.0:
             e = self.estimate()
             return e.position_w, e.velocity_w, e.quat_wb
-        w, f = self._w, self._f_b
+        w, f = self._slot("w").tolist(), self._f_b
         q = normalise(quat_mul(self.q, rotvec_quat((w[0] * h, w[1] * h, w[2] * h))))
         R = quat_to_mat(q)
         g = self._g

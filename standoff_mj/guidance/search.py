@@ -42,16 +42,7 @@ from standoff_mj.signals import Detection, TrackStatus, VehicleState, VelocitySe
 from standoff_mj.validate import non_negative, positive
 from standoff_mj.world.roads import nearest_road, road_chords
 
-__all__ = [
-    "SearchParams",
-    "SearchGuidance",
-    "ScanningSensor",
-    "TRACK",
-    "HOLD",
-    "SEARCH",
-    "nearest_road",
-    "road_chords",
-]
+__all__ = ["SearchParams", "SearchGuidance", "ScanningSensor", "TRACK", "HOLD", "SEARCH"]
 
 TRACK, HOLD, SEARCH = 0, 1, 2
 

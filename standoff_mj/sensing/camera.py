@@ -455,18 +455,6 @@ def rotation_pan_tilt(pan: float, tilt: float) -> Mat3:
 
 
 _I9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
-_EYE3 = np.eye(3)  # read-only: _rotvec_mat adds to it, never writes it
-_EYE3.flags.writeable = False
-
-
-def _rotvec_mat(r) -> np.ndarray:
-    """Rotation matrix (3, 3) of the rotation vector ``r`` [rad] (Rodrigues)."""
-    r = np.asarray(r, dtype=float)
-    a = float(np.linalg.norm(r))
-    k = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-    if a < 1e-12:
-        return _EYE3 + k
-    return _EYE3 + math.sin(a) / a * k + (1.0 - math.cos(a)) / (a * a) * (k @ k)
 
 
 class CameraPose:
@@ -498,9 +486,9 @@ class CameraPose:
         self.navigator = navigator
         self._rng = rng
         m = rng.standard_normal(3) * gimbal.misalignment_rad
-        # None for an exact mount: the error-free path then gives the ideal camera's bits.
-        self.R_mis = _rotvec_mat(m) if gimbal.misalignment_rad > 0.0 else None
-        self._R_mis_t = None if self.R_mis is None else tuple(self.R_mis.ravel().tolist())
+        # None for an exact mount (the error-free path gives the ideal camera's bits); else
+        # the row-major 9-tuple (pose_kernel.rotvec_mat, the kernels' own Rodrigues).
+        self.R_mis = pose_kernel.rotvec_mat(*m.tolist()) if gimbal.misalignment_rad > 0.0 else None
         self._k = pose_kernel.compiled()
         q = gimbal.encoder_resolution_rad
         self.white_var = gimbal.encoder_noise_rad**2 + q * q / 12.0
@@ -539,7 +527,7 @@ class CameraPose:
         :func:`standoff_mj.sensing.pose_kernel.true_rotation`, compiled)."""
         lag = self.spec.stabilisation_lag_s
         exact_att = est.quat_wb == vehicle.quat_wb
-        mis = self._R_mis_t
+        mis = self.R_mis
         if mis is None and lag <= 0.0 and exact_att:
             return rotation_pan_tilt(pan, tilt)
         has_mis = mis is not None

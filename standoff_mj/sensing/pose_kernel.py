@@ -3,16 +3,17 @@ reported camera orientation of :class:`standoff_mj.sensing.camera.CameraPose`.
 
 Rotation matrices are row-major 9-tuples, world from camera (R_wc) or world from body
 (R_wb); vectors 3-tuples. The products are written out in index order, so compiled and
-interpreted give the same bits (tests/test_pose_kernel.py); against numpy's 3 x 3 products
-(BLAS, which may fuse multiply-adds) they differ by rounding only (~1e-16). Per frame the
-two calls cost ~1 us compiled against ~40 us of numpy calls on 3 x 3 arrays.
+interpreted give the same bits (tests/test_sensor_kernels.py); against numpy's 3 x 3 products
+(BLAS, which may fuse multiply-adds) they differ by rounding only (~1e-16). Measured in a
+60 s ``paper-2d-moving-real`` run, the two pose calls of a frame (their Python included)
+cost 3.2 + 8.8 us against 22.4 + 20.6 us with numpy on 3 x 3 arrays.
 """
 
 from __future__ import annotations
 
 import math
 
-from standoff_mj.frames import quat_to_mat
+from standoff_mj.frames import quat_to_mat, rotate
 from standoff_mj.jit import kernel_set
 
 __all__ = ["compiled", "mat3_mul", "mat3_mul_t", "mat3_t", "reported_rotation",
@@ -64,9 +65,7 @@ def rotvec_mat(r0: float, r1: float, r2: float):
 
 def _lag_rotation(R_b, rate_b, lag: float):
     """Exp(-omega_w lag): the stabiliser's lag rotation, omega_w = R_wb rate_b [rad/s]."""
-    w0 = R_b[0] * rate_b[0] + R_b[1] * rate_b[1] + R_b[2] * rate_b[2]
-    w1 = R_b[3] * rate_b[0] + R_b[4] * rate_b[1] + R_b[5] * rate_b[2]
-    w2 = R_b[6] * rate_b[0] + R_b[7] * rate_b[1] + R_b[8] * rate_b[2]
+    w0, w1, w2 = rotate(R_b, rate_b)
     return rotvec_mat(-(w0 * lag), -(w1 * lag), -(w2 * lag))
 
 
@@ -100,7 +99,8 @@ def compiled(numba) -> dict:
     f, b = numba.float64, numba.boolean
     m, q, v = numba.types.UniTuple(f, 9), numba.types.UniTuple(f, 4), numba.types.UniTuple(f, 3)
     return {
-        quat_to_mat: m(q),  # frames.quat_to_mat, compiled into this set
+        quat_to_mat: m(q),  # frames.quat_to_mat and frames.rotate, compiled into this set
+        rotate: v(m, v),
         mat3_mul: m(m, m),
         mat3_t: m(m),
         mat3_mul_t: m(m, m),
